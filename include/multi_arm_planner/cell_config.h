@@ -1,0 +1,36 @@
+#pragma once
+/// \file The cell configuration (config/two_arms.yaml) as the core reads it: arms, environment, collision settings.
+
+#include <string>
+#include <vector>
+
+#include "multi_arm_planner/environment.h"
+
+namespace multi_arm_planner::core {
+
+/// \brief One arm entry of the cell configuration.
+struct ArmConfig {
+  std::string name;            ///< e.g. "left_arm".
+  std::string prefix;          ///< prepended to the model's link and joint names, e.g. "left_".
+  std::string base_link;       ///< optional; empty = the prefixed link mounted on the world frame.
+  std::string tool_link;       ///< optional; empty = the one leaf link below base_link (e.g. "left_tool0").
+  std::vector<double> home;    ///< home configuration; empty = all zeros.
+  std::vector<double> acceleration_limits;  ///< per joint (rad/s^2); empty = the default for every joint.
+};
+
+/// \brief What the core needs from the cell configuration file. The URDF supplies kinematics and link shapes.
+struct CellConfig {
+  std::string name = "cell";
+  std::string frame = "world";
+  std::vector<ArmConfig> arms;
+  std::vector<EnvironmentObject> environment;
+  double padding = 0.0;              ///< clearance margin added around every robot shape (m).
+  double segment_resolution = 0.01;  ///< certified motions: max displacement of any link point between samples (m).
+  double default_acceleration_limit = 5.0;  ///< rad/s^2, for joints without an explicit limit.
+};
+
+/// \brief Parses the YAML text of a cell configuration (the arm model files are the URDF generator's business).
+/// Throws std::invalid_argument with a message naming the offending entry.
+CellConfig parseCellConfig(const std::string& yaml_text);
+
+}  // namespace multi_arm_planner::core

@@ -1,0 +1,65 @@
+#pragma once
+/// \file The whole cell: every arm's kinematics and collision bodies, built from the URDF and the cell
+/// configuration. Immutable and shared (std::shared_ptr<const CellModel>) by every checker and planner.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "multi_arm_planner/arm_model.h"
+#include "multi_arm_planner/cell_config.h"
+#include "multi_arm_planner/shape.h"
+
+namespace multi_arm_planner::core {
+
+/// \brief One collision primitive of a robot link.
+struct RobotBody {
+  std::string link;      ///< link name, e.g. "left_forearm_link" (a link may hold several bodies).
+  int arm = 0;           ///< index into CellModel::arms().
+  int link_index = 0;    ///< index into the arm's linkNames().
+  Shape shape;
+  Eigen::Isometry3d local = Eigen::Isometry3d::Identity();  ///< pose in the link frame.
+  double extent = 0.0;   ///< |local translation| + bounding radius: every point lies this close to the link origin.
+};
+
+/// \brief Cell kinematics and robot geometry. Full-cell states concatenate the arms' joints in config order.
+class CellModel {
+ public:
+  /// \brief Parses the URDF (urdfdom + kdl_parser) and builds one chain per configured arm. Collision elements
+  /// named "capsule..." holding a cylinder are capsules (URDF has no capsule type). Throws std::invalid_argument.
+  static std::shared_ptr<const CellModel> load(const std::string& urdf_xml, const CellConfig& config);
+
+  const CellConfig& config() const { return config_; }
+  const std::vector<ArmModel>& arms() const { return arms_; }
+  /// \brief Arm index by name, or -1.
+  int armIndex(const std::string& name) const;
+  /// \brief Arm index by name; throws std::invalid_argument naming the known arms.
+  int requireArm(const std::string& name) const;
+  /// \brief Offset of arm a's first joint in a full-cell state.
+  std::size_t jointOffset(int arm) const { return joint_offsets_[arm]; }
+  /// \brief All arm joints, arm by arm in config order.
+  const std::vector<std::string>& jointNames() const { return joint_names_; }
+  std::size_t numJoints() const { return joint_names_.size(); }
+  /// \brief Index of a joint in jointNames(), or -1.
+  int jointIndex(const std::string& name) const;
+  const Eigen::VectorXd& home() const { return home_; }
+  const std::vector<RobotBody>& bodies() const { return bodies_; }
+
+  /// \brief Empty when q (length n) is a well-formed full-cell state (right length, all finite), else why not.
+  std::string validateState(const double* q, std::size_t n) const;
+  /// \brief True when every joint is inside its limits.
+  bool withinLimits(const double* q) const;
+
+ private:
+  CellModel() = default;
+  CellConfig config_;
+  std::vector<ArmModel> arms_;
+  std::vector<std::size_t> joint_offsets_;
+  std::vector<std::string> joint_names_;
+  Eigen::VectorXd home_;
+  std::vector<RobotBody> bodies_;
+};
+
+}  // namespace multi_arm_planner::core

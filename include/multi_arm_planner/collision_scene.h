@@ -1,0 +1,153 @@
+#pragma once
+/// \file The one object that answers "is this cell state valid?" for every caller (planner, services, Python,
+/// safety monitor): robot bodies placed by forward kinematics, the environment objects, the allowed-collision
+/// matrix, a bounding-sphere broad phase and a narrow-phase backend (FCL or Bullet).
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "multi_arm_planner/cell_model.h"
+#include "multi_arm_planner/collision/collision_backend.h"
+#include "multi_arm_planner/environment.h"
+
+namespace multi_arm_planner::core {
+
+/// \brief Two bodies in contact (or closer than the padding). Environment bodies are named after their object.
+struct Contact {
+  std::string body_a;
+  std::string body_b;
+  double depth = 0.0;  ///< penetration depth plus padding (m): how far inside the forbidden zone.
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();  ///< world frame.
+};
+
+/// \brief Result of a full state check.
+struct StateCheck {
+  bool valid = true;          ///< within limits and free of collision.
+  bool within_limits = true;  ///< every joint inside its limits.
+  std::vector<Contact> contacts;
+};
+
+/// \brief Minimum distances (m) of one state, +inf where there is no such pair (e.g. one arm only).
+struct Clearance {
+  double arm_arm = std::numeric_limits<double>::infinity();
+  double arm_environment = std::numeric_limits<double>::infinity();
+  double self = std::numeric_limits<double>::infinity();
+  /// \brief min(arm_arm, arm_environment).
+  double minimum() const { return std::min(arm_arm, arm_environment); }
+};
+
+/// \brief A pair the allowed-collision matrix exempts from checks, and why.
+struct AllowedPair {
+  std::string body_a, body_b;
+  std::string reason;  ///< "adjacent", "same link", "fixed, touching", "fixed, apart", "never touch (certified)"
+};
+
+/// \brief State validity for the whole cell. Not thread safe (scratch buffers): use clone() per thread.
+/// States are full-cell joint vectors (CellModel::numJoints()), assumed well formed: callers at the boundary
+/// (bindings, services) validate them with CellModel::validateState.
+class CollisionScene {
+ public:
+  /// \brief Builds the scene with the configuration's environment, padding and segment resolution.
+  CollisionScene(std::shared_ptr<const CellModel> model, std::unique_ptr<CollisionBackend> backend);
+  CollisionScene(const CollisionScene& other);
+  CollisionScene& operator=(const CollisionScene&) = delete;
+  /// \brief An independent copy (same world, own backend and buffers) for another thread.
+  std::unique_ptr<CollisionScene> clone() const { return std::make_unique<CollisionScene>(*this); }
+
+  const CellModel& model() const { return *model_; }
+  const std::shared_ptr<const CellModel>& modelPtr() const { return model_; }
+  const CollisionBackend& backend() const { return *backend_; }
+
+  /// \brief Adds an obstacle; throws std::invalid_argument for a bad shape, a non-finite pose or a duplicate name.
+  void addObject(const EnvironmentObject& object);
+  /// \brief Moves an obstacle; throws std::invalid_argument for an unknown name or a non-finite pose.
+  void moveObject(const std::string& name, const Eigen::Isometry3d& pose);
+  /// \brief Removes an obstacle; throws std::invalid_argument for an unknown name.
+  void removeObject(const std::string& name);
+  std::vector<EnvironmentObject> objects() const;
+  /// \brief Changes whenever the environment does, so callers can tell a stale view.
+  std::uint64_t version() const { return version_; }
+
+  double padding() const { return padding_; }
+  /// \brief Clearance margin (m, >= 0) every robot body must keep from the other arms and the environment (not
+  /// within its own arm, whose housings sit millimetres apart by design); throws std::invalid_argument if negative.
+  void setPadding(double padding);
+  double segmentResolution() const { return resolution_; }
+  /// \brief Max travel (m, > 0) of any robot point between two samples of a certified motion check.
+  void setSegmentResolution(double resolution);
+
+  /// \brief True when q is within limits and collision free (self, arm-arm, arm-environment). The fast path.
+  bool isValid(const double* q) const;
+  /// \brief Like isValid, with up to max_contacts contacts.
+  StateCheck check(const double* q, std::size_t max_contacts = 32) const;
+  /// \brief Minimum distances between arms, to the environment and within each arm.
+  Clearance clearance(const double* q) const;
+  /// \brief isValid for `count` row-major states; out[i] = 1 when state i is valid.
+  void checkMany(const double* states, std::size_t count, std::uint8_t* out) const;
+
+  /// \brief Certified check of the straight joint-space motion q1 -> q2 (every arm may move). Samples are
+  /// spaced so that no robot point travels more than segmentResolution() between two of them. Each pair must keep,
+  /// at every sample, a clearance of half the most its two bodies can move relative to each other in one interval
+  /// (0 for a pair the motion does not move): then nothing can pass through anything between samples. Samples
+  /// are visited midpoint first.
+  bool isSegmentValid(const double* q1, const double* q2) const;
+  /// \brief Number of intervals isSegmentValid uses for q1 -> q2.
+  std::size_t segmentIntervals(const double* q1, const double* q2) const;
+  /// \brief Upper bound (m) on how far any robot point moves along q1 -> q2.
+  double maxTravel(const double* q1, const double* q2) const;
+
+  /// \brief The robot-robot and robot-environment pairs never checked, with the reason.
+  const std::vector<AllowedPair>& allowedPairs() const { return allowed_; }
+  /// \brief Number of body pairs every state check considers.
+  std::size_t checkedPairs() const { return pairs_.size(); }
+
+ private:
+  enum class PairKind : std::uint8_t { Self, ArmArm, Environment };
+  struct Motion {        // how far a body can move (relative to the other of its pair) per radian of a joint
+    std::uint32_t joint;
+    double bound;
+  };
+  struct Pair {
+    std::uint32_t a, b;  // body ids; b is an environment body when kind == Environment
+    PairKind kind;
+    double reach;        // sum of bounding radii
+    std::vector<Motion> relative;  // joints that move a and b relative to each other
+  };
+
+  void buildRobotPairs();
+  void rebuildEnvironmentPairs();
+  void placeBodies(const double* q) const;
+  bool fixedTouching(std::size_t a, std::size_t b) const;
+  bool certifyNeverTouch(std::size_t a, std::size_t b) const;
+  bool sampleClear(const double* q, const std::vector<double>& margins) const;
+  Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;
+  const std::string& bodyName(std::uint32_t id) const;
+  double padFor(const Pair& p) const { return p.kind == PairKind::Self ? 0.0 : padding_; }
+  std::size_t envId(std::size_t slot) const { return robot_count_ + slot; }
+
+  std::shared_ptr<const CellModel> model_;
+  std::unique_ptr<CollisionBackend> backend_;
+  std::size_t robot_count_ = 0;
+  std::vector<EnvironmentObject> objects_;   // slot i has body id robot_count_ + i
+  std::vector<bool> mounted_;                // from the configuration: the arms stand on it
+  std::vector<Pair> robot_pairs_;            // self and arm-arm pairs, fixed by the model
+  std::vector<Pair> pairs_;                  // robot_pairs_ + environment pairs
+  std::vector<AllowedPair> robot_allowed_;
+  std::vector<AllowedPair> allowed_;
+  std::vector<std::vector<Motion>> motion_;  // per robot body
+  std::vector<double> body_radius_;          // per body id
+  double padding_ = 0.0;
+  double resolution_ = 0.01;
+  std::uint64_t version_ = 0;
+
+  // Scratch: world poses of every body for the last placed state, per-arm link poses, the full state.
+  mutable std::vector<Eigen::Isometry3d> pose_;
+  mutable std::vector<std::vector<Eigen::Isometry3d>> link_pose_;
+  mutable std::vector<double> sample_;
+  mutable std::vector<double> margin_;       // per pair, for the segment being checked
+};
+
+}  // namespace multi_arm_planner::core

@@ -1,0 +1,211 @@
+// Bindings of the cell model and its collision scene. numpy in, numpy out; shapes checked with ValueError.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <sstream>
+
+#include "multi_arm_planner/cell_model.h"
+#include "multi_arm_planner/collision_scene.h"
+
+namespace py = pybind11;
+
+namespace multi_arm_planner::core {
+namespace {
+
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+// A scene plus the model it was built from; the Python Cell holds one.
+class PyScene {
+ public:
+  PyScene(const std::string& urdf, const std::string& config_yaml, const std::string& backend)
+      : model_(CellModel::load(urdf, parseCellConfig(config_yaml))), scene_(model_, makeBackend(backend)) {}
+
+  const CellModel& model() const { return *model_; }
+  CollisionScene& scene() { return scene_; }
+
+  // A full-cell state from a 1-D array, validated.
+  const double* state(const Array& q) const {
+    if (q.ndim() != 1) throw py::value_error("a cell state must be a 1-D array of " + std::to_string(model_->numJoints()) + " values");
+    std::string err = model_->validateState(q.data(), static_cast<std::size_t>(q.shape(0)));
+    if (!err.empty()) throw py::value_error(err);
+    return q.data();
+  }
+
+  // One arm's joint values, validated.
+  const double* armState(int arm, const Array& q) const {
+    const std::size_t n = model_->arms()[arm].numJoints();
+    if (q.ndim() != 1 || static_cast<std::size_t>(q.shape(0)) != n)
+      throw py::value_error("arm " + model_->arms()[arm].name() + " has " + std::to_string(n) + " joints");
+    for (std::size_t j = 0; j < n; ++j)
+      if (!std::isfinite(q.data()[j])) throw py::value_error("joint values must be finite");
+    return q.data();
+  }
+
+  Eigen::Isometry3d pose(const Array& m) const {
+    if (m.ndim() != 2 || m.shape(0) != 4 || m.shape(1) != 4) throw py::value_error("a pose must be a 4x4 array");
+    Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) t.matrix()(r, c) = m.at(r, c);
+    if (!t.matrix().allFinite()) throw py::value_error("a pose must be finite");
+    const Eigen::Matrix3d rot = t.linear();
+    if ((rot * rot.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 || rot.determinant() < 0)
+      throw py::value_error("the pose's 3x3 block must be a rotation matrix");
+    return t;
+  }
+
+ private:
+  std::shared_ptr<const CellModel> model_;
+  CollisionScene scene_;
+};
+
+py::array_t<double> toArray(const Eigen::Isometry3d& t) {
+  py::array_t<double> out({4, 4});
+  auto m = out.mutable_unchecked<2>();
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = t.matrix()(r, c);
+  return out;
+}
+
+py::array_t<double> toArray(const Eigen::VectorXd& v) {
+  py::array_t<double> out(v.size());
+  std::copy(v.data(), v.data() + v.size(), out.mutable_data());
+  return out;
+}
+
+py::dict contactDict(const Contact& c) {
+  py::dict d;
+  d["body_a"] = c.body_a;
+  d["body_b"] = c.body_b;
+  d["depth"] = c.depth;
+  d["point"] = toArray(Eigen::VectorXd(c.point));
+  return d;
+}
+
+}  // namespace
+
+void defineCell(py::module_& m) {
+  py::class_<PyScene>(m, "Scene", "A cell model and its collision scene (not thread safe).")
+      .def(py::init<const std::string&, const std::string&, const std::string&>(), py::arg("urdf"),
+           py::arg("config_yaml"), py::arg("backend") = "fcl")
+      .def_property_readonly("arms", [](const PyScene& s) {
+        std::vector<std::string> names;
+        for (const auto& a : s.model().arms()) names.push_back(a.name());
+        return names;
+      })
+      .def_property_readonly("joint_names", [](const PyScene& s) { return s.model().jointNames(); })
+      .def_property_readonly("home", [](const PyScene& s) { return toArray(s.model().home()); })
+      .def_property_readonly("backend", [](PyScene& s) { return s.scene().backend().name(); })
+      .def("arm_joint_names", [](const PyScene& s, const std::string& arm) {
+        return s.model().arms()[s.model().requireArm(arm)].jointNames();
+      }, py::arg("arm"))
+      .def("joint_offset", [](const PyScene& s, const std::string& arm) {
+        return s.model().jointOffset(s.model().requireArm(arm));
+      }, py::arg("arm"))
+      .def("joint_limits", [](const PyScene& s, const std::string& arm) {
+        py::list out;
+        for (const auto& l : s.model().arms()[s.model().requireArm(arm)].limits())
+          out.append(py::make_tuple(l.lower, l.upper, l.velocity, l.acceleration));
+        return out;
+      }, py::arg("arm"), "(lower, upper, velocity, acceleration) per joint")
+      .def("check", [](PyScene& s, const Array& q) { return s.scene().isValid(s.state(q)); }, py::arg("q"))
+      .def("check_many", [](PyScene& s, const Array& states) {
+        const std::size_t n = s.model().numJoints();
+        if (states.ndim() != 2 || static_cast<std::size_t>(states.shape(1)) != n)
+          throw py::value_error("states must be an (N, " + std::to_string(n) + ") array");
+        const std::size_t count = states.shape(0);
+        for (std::size_t i = 0; i < count * n; ++i)
+          if (!std::isfinite(states.data()[i]))
+            throw py::value_error("state " + std::to_string(i / n) + " has a non-finite joint value");
+        py::array_t<bool> out(count);
+        {
+          py::gil_scoped_release release;
+          static_assert(sizeof(bool) == sizeof(std::uint8_t), "bool must be one byte");
+          s.scene().checkMany(states.data(), count, reinterpret_cast<std::uint8_t*>(out.mutable_data()));
+        }
+        return out;
+      }, py::arg("states"))
+      .def("check_contacts", [](PyScene& s, const Array& q, std::size_t max_contacts) {
+        StateCheck r = s.scene().check(s.state(q), max_contacts);
+        py::dict d;
+        d["valid"] = r.valid;
+        d["within_limits"] = r.within_limits;
+        py::list contacts;
+        for (const auto& c : r.contacts) contacts.append(contactDict(c));
+        d["contacts"] = contacts;
+        return d;
+      }, py::arg("q"), py::arg("max_contacts") = 32)
+      .def("clearance", [](PyScene& s, const Array& q) {
+        Clearance c = s.scene().clearance(s.state(q));
+        py::dict d;
+        d["arm_arm"] = c.arm_arm;
+        d["arm_environment"] = c.arm_environment;
+        d["self"] = c.self;
+        return d;
+      }, py::arg("q"))
+      .def("check_segment", [](PyScene& s, const Array& q1, const Array& q2) {
+        return s.scene().isSegmentValid(s.state(q1), s.state(q2));
+      }, py::arg("q1"), py::arg("q2"))
+      .def("segment_intervals", [](PyScene& s, const Array& q1, const Array& q2) {
+        return s.scene().segmentIntervals(s.state(q1), s.state(q2));
+      }, py::arg("q1"), py::arg("q2"))
+      .def("fk", [](const PyScene& s, const std::string& arm, const Array& q) {
+        const int a = s.model().requireArm(arm);
+        return toArray(s.model().arms()[a].toolPose(s.armState(a, q)));
+      }, py::arg("arm"), py::arg("q"))
+      .def("link_poses", [](const PyScene& s, const std::string& arm, const Array& q) {
+        const int a = s.model().requireArm(arm);
+        const ArmModel& am = s.model().arms()[a];
+        std::vector<Eigen::Isometry3d> poses(am.numLinks());
+        am.linkPoses(s.armState(a, q), poses.data());
+        py::dict d;
+        for (std::size_t l = 0; l < poses.size(); ++l) d[py::str(am.linkNames()[l])] = toArray(poses[l]);
+        return d;
+      }, py::arg("arm"), py::arg("q"))
+      .def("ik", [](const PyScene& s, const std::string& arm, const Array& pose, py::object seed) {
+        const int a = s.model().requireArm(arm);
+        Array seed_array;
+        const double* seed_ptr = nullptr;
+        if (!seed.is_none()) {
+          seed_array = Array::ensure(seed);
+          seed_ptr = s.armState(a, seed_array);
+        }
+        py::list out;
+        for (const auto& q : s.model().arms()[a].inverseKinematics(s.pose(pose), seed_ptr)) out.append(toArray(q));
+        return out;
+      }, py::arg("arm"), py::arg("pose"), py::arg("seed") = py::none())
+      .def("has_analytic_ik", [](const PyScene& s, const std::string& arm) {
+        return s.model().arms()[s.model().requireArm(arm)].hasAnalyticIk();
+      }, py::arg("arm"))
+      .def("add_object", [](PyScene& s, const std::string& name, const std::string& type,
+                            const std::vector<double>& dims, const Array& pose) {
+        s.scene().addObject({name, Shape::fromDimensions(type, dims), s.pose(pose)});
+      }, py::arg("name"), py::arg("type"), py::arg("dimensions"), py::arg("pose"))
+      .def("move_object", [](PyScene& s, const std::string& name, const Array& pose) {
+        s.scene().moveObject(name, s.pose(pose));
+      }, py::arg("name"), py::arg("pose"))
+      .def("remove_object", [](PyScene& s, const std::string& name) { s.scene().removeObject(name); }, py::arg("name"))
+      .def("objects", [](PyScene& s) {
+        py::list out;
+        for (const auto& o : s.scene().objects()) {
+          py::dict d;
+          d["name"] = o.name;
+          d["type"] = o.shape.typeName();
+          d["dimensions"] = o.shape.dimensions();
+          d["pose"] = toArray(o.pose);
+          out.append(d);
+        }
+        return out;
+      })
+      .def("allowed_pairs", [](PyScene& s) {
+        py::list out;
+        for (const auto& p : s.scene().allowedPairs()) out.append(py::make_tuple(p.body_a, p.body_b, p.reason));
+        return out;
+      })
+      .def_property("padding", [](PyScene& s) { return s.scene().padding(); },
+                    [](PyScene& s, double p) { s.scene().setPadding(p); })
+      .def_property("segment_resolution", [](PyScene& s) { return s.scene().segmentResolution(); },
+                    [](PyScene& s, double r) { s.scene().setSegmentResolution(r); });
+}
+
+}  // namespace multi_arm_planner::core

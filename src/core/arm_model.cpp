@@ -1,0 +1,252 @@
+#include "multi_arm_planner/arm_model.h"
+
+#include <kdl/chainfksolverpos_recursive.hpp>
+#include <kdl/chainiksolverpos_lma.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+namespace multi_arm_planner::core {
+namespace {
+
+Eigen::Isometry3d toEigen(const KDL::Frame& f) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) t.linear()(r, c) = f.M(r, c);
+    t.translation()(r) = f.p(r);
+  }
+  return t;
+}
+
+KDL::Frame toKdl(const Eigen::Isometry3d& t) {
+  KDL::Frame f;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) f.M(r, c) = t.linear()(r, c);
+    f.p(r) = t.translation()(r);
+  }
+  return f;
+}
+
+// Rodrigues' formula: KDL builds the same matrix through Rotation::Rot2, with more overhead.
+Eigen::Matrix3d rotationAbout(const Eigen::Vector3d& a, double q) {
+  const double c = std::cos(q), s = std::sin(q), v = 1.0 - c;
+  Eigen::Matrix3d r;
+  r << c + a.x() * a.x() * v, a.x() * a.y() * v - a.z() * s, a.x() * a.z() * v + a.y() * s,
+      a.y() * a.x() * v + a.z() * s, c + a.y() * a.y() * v, a.y() * a.z() * v - a.x() * s,
+      a.z() * a.x() * v - a.y() * s, a.z() * a.y() * v + a.x() * s, c + a.z() * a.z() * v;
+  return r;
+}
+
+double poseError(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+  return std::max((a.translation() - b.translation()).norm(), (a.linear() - b.linear()).norm());
+}
+
+}  // namespace
+
+ArmModel::ArmModel(std::string name, const KDL::Chain& chain, std::vector<JointLimits> limits)
+    : name_(std::move(name)), chain_(chain), limits_(std::move(limits)) {
+  for (unsigned i = 0; i < chain_.getNrOfSegments(); ++i) {
+    const KDL::Segment& seg = chain_.getSegment(i);
+    const KDL::Joint& joint = seg.getJoint();
+    Segment s;
+    const Eigen::Isometry3d tip = toEigen(seg.getFrameToTip());
+    if (joint.getType() == KDL::Joint::Fixed) {
+      s.pre = Eigen::Isometry3d::Identity();
+      s.post = tip;
+    } else if (joint.getType() == KDL::Joint::RotAxis || joint.getType() == KDL::Joint::RotX ||
+               joint.getType() == KDL::Joint::RotY || joint.getType() == KDL::Joint::RotZ) {
+      // KDL: pose(q) = Trans(origin) * Rot(axis, q) * Trans(-origin) * tip, axis in the parent frame.
+      const Eigen::Vector3d origin(joint.JointOrigin().x(), joint.JointOrigin().y(), joint.JointOrigin().z());
+      s.pre = Eigen::Translation3d(origin) * Eigen::Isometry3d::Identity();
+      s.post = Eigen::Translation3d(-origin) * tip;
+      s.axis = Eigen::Vector3d(joint.JointAxis().x(), joint.JointAxis().y(), joint.JointAxis().z()).normalized();
+      s.joint = static_cast<int>(joint_names_.size());
+      joint_names_.push_back(joint.getName());
+    } else {
+      throw std::invalid_argument("arm " + name_ + ": joint " + joint.getName() + " is not revolute or fixed");
+    }
+    segments_.push_back(s);
+    link_names_.push_back(seg.getName());
+    last_joint_before_.push_back(joint_names_.empty() ? -1 : static_cast<int>(joint_names_.size()) - 1);
+  }
+  if (limits_.size() != joint_names_.size())
+    throw std::invalid_argument("arm " + name_ + ": " + std::to_string(limits_.size()) + " joint limits for " +
+                                std::to_string(joint_names_.size()) + " joints");
+
+  // reach(link, joint): how far the link origin can be from a point on the joint's axis, whatever the
+  // configuration: the sum of the lengths of the fixed offsets between them (triangle inequality).
+  const std::size_t nj = joint_names_.size();
+  joint_reach_.assign(link_names_.size() * nj, 0.0);
+  for (std::size_t link = 0; link < link_names_.size(); ++link) {
+    double along = 0.0;  // accumulated offset length from the link back towards the root
+    for (int s = static_cast<int>(link); s >= 0; --s) {
+      along += segments_[s].post.translation().norm();
+      if (segments_[s].joint >= 0) joint_reach_[link * nj + segments_[s].joint] = along;
+      along += segments_[s].pre.translation().norm();
+    }
+  }
+  detectUrKinematics();
+}
+
+int ArmModel::linkIndex(const std::string& link) const {
+  auto it = std::find(link_names_.begin(), link_names_.end(), link);
+  return it == link_names_.end() ? -1 : static_cast<int>(it - link_names_.begin());
+}
+
+void ArmModel::linkPoses(const double* q, Eigen::Isometry3d* out) const {
+  Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
+  for (std::size_t i = 0; i < segments_.size(); ++i) {
+    const Segment& s = segments_[i];
+    if (s.joint < 0) {
+      f = f * s.post;
+    } else {
+      Eigen::Isometry3d r = Eigen::Isometry3d::Identity();
+      r.linear() = rotationAbout(s.axis, q[s.joint]);
+      f = f * s.pre * r * s.post;
+    }
+    out[i] = f;
+  }
+}
+
+Eigen::Isometry3d ArmModel::toolPose(const double* q) const {
+  std::vector<Eigen::Isometry3d> poses(segments_.size());
+  linkPoses(q, poses.data());
+  return poses.back();
+}
+
+bool ArmModel::withinLimits(const double* q) const {
+  for (std::size_t j = 0; j < limits_.size(); ++j)
+    if (!std::isfinite(q[j]) || q[j] < limits_[j].lower || q[j] > limits_[j].upper) return false;
+  return true;
+}
+
+double ArmModel::motionBound(int link, int joint, double extent) const {
+  if (joint > last_joint_before_[link]) return 0.0;
+  return joint_reach_[link * joint_names_.size() + joint] + extent;
+}
+
+// The classic UR chain: world..base (fixed), pan, lift, elbow, wrist 1-3 (revolute), then fixed tool frames.
+// DH lengths are read off the joint offsets; the frames relating URDF and DH (base rotation, joint directions,
+// tool offset) are identified and then verified against the chain's own FK on random configurations.
+void ArmModel::detectUrKinematics() {
+  if (joint_names_.size() != 6) return;
+  std::vector<int> seg_of_joint;
+  for (std::size_t i = 0; i < segments_.size(); ++i)
+    if (segments_[i].joint >= 0) seg_of_joint.push_back(static_cast<int>(i));
+  auto offset = [&](int joint) { return (segments_[seg_of_joint[joint]].pre.translation()); };
+  UrParameters p;
+  p.d1 = offset(0).z();
+  p.a2 = -offset(2).z();
+  p.a3 = -offset(3).z();
+  p.d4 = offset(1).y() + offset(2).y() + offset(4).y();
+  p.d5 = offset(5).z();
+  p.d6 = 0.0;  // absorbed into the tool offset
+  auto ur = std::make_unique<UrKinematics>(p);
+
+  // Base of the chain up to (not including) the pan joint.
+  Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
+  for (int s = 0; s < seg_of_joint[0]; ++s) base = base * segments_[s].post;
+
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> angle(-M_PI, M_PI);
+  std::vector<std::array<double, 6>> probes(8);
+  for (auto& q : probes)
+    for (double& v : q) v = angle(rng);
+  const double zero[6] = {0, 0, 0, 0, 0, 0};
+  for (double base_yaw : {M_PI, 0.0}) {
+    const Eigen::Isometry3d b = base * Eigen::AngleAxisd(base_yaw, Eigen::Vector3d::UnitZ());
+    for (int signs = 0; signs < 64; ++signs) {
+      double dir[6];
+      for (int j = 0; j < 6; ++j) dir[j] = (signs >> j) & 1 ? -1.0 : 1.0;
+      const Eigen::Isometry3d tool = ur->forward(zero).inverse() * b.inverse() * toolPose(zero);
+      bool ok = true;
+      for (const auto& q : probes) {
+        double qd[6];
+        for (int j = 0; j < 6; ++j) qd[j] = dir[j] * q[j];
+        if (poseError(b * ur->forward(qd) * tool, toolPose(q.data())) > 1e-9) {
+          ok = false;
+          break;
+        }
+      }
+      if (!ok) continue;
+      ur_ = std::move(ur);
+      ur_base_offset_ = b;
+      ur_tool_offset_ = tool;
+      for (int j = 0; j < 6; ++j) ur_joint_sign_[j] = dir[j];
+      return;
+    }
+  }
+}
+
+std::vector<Eigen::VectorXd> ArmModel::inverseKinematics(const Eigen::Isometry3d& pose, const double* seed) const {
+  std::vector<Eigen::VectorXd> raw;
+  if (ur_) {
+    const Eigen::Isometry3d target = ur_base_offset_.inverse() * pose * ur_tool_offset_.inverse();
+    for (const auto& s : ur_->inverse(target)) {
+      Eigen::VectorXd q(6);
+      for (int j = 0; j < 6; ++j) q[j] = ur_joint_sign_[j] * s[j];
+      raw.push_back(q);
+    }
+  } else {
+    raw = numericIk(pose, seed);
+  }
+  // Every representation within limits (q + 2*pi*k), then keep the ones whose FK really is the pose.
+  std::vector<Eigen::VectorXd> out;
+  for (const auto& q0 : raw) {
+    std::vector<Eigen::VectorXd> variants{q0};
+    for (std::size_t j = 0; j < numJoints(); ++j) {
+      std::vector<Eigen::VectorXd> next;
+      for (const auto& v : variants) {
+        for (int k = -2; k <= 2; ++k) {
+          Eigen::VectorXd w = v;
+          w[j] = v[j] + 2.0 * M_PI * k;
+          if (w[j] >= limits_[j].lower - 1e-12 && w[j] <= limits_[j].upper + 1e-12) {
+            w[j] = std::min(std::max(w[j], limits_[j].lower), limits_[j].upper);
+            next.push_back(w);
+          }
+        }
+      }
+      variants.swap(next);
+    }
+    for (const auto& v : variants)
+      if (poseError(toolPose(v.data()), pose) < 1e-8) out.push_back(v);
+  }
+  if (seed) {
+    // Nearest first by the time the slowest joint needs to get there.
+    auto cost = [&](const Eigen::VectorXd& q) {
+      double t = 0.0;
+      for (std::size_t j = 0; j < numJoints(); ++j) t = std::max(t, std::abs(q[j] - seed[j]) / limits_[j].velocity);
+      return t;
+    };
+    std::stable_sort(out.begin(), out.end(),
+                     [&](const Eigen::VectorXd& a, const Eigen::VectorXd& b) { return cost(a) < cost(b); });
+  }
+  return out;
+}
+
+std::vector<Eigen::VectorXd> ArmModel::numericIk(const Eigen::Isometry3d& pose, const double* seed) const {
+  // KDL's solvers keep mutable state: one per call keeps this method thread safe.
+  KDL::ChainIkSolverPos_LMA solver(chain_, 1e-12, 500, 1e-15);
+  const unsigned n = chain_.getNrOfJoints();
+  const KDL::Frame target = toKdl(pose);
+  std::mt19937 rng(1);
+  std::vector<Eigen::VectorXd> found;
+  for (int attempt = 0; attempt < 32; ++attempt) {
+    KDL::JntArray init(n), result(n);
+    for (unsigned j = 0; j < n; ++j) {
+      std::uniform_real_distribution<double> u(limits_[j].lower, limits_[j].upper);
+      init(j) = (attempt == 0 && seed) ? seed[j] : u(rng);
+    }
+    if (solver.CartToJnt(init, target, result) < 0) continue;
+    Eigen::VectorXd q(n);
+    for (unsigned j = 0; j < n; ++j) q[j] = std::remainder(result(j), 2.0 * M_PI);
+    bool duplicate = false;
+    for (const auto& f : found) duplicate |= (f - q).cwiseAbs().maxCoeff() < 1e-6;
+    if (!duplicate) found.push_back(q);
+  }
+  return found;
+}
+
+}  // namespace multi_arm_planner::core

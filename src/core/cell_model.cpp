@@ -1,0 +1,169 @@
+#include "multi_arm_planner/cell_model.h"
+
+#include <kdl/tree.hpp>
+#include <kdl_parser/kdl_parser.hpp>
+#include <urdf_parser/urdf_parser.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace multi_arm_planner::core {
+namespace {
+
+Eigen::Isometry3d toEigen(const urdf::Pose& p) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
+  t.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z).toRotationMatrix();
+  return t;
+}
+
+Shape toShape(const urdf::Collision& c, const std::string& link) {
+  const auto* g = c.geometry.get();
+  if (!g) throw std::invalid_argument("link " + link + ": collision element without geometry");
+  switch (g->type) {
+    case urdf::Geometry::BOX: {
+      const auto* b = static_cast<const urdf::Box*>(g);
+      return Shape::box(b->dim.x, b->dim.y, b->dim.z);
+    }
+    case urdf::Geometry::SPHERE:
+      return Shape::sphere(static_cast<const urdf::Sphere*>(g)->radius);
+    case urdf::Geometry::CYLINDER: {
+      const auto* cy = static_cast<const urdf::Cylinder*>(g);
+      const bool capsule = c.name.rfind("capsule", 0) == 0;
+      return capsule ? Shape::capsule(cy->radius, cy->length) : Shape::cylinder(cy->radius, cy->length);
+    }
+    default:
+      throw std::invalid_argument("link " + link + ": mesh collision geometry is not supported; use primitives");
+  }
+}
+
+// The arm's base: the prefixed link attached to the root. Its tool: the single leaf below it.
+void findArmLinks(const urdf::ModelInterface& model, ArmConfig& arm) {
+  if (arm.base_link.empty()) {
+    for (const auto& child : model.getRoot()->child_links)
+      if (child->name.rfind(arm.prefix, 0) == 0) arm.base_link = child->name;
+    if (arm.base_link.empty())
+      throw std::invalid_argument("arm " + arm.name + ": no link named '" + arm.prefix + "...' below the root");
+  }
+  if (arm.tool_link.empty()) {
+    auto link = model.getLink(arm.base_link);
+    if (!link) throw std::invalid_argument("arm " + arm.name + ": no link " + arm.base_link);
+    while (!link->child_links.empty()) {
+      if (link->child_links.size() > 1)
+        throw std::invalid_argument("arm " + arm.name + ": link " + link->name +
+                                    " branches; name the tool_link in the cell configuration");
+      link = link->child_links.front();
+    }
+    arm.tool_link = link->name;
+  }
+}
+
+}  // namespace
+
+std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, const CellConfig& config) {
+  urdf::ModelInterfaceSharedPtr urdf = urdf::parseURDF(urdf_xml);
+  if (!urdf) throw std::invalid_argument("the robot description is not a valid URDF");
+  KDL::Tree tree;
+  if (!kdl_parser::treeFromUrdfModel(*urdf, tree))
+    throw std::invalid_argument("kdl_parser could not build a tree from the robot description");
+
+  std::shared_ptr<CellModel> cell(new CellModel());
+  cell->config_ = config;
+  const std::string root = urdf->getRoot()->name;
+  for (auto& arm_cfg : cell->config_.arms) {
+    findArmLinks(*urdf, arm_cfg);
+    KDL::Chain chain;
+    if (!tree.getChain(root, arm_cfg.tool_link, chain))
+      throw std::invalid_argument("arm " + arm_cfg.name + ": no chain from " + root + " to " + arm_cfg.tool_link);
+    std::vector<JointLimits> limits;
+    for (unsigned s = 0; s < chain.getNrOfSegments(); ++s) {
+      const KDL::Joint& kj = chain.getSegment(s).getJoint();
+      if (kj.getType() == KDL::Joint::Fixed) continue;
+      auto uj = urdf->getJoint(kj.getName());
+      JointLimits lim;
+      if (uj && uj->limits && uj->type != urdf::Joint::CONTINUOUS) {
+        lim.lower = uj->limits->lower;
+        lim.upper = uj->limits->upper;
+      }
+      if (uj && uj->limits && uj->limits->velocity > 0.0) lim.velocity = uj->limits->velocity;
+      const std::size_t j = limits.size();
+      lim.acceleration = j < arm_cfg.acceleration_limits.size() ? arm_cfg.acceleration_limits[j]
+                                                                 : config.default_acceleration_limit;
+      limits.push_back(lim);
+    }
+    cell->joint_offsets_.push_back(cell->joint_names_.size());
+    cell->arms_.emplace_back(arm_cfg.name, chain, limits);
+    const ArmModel& arm = cell->arms_.back();
+    if (!arm_cfg.home.empty() && arm_cfg.home.size() != arm.numJoints())
+      throw std::invalid_argument("arm " + arm.name() + ": home has " + std::to_string(arm_cfg.home.size()) +
+                                  " values for " + std::to_string(arm.numJoints()) + " joints");
+    for (const auto& n : arm.jointNames()) cell->joint_names_.push_back(n);
+
+    const int arm_index = static_cast<int>(cell->arms_.size()) - 1;
+    for (std::size_t l = 0; l < arm.numLinks(); ++l) {
+      auto link = urdf->getLink(arm.linkNames()[l]);
+      if (!link) continue;  // a KDL segment for the root-side mount has no geometry
+      for (const auto& c : link->collision_array) {
+        RobotBody body;
+        body.link = link->name;
+        body.arm = arm_index;
+        body.link_index = static_cast<int>(l);
+        body.shape = toShape(*c, link->name);
+        std::string err = body.shape.validate();
+        if (!err.empty()) throw std::invalid_argument("link " + link->name + ": " + err);
+        body.local = toEigen(c->origin);
+        body.extent = body.local.translation().norm() + body.shape.boundingRadius();
+        cell->bodies_.push_back(body);
+      }
+    }
+  }
+  cell->home_ = Eigen::VectorXd::Zero(cell->joint_names_.size());
+  for (std::size_t a = 0; a < cell->arms_.size(); ++a)
+    for (std::size_t j = 0; j < cell->config_.arms[a].home.size(); ++j)
+      cell->home_[cell->joint_offsets_[a] + j] = cell->config_.arms[a].home[j];
+  return cell;
+}
+
+int CellModel::armIndex(const std::string& name) const {
+  for (std::size_t a = 0; a < arms_.size(); ++a)
+    if (arms_[a].name() == name) return static_cast<int>(a);
+  return -1;
+}
+
+int CellModel::requireArm(const std::string& name) const {
+  int a = armIndex(name);
+  if (a >= 0) return a;
+  std::string known;
+  for (const auto& arm : arms_) known += (known.empty() ? "" : ", ") + arm.name();
+  throw std::invalid_argument("unknown arm '" + name + "' (known: " + known + ")");
+}
+
+int CellModel::jointIndex(const std::string& name) const {
+  auto it = std::find(joint_names_.begin(), joint_names_.end(), name);
+  return it == joint_names_.end() ? -1 : static_cast<int>(it - joint_names_.begin());
+}
+
+std::string CellModel::validateState(const double* q, std::size_t n) const {
+  std::ostringstream err;
+  if (n != numJoints()) {
+    err << "a cell state has " << numJoints() << " joint values, got " << n;
+    return err.str();
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(q[i])) {
+      err << "joint " << joint_names_[i] << " is " << q[i] << "; joint values must be finite";
+      return err.str();
+    }
+  }
+  return {};
+}
+
+bool CellModel::withinLimits(const double* q) const {
+  for (std::size_t a = 0; a < arms_.size(); ++a)
+    if (!arms_[a].withinLimits(q + joint_offsets_[a])) return false;
+  return true;
+}
+
+}  // namespace multi_arm_planner::core

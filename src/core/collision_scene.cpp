@@ -1,0 +1,366 @@
+#include "multi_arm_planner/collision_scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace multi_arm_planner::core {
+namespace {
+
+// Grid step (rad) for certifying that a pair separated by two joints can never touch.
+constexpr double kCertifyStep = 0.05;
+
+bool finitePose(const Eigen::Isometry3d& t) { return t.matrix().allFinite(); }
+
+}  // namespace
+
+CollisionScene::CollisionScene(std::shared_ptr<const CellModel> model, std::unique_ptr<CollisionBackend> backend)
+    : model_(std::move(model)), backend_(std::move(backend)) {
+  if (!model_ || !backend_) throw std::invalid_argument("CollisionScene needs a model and a backend");
+  const auto& bodies = model_->bodies();
+  robot_count_ = bodies.size();
+  pose_.resize(robot_count_);
+  link_pose_.resize(model_->arms().size());
+  for (std::size_t a = 0; a < model_->arms().size(); ++a) link_pose_[a].resize(model_->arms()[a].numLinks());
+  sample_.resize(model_->numJoints());
+  for (std::size_t i = 0; i < robot_count_; ++i) {
+    backend_->setShape(i, bodies[i].shape);
+    body_radius_.push_back(bodies[i].shape.boundingRadius());
+    const ArmModel& arm = model_->arms()[bodies[i].arm];
+    std::vector<Motion> m;
+    for (std::size_t j = 0; j < arm.numJoints(); ++j) {
+      double bound = arm.motionBound(bodies[i].link_index, static_cast<int>(j), bodies[i].extent);
+      if (bound > 0.0) m.push_back({static_cast<std::uint32_t>(model_->jointOffset(bodies[i].arm) + j), bound});
+    }
+    motion_.push_back(m);
+  }
+  setPadding(model_->config().padding);
+  setSegmentResolution(model_->config().segment_resolution);
+  buildRobotPairs();
+  for (const auto& obj : model_->config().environment) {
+    addObject(obj);
+    mounted_.back() = true;
+  }
+  rebuildEnvironmentPairs();
+}
+
+CollisionScene::CollisionScene(const CollisionScene& o)
+    : model_(o.model_),
+      backend_(o.backend_->clone()),
+      robot_count_(o.robot_count_),
+      objects_(o.objects_),
+      mounted_(o.mounted_),
+      robot_pairs_(o.robot_pairs_),
+      pairs_(o.pairs_),
+      robot_allowed_(o.robot_allowed_),
+      allowed_(o.allowed_),
+      motion_(o.motion_),
+      body_radius_(o.body_radius_),
+      padding_(o.padding_),
+      resolution_(o.resolution_),
+      version_(o.version_),
+      pose_(o.pose_),
+      link_pose_(o.link_pose_),
+      sample_(o.sample_) {}
+
+const std::string& CollisionScene::bodyName(std::uint32_t id) const {
+  return id < robot_count_ ? model_->bodies()[id].link : objects_[id - robot_count_].name;
+}
+
+void CollisionScene::placeBodies(const double* q) const {
+  const auto& arms = model_->arms();
+  for (std::size_t a = 0; a < arms.size(); ++a) arms[a].linkPoses(q + model_->jointOffset(a), link_pose_[a].data());
+  const auto& bodies = model_->bodies();
+  for (std::size_t i = 0; i < robot_count_; ++i) pose_[i] = link_pose_[bodies[i].arm][bodies[i].link_index] * bodies[i].local;
+}
+
+// Two bodies whose relative pose no joint changes either always touch or never do: decide once.
+bool CollisionScene::fixedTouching(std::size_t a, std::size_t b) const {
+  placeBodies(model_->home().data());
+  return backend_->collide(a, pose_[a], b, pose_[b]);
+}
+
+// Bodies of one arm separated by exactly two joints: their relative pose depends on those two joints only.
+// Sample both on a grid of step h; between grid points any point of the outer body moves at most
+// (R1 + R2) * h / 2 (R = motion bound per radian), so a grid whose every distance exceeds that proves the pair
+// can never touch.
+bool CollisionScene::certifyNeverTouch(std::size_t a, std::size_t b) const {
+  const auto& bodies = model_->bodies();
+  if (model_->arms()[bodies[a].arm].lastJointBefore(bodies[a].link_index) >
+      model_->arms()[bodies[b].arm].lastJointBefore(bodies[b].link_index))
+    std::swap(a, b);
+  const RobotBody& outer = bodies[b];
+  const ArmModel& arm = model_->arms()[outer.arm];
+  const int j2 = arm.lastJointBefore(outer.link_index);
+  const int j1 = j2 - 1;
+  const double slack = (arm.motionBound(outer.link_index, j1, outer.extent) +
+                        arm.motionBound(outer.link_index, j2, outer.extent)) * kCertifyStep / 2.0;
+  Eigen::VectorXd q = model_->home();
+  const std::size_t off = model_->jointOffset(outer.arm);
+  const JointLimits& l1 = arm.limits()[j1];
+  const JointLimits& l2 = arm.limits()[j2];
+  const int n1 = static_cast<int>(std::ceil((l1.upper - l1.lower) / kCertifyStep));
+  const int n2 = static_cast<int>(std::ceil((l2.upper - l2.lower) / kCertifyStep));
+  for (int i = 0; i <= n1; ++i) {
+    q[off + j1] = std::min(l1.upper, l1.lower + i * kCertifyStep);
+    for (int k = 0; k <= n2; ++k) {
+      q[off + j2] = std::min(l2.upper, l2.lower + k * kCertifyStep);
+      placeBodies(q.data());
+      if (backend_->distance(a, pose_[a], b, pose_[b]) <= slack) return false;
+    }
+  }
+  return true;
+}
+
+// Relative motion of a pair: within one arm only the joints between the two bodies move one against the other
+// (the serial-chain bound from the inner body's frame); across arms, or against the environment, every joint
+// that moves either body in the world.
+CollisionScene::Pair CollisionScene::makePair(std::size_t a, std::size_t b, PairKind kind) const {
+  Pair p{static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), kind, body_radius_[a] + body_radius_[b], {}};
+  if (kind == PairKind::Self) {
+    const auto& bodies = model_->bodies();
+    const ArmModel& arm = model_->arms()[bodies[a].arm];
+    std::size_t inner = a, outer = b;
+    if (arm.lastJointBefore(bodies[a].link_index) > arm.lastJointBefore(bodies[b].link_index)) std::swap(inner, outer);
+    const int first = arm.lastJointBefore(bodies[inner].link_index) + 1;
+    for (const Motion& m : motion_[outer])
+      if (static_cast<int>(m.joint - model_->jointOffset(bodies[outer].arm)) >= first) p.relative.push_back(m);
+  } else {
+    p.relative = motion_[a];
+    if (kind == PairKind::ArmArm) p.relative.insert(p.relative.end(), motion_[b].begin(), motion_[b].end());
+  }
+  return p;
+}
+
+void CollisionScene::buildRobotPairs() {
+  const auto& bodies = model_->bodies();
+  auto allow = [&](std::size_t a, std::size_t b, const char* why) {
+    robot_allowed_.push_back({bodies[a].link, bodies[b].link, why});
+  };
+  for (std::size_t a = 0; a < robot_count_; ++a) {
+    for (std::size_t b = a + 1; b < robot_count_; ++b) {
+      const ArmModel& arm_a = model_->arms()[bodies[a].arm];
+      const ArmModel& arm_b = model_->arms()[bodies[b].arm];
+      const int ja = arm_a.lastJointBefore(bodies[a].link_index);
+      const int jb = arm_b.lastJointBefore(bodies[b].link_index);
+      const bool same_arm = bodies[a].arm == bodies[b].arm;
+      if (same_arm && bodies[a].link_index == bodies[b].link_index) {
+        allow(a, b, "same link");
+        continue;
+      }
+      const int joints_between = same_arm ? std::abs(ja - jb) : (ja < 0 && jb < 0 ? 0 : -1);
+      if (joints_between == 0) {
+        allow(a, b, fixedTouching(a, b) ? "fixed, touching" : "fixed, apart");
+        continue;
+      }
+      if (joints_between == 1) {  // parent and child around one joint: their housings meet by design
+        allow(a, b, "adjacent");
+        continue;
+      }
+      if (joints_between == 2 && certifyNeverTouch(a, b)) {
+        allow(a, b, "never touch (certified)");
+        continue;
+      }
+      robot_pairs_.push_back(makePair(a, b, same_arm ? PairKind::Self : PairKind::ArmArm));
+    }
+  }
+}
+
+void CollisionScene::rebuildEnvironmentPairs() {
+  pairs_ = robot_pairs_;
+  allowed_ = robot_allowed_;
+  const auto& bodies = model_->bodies();
+  for (std::size_t slot = 0; slot < objects_.size(); ++slot) {
+    const std::size_t e = envId(slot);
+    for (std::size_t a = 0; a < robot_count_; ++a) {
+      const bool fixed = model_->arms()[bodies[a].arm].lastJointBefore(bodies[a].link_index) < 0;
+      if (fixed) {
+        // An object added at run time that cuts into an arm's base stays checked: every state is then invalid.
+        const bool touching = fixedTouching(a, e);
+        if (!touching || mounted_[slot]) {
+          allowed_.push_back({bodies[a].link, objects_[slot].name, touching ? "fixed, touching" : "fixed, apart"});
+          continue;
+        }
+      }
+      pairs_.push_back(makePair(a, e, PairKind::Environment));
+    }
+  }
+}
+
+void CollisionScene::addObject(const EnvironmentObject& object) {
+  if (object.name.empty()) throw std::invalid_argument("environment object needs a name");
+  std::string err = object.shape.validate();
+  if (!err.empty()) throw std::invalid_argument("environment object '" + object.name + "': " + err);
+  if (!finitePose(object.pose)) throw std::invalid_argument("environment object '" + object.name + "': pose is not finite");
+  for (const auto& o : objects_)
+    if (o.name == object.name) throw std::invalid_argument("environment object '" + object.name + "' already exists");
+  objects_.push_back(object);
+  mounted_.push_back(false);
+  const std::size_t id = envId(objects_.size() - 1);
+  backend_->setShape(id, object.shape);
+  body_radius_.resize(id + 1);
+  body_radius_[id] = object.shape.boundingRadius();
+  pose_.resize(id + 1);
+  pose_[id] = object.pose;
+  ++version_;
+  rebuildEnvironmentPairs();
+}
+
+void CollisionScene::moveObject(const std::string& name, const Eigen::Isometry3d& pose) {
+  if (!finitePose(pose)) throw std::invalid_argument("environment object '" + name + "': pose is not finite");
+  for (std::size_t slot = 0; slot < objects_.size(); ++slot) {
+    if (objects_[slot].name != name) continue;
+    objects_[slot].pose = pose;
+    pose_[envId(slot)] = pose;
+    ++version_;
+    rebuildEnvironmentPairs();
+    return;
+  }
+  throw std::invalid_argument("no environment object named '" + name + "'");
+}
+
+void CollisionScene::removeObject(const std::string& name) {
+  for (std::size_t slot = 0; slot < objects_.size(); ++slot) {
+    if (objects_[slot].name != name) continue;
+    objects_.erase(objects_.begin() + slot);
+    mounted_.erase(mounted_.begin() + slot);
+    // Later objects shift down one id: re-register their shapes and poses.
+    for (std::size_t s = slot; s < objects_.size(); ++s) {
+      backend_->setShape(envId(s), objects_[s].shape);
+      body_radius_[envId(s)] = objects_[s].shape.boundingRadius();
+      pose_[envId(s)] = objects_[s].pose;
+    }
+    backend_->removeShape(envId(objects_.size()));
+    body_radius_.pop_back();
+    pose_.pop_back();
+    ++version_;
+    rebuildEnvironmentPairs();
+    return;
+  }
+  throw std::invalid_argument("no environment object named '" + name + "'");
+}
+
+std::vector<EnvironmentObject> CollisionScene::objects() const { return objects_; }
+
+void CollisionScene::setPadding(double padding) {
+  if (!std::isfinite(padding) || padding < 0.0) throw std::invalid_argument("padding must be finite and >= 0");
+  padding_ = padding;
+}
+
+void CollisionScene::setSegmentResolution(double resolution) {
+  if (!std::isfinite(resolution) || resolution <= 0.0)
+    throw std::invalid_argument("segment resolution must be finite and > 0");
+  resolution_ = resolution;
+}
+
+bool CollisionScene::isValid(const double* q) const {
+  if (!model_->withinLimits(q)) return false;
+  placeBodies(q);
+  for (const Pair& p : pairs_) {
+    const double pad = padFor(p);
+    const double reach = p.reach + pad;
+    if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
+    const bool hit = pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
+                               : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
+    if (hit) return false;
+  }
+  return true;
+}
+
+StateCheck CollisionScene::check(const double* q, std::size_t max_contacts) const {
+  StateCheck out;
+  out.within_limits = model_->withinLimits(q);
+  out.valid = out.within_limits;
+  placeBodies(q);
+  for (const Pair& p : pairs_) {
+    const double pad = padFor(p);
+    const double reach = p.reach + pad;
+    if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
+    // The cheap boolean test first: contact data only for pairs that really are too close.
+    const bool hit = pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
+                               : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
+    if (!hit) continue;
+    out.valid = false;
+    if (out.contacts.size() >= max_contacts) continue;
+    const PairContact c = backend_->contact(p.a, pose_[p.a], p.b, pose_[p.b]);
+    out.contacts.push_back({bodyName(p.a), bodyName(p.b), pad - c.distance, c.point});
+  }
+  return out;
+}
+
+Clearance CollisionScene::clearance(const double* q) const {
+  Clearance out;
+  placeBodies(q);
+  for (const Pair& p : pairs_) {
+    double& best = p.kind == PairKind::ArmArm ? out.arm_arm : p.kind == PairKind::Environment ? out.arm_environment
+                                                                                              : out.self;
+    const double lower = (pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach;
+    if (lower >= best) continue;  // the spheres already prove this pair is farther than the best so far
+    best = std::min(best, backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]));
+  }
+  return out;
+}
+
+void CollisionScene::checkMany(const double* states, std::size_t count, std::uint8_t* out) const {
+  const std::size_t n = model_->numJoints();
+  for (std::size_t i = 0; i < count; ++i) out[i] = isValid(states + i * n) ? 1 : 0;
+}
+
+double CollisionScene::maxTravel(const double* q1, const double* q2) const {
+  double travel = 0.0;
+  for (const auto& motions : motion_) {
+    double t = 0.0;
+    for (const Motion& m : motions) t += std::abs(q2[m.joint] - q1[m.joint]) * m.bound;
+    travel = std::max(travel, t);
+  }
+  return travel;
+}
+
+std::size_t CollisionScene::segmentIntervals(const double* q1, const double* q2) const {
+  return std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(maxTravel(q1, q2) / resolution_)));
+}
+
+// A sample is clear when every pair keeps its margin (beyond the padding).
+bool CollisionScene::sampleClear(const double* q, const std::vector<double>& margins) const {
+  if (!model_->withinLimits(q)) return false;
+  placeBodies(q);
+  for (std::size_t i = 0; i < pairs_.size(); ++i) {
+    const Pair& p = pairs_[i];
+    const double margin = padFor(p) + margins[i];
+    const double reach = p.reach + margin;
+    if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
+    const bool hit = margin > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < margin
+                                  : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
+    if (hit) return false;
+  }
+  return true;
+}
+
+bool CollisionScene::isSegmentValid(const double* q1, const double* q2) const {
+  const std::size_t n = segmentIntervals(q1, q2);
+  // Between two samples a pair's bodies move at most travel/n relative to each other, so from the nearer sample
+  // at most half of that.
+  margin_.resize(pairs_.size());
+  for (std::size_t i = 0; i < pairs_.size(); ++i) {
+    double travel = 0.0;
+    for (const Motion& m : pairs_[i].relative) travel += std::abs(q2[m.joint] - q1[m.joint]) * m.bound;
+    margin_[i] = 0.5 * travel / static_cast<double>(n);
+  }
+  const std::size_t dof = model_->numJoints();
+  auto clearAt = [&](std::size_t k) {
+    const double s = static_cast<double>(k) / static_cast<double>(n);
+    for (std::size_t j = 0; j < dof; ++j) sample_[j] = q1[j] + s * (q2[j] - q1[j]);
+    return sampleClear(sample_.data(), margin_);
+  };
+  if (!clearAt(n) || !clearAt(0)) return false;
+  // Midpoint first: a colliding stretch is usually found after a few samples.
+  for (std::size_t stride = std::size_t(1) << static_cast<int>(std::ceil(std::log2(static_cast<double>(n))));
+       stride >= 1; stride /= 2) {
+    for (std::size_t k = stride; k < n; k += 2 * stride)
+      if (!clearAt(k)) return false;
+    if (stride == 1) break;
+  }
+  return true;
+}
+
+}  // namespace multi_arm_planner::core

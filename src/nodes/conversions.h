@@ -1,0 +1,46 @@
+#pragma once
+// Message <-> core conversions for the thin roscpp nodes. Every function validates what it reads and throws
+// std::invalid_argument with a message a caller can act on.
+#include <geometry_msgs/Pose.h>
+#include <geometry_msgs/PoseStamped.h>
+#include <multi_arm_planner/Contact.h>
+#include <multi_arm_planner/EnvironmentObject.h>
+
+#include <string>
+#include <vector>
+
+#include "multi_arm_planner/cell_model.h"
+#include "multi_arm_planner/collision_scene.h"
+
+namespace multi_arm_planner {
+
+// Core types sit in multi_arm_planner::core; the generated messages of the same names in multi_arm_planner.
+
+/// Maps request joint names (any order, every cell joint exactly once) to full-cell state indices.
+/// Caches the last name list, since callers send the same one every time.
+class JointOrder {
+ public:
+  explicit JointOrder(const core::CellModel& model) : model_(model) {}
+  /// Index into the full-cell state of each request joint; throws on unknown, duplicate or missing names.
+  const std::vector<int>& indices(const std::vector<std::string>& names);
+  /// Rearranges K states of request order (row-major) into full-cell order.
+  void toCellOrder(const std::vector<std::string>& names, const std::vector<double>& positions,
+                   std::vector<double>& out);
+
+ private:
+  const core::CellModel& model_;
+  std::vector<std::string> names_;
+  std::vector<int> indices_;
+};
+
+/// A pose message in the cell frame; a zero or non-finite quaternion or position is rejected, a near-unit
+/// quaternion normalised. frame_id must be empty or the cell frame (with or without a leading '/').
+Eigen::Isometry3d poseFromMsg(const geometry_msgs::Pose& pose);
+Eigen::Isometry3d poseFromMsg(const geometry_msgs::PoseStamped& pose, const std::string& cell_frame);
+geometry_msgs::Pose poseToMsg(const Eigen::Isometry3d& pose);
+
+core::EnvironmentObject objectFromMsg(const EnvironmentObject& msg);
+EnvironmentObject objectToMsg(const core::EnvironmentObject& object);
+Contact contactToMsg(const core::Contact& contact);
+
+}  // namespace multi_arm_planner

@@ -1,0 +1,153 @@
+// state_validity_server: the cell's one collision scene behind ROS services. Each callback converts the request,
+// calls the core, converts the answer. Callbacks run one at a time (single-threaded spinner), so every caller
+// sees the same world, including environment edits.
+#include <ros/ros.h>
+
+#include <multi_arm_planner/CheckStateValidity.h>
+#include <multi_arm_planner/CheckStates.h>
+#include <multi_arm_planner/ComputeFK.h>
+#include <multi_arm_planner/ComputeIK.h>
+#include <multi_arm_planner/EditEnvironment.h>
+
+#include <memory>
+
+#include "conversions.h"
+#include "multi_arm_planner/cell_model.h"
+#include "multi_arm_planner/collision_scene.h"
+
+namespace multi_arm_planner {
+
+class StateValidityServer {
+ public:
+  StateValidityServer(ros::NodeHandle& nh, std::shared_ptr<const core::CellModel> model, const std::string& backend)
+      : model_(model), scene_(model, core::makeBackend(backend)), order_(*model) {
+    services_.push_back(nh.advertiseService("check_state_validity", &StateValidityServer::checkState, this));
+    services_.push_back(nh.advertiseService("check_states", &StateValidityServer::checkStates, this));
+    services_.push_back(nh.advertiseService("compute_fk", &StateValidityServer::computeFk, this));
+    services_.push_back(nh.advertiseService("compute_ik", &StateValidityServer::computeIk, this));
+    services_.push_back(nh.advertiseService("edit_environment", &StateValidityServer::editEnvironment, this));
+  }
+
+ private:
+  bool checkState(CheckStateValidity::Request& req, CheckStateValidity::Response& res) {
+    try {
+      order_.toCellOrder(req.joint_names, req.positions, state_);
+      if (state_.size() != model_->numJoints()) throw std::invalid_argument("expected exactly one state");
+      const core::StateCheck check = scene_.check(state_.data());
+      const core::Clearance clear = scene_.clearance(state_.data());
+      res.valid = check.valid;
+      res.within_limits = check.within_limits;
+      for (const auto& c : check.contacts) res.contacts.push_back(contactToMsg(c));
+      res.min_distance = clear.minimum();
+      res.min_arm_arm_distance = clear.arm_arm;
+      res.min_arm_environment_distance = clear.arm_environment;
+    } catch (const std::exception& e) {
+      res.valid = false;
+      res.error = e.what();
+    }
+    return true;
+  }
+
+  bool checkStates(CheckStates::Request& req, CheckStates::Response& res) {
+    try {
+      order_.toCellOrder(req.joint_names, req.positions, state_);
+      const std::size_t count = state_.size() / model_->numJoints();
+      std::vector<std::uint8_t> valid(count);
+      scene_.checkMany(state_.data(), count, valid.data());
+      res.valid.assign(valid.begin(), valid.end());
+    } catch (const std::exception& e) {
+      res.error = e.what();
+    }
+    return true;
+  }
+
+  bool computeFk(ComputeFK::Request& req, ComputeFK::Response& res) {
+    try {
+      const core::ArmModel& arm = model_->arms()[model_->requireArm(req.arm)];
+      if (req.positions.size() != arm.numJoints())
+        throw std::invalid_argument("arm " + arm.name() + " has " + std::to_string(arm.numJoints()) + " joints, got " +
+                                    std::to_string(req.positions.size()) + " positions");
+      for (double v : req.positions)
+        if (!std::isfinite(v)) throw std::invalid_argument("joint positions must be finite");
+      res.pose.header.frame_id = model_->config().frame;
+      res.pose.header.stamp = ros::Time::now();
+      res.pose.pose = poseToMsg(arm.toolPose(req.positions.data()));
+    } catch (const std::exception& e) {
+      res.error = e.what();
+    }
+    return true;
+  }
+
+  bool computeIk(ComputeIK::Request& req, ComputeIK::Response& res) {
+    try {
+      const core::ArmModel& arm = model_->arms()[model_->requireArm(req.arm)];
+      const Eigen::Isometry3d target = poseFromMsg(req.pose, model_->config().frame);
+      const double* seed = nullptr;
+      if (!req.seed.empty()) {
+        if (req.seed.size() != arm.numJoints() || !arm.withinLimits(req.seed.data()))
+          throw std::invalid_argument("seed must hold " + std::to_string(arm.numJoints()) + " finite values within limits");
+        seed = req.seed.data();
+      }
+      const auto solutions = arm.inverseKinematics(target, seed);
+      res.joint_names = arm.jointNames();
+      res.num_solutions = solutions.size();
+      for (const auto& q : solutions) res.solutions.insert(res.solutions.end(), q.data(), q.data() + q.size());
+      if (solutions.empty()) res.error = "pose is out of reach of " + arm.name();
+    } catch (const std::exception& e) {
+      res.error = e.what();
+    }
+    return true;
+  }
+
+  bool editEnvironment(EditEnvironment::Request& req, EditEnvironment::Response& res) {
+    try {
+      if (req.operation == EditEnvironment::Request::ADD) {
+        scene_.addObject(objectFromMsg(req.object));
+      } else if (req.operation == EditEnvironment::Request::MOVE) {
+        scene_.moveObject(req.object.name, poseFromMsg(req.object.pose));
+      } else if (req.operation == EditEnvironment::Request::REMOVE) {
+        scene_.removeObject(req.object.name);
+      } else {
+        throw std::invalid_argument("operation must be add, move or remove, got '" + req.operation + "'");
+      }
+      res.success = true;
+      ROS_INFO_STREAM("environment: " << req.operation << " " << req.object.name);
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.error = e.what();
+    }
+    for (const auto& o : scene_.objects()) res.objects.push_back(objectToMsg(o));
+    return true;
+  }
+
+  std::shared_ptr<const core::CellModel> model_;
+  core::CollisionScene scene_;
+  JointOrder order_;
+  std::vector<double> state_;
+  std::vector<ros::ServiceServer> services_;
+};
+
+}  // namespace multi_arm_planner
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "state_validity_server");
+  ros::NodeHandle nh;  // services live in the node's namespace, e.g. /two_arms
+  ros::NodeHandle pnh("~");
+  std::string urdf, config, backend;
+  if (!nh.getParam("robot_description", urdf) || !nh.getParam("cell_config", config)) {
+    ROS_FATAL("state_validity_server needs the parameters robot_description and cell_config (the YAML text)");
+    return 1;
+  }
+  pnh.param<std::string>("backend", backend, "fcl");
+  try {
+    auto model = multi_arm_planner::core::CellModel::load(urdf, multi_arm_planner::core::parseCellConfig(config));
+    multi_arm_planner::StateValidityServer server(nh, model, backend);
+    ROS_INFO_STREAM("state_validity_server ready: " << model->arms().size() << " arms, " << model->numJoints()
+                                                    << " joints, backend " << backend);
+    ros::spin();
+  } catch (const std::exception& e) {
+    ROS_FATAL_STREAM("state_validity_server: " << e.what());
+    return 1;
+  }
+  return 0;
+}
