@@ -41,6 +41,7 @@ catkin_package(
 # ---- ROS-free core: kinematics, cell model, collision scene (knows the backend interface only) ----
 add_library(multi_arm_planner_core
   src/core/shape.cpp
+  src/core/bounding_volume.cpp
   src/core/cell_config.cpp
   src/core/ur_kinematics.cpp
   src/core/arm_model.cpp
@@ -90,6 +91,7 @@ if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   catkin_add_gtest(test_core
     test/core/test_ur_kinematics.cpp
+    test/core/test_bounding_volume.cpp
     test/core/test_cell_model.cpp
     test/core/test_collision_scene.cpp)
   target_link_libraries(test_core multi_arm_planner_core multi_arm_planner_collision gtest_main)

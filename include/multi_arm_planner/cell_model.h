@@ -51,15 +51,20 @@ class CellModel {
   std::string validateState(const double* q, std::size_t n) const;
   /// \brief True when every joint is inside its limits.
   bool withinLimits(const double* q) const;
+  /// \brief True when bodies a and b (same arm, two joints apart) are proven never to touch within the joint limits.
+  bool neverTouch(std::size_t a, std::size_t b) const;
 
  private:
   CellModel() = default;
+  void certifyNeverTouchingPairs();
+  bool certifyNeverTouch(std::size_t inner, std::size_t outer) const;
   CellConfig config_;
   std::vector<ArmModel> arms_;
   std::vector<std::size_t> joint_offsets_;
   std::vector<std::string> joint_names_;
   Eigen::VectorXd home_;
   std::vector<RobotBody> bodies_;
+  std::vector<std::pair<std::size_t, std::size_t>> never_touch_;  // sorted, a < b
 };
 
 }  // namespace multi_arm_planner::core

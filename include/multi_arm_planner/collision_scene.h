@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "multi_arm_planner/bounding_volume.h"
 #include "multi_arm_planner/cell_model.h"
 #include "multi_arm_planner/collision/collision_backend.h"
 #include "multi_arm_planner/environment.h"
@@ -121,7 +122,10 @@ class CollisionScene {
   void rebuildEnvironmentPairs();
   void placeBodies(const double* q) const;
   bool fixedTouching(std::size_t a, std::size_t b) const;
-  bool certifyNeverTouch(std::size_t a, std::size_t b) const;
+  void setBodyGeometry(std::size_t id, const Shape& shape);
+  void placeCapsule(std::size_t id) const;
+  /// Conservative lower bound on the distance of a pair at the placed poses (bounding capsules or boxes).
+  double lowerBound(const Pair& p) const;
   bool sampleClear(const double* q, const std::vector<double>& margins) const;
   Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;
   const std::string& bodyName(std::uint32_t id) const;
@@ -139,12 +143,15 @@ class CollisionScene {
   std::vector<AllowedPair> allowed_;
   std::vector<std::vector<Motion>> motion_;  // per robot body
   std::vector<double> body_radius_;          // per body id
+  std::vector<BoundingCapsule> capsule_;     // per body id
+  std::vector<Eigen::Vector3d> box_half_;    // per body id (boxes only)
   double padding_ = 0.0;
   double resolution_ = 0.01;
   std::uint64_t version_ = 0;
 
   // Scratch: world poses of every body for the last placed state, per-arm link poses, the full state.
   mutable std::vector<Eigen::Isometry3d> pose_;
+  mutable std::vector<Eigen::Vector3d> seg0_, seg1_;  // world end points of the bounding capsules
   mutable std::vector<std::vector<Eigen::Isometry3d>> link_pose_;
   mutable std::vector<double> sample_;
   mutable std::vector<double> margin_;       // per pair, for the segment being checked

@@ -1,5 +1,7 @@
 #include "multi_arm_planner/cell_model.h"
 
+#include "multi_arm_planner/bounding_volume.h"
+
 #include <kdl/tree.hpp>
 #include <kdl_parser/kdl_parser.hpp>
 #include <urdf_parser/urdf_parser.h>
@@ -123,7 +125,62 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
   for (std::size_t a = 0; a < cell->arms_.size(); ++a)
     for (std::size_t j = 0; j < cell->config_.arms[a].home.size(); ++j)
       cell->home_[cell->joint_offsets_[a] + j] = cell->config_.arms[a].home[j];
+  cell->certifyNeverTouchingPairs();
   return cell;
+}
+
+// Grid step (rad) for certifying that a pair separated by two joints can never touch.
+constexpr double kCertifyStep = 0.05;
+
+void CellModel::certifyNeverTouchingPairs() {
+  for (std::size_t a = 0; a < bodies_.size(); ++a) {
+    for (std::size_t b = a + 1; b < bodies_.size(); ++b) {
+      if (bodies_[a].arm != bodies_[b].arm) continue;
+      const ArmModel& arm = arms_[bodies_[a].arm];
+      const int ja = arm.lastJointBefore(bodies_[a].link_index), jb = arm.lastJointBefore(bodies_[b].link_index);
+      if (std::abs(ja - jb) != 2) continue;
+      if (ja < jb ? certifyNeverTouch(a, b) : certifyNeverTouch(b, a)) never_touch_.emplace_back(a, b);
+    }
+  }
+}
+
+// The relative pose of two bodies of one arm separated by two joints depends on those two joints only. Sample
+// both on a grid of step h: between grid points any point of the outer body moves at most (R1 + R2) * h / 2
+// (R = motion bound per radian), so if the bounding capsules are farther apart than that at every grid point,
+// the bodies can never touch. Pure geometry: no backend, computed once per model.
+bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
+  const RobotBody& bi = bodies_[inner];
+  const RobotBody& bo = bodies_[outer];
+  const BoundingCapsule ci = BoundingCapsule::of(bi.shape), co = BoundingCapsule::of(bo.shape);
+  if (!ci.has_capsule || !co.has_capsule) return false;
+  const ArmModel& arm = arms_[bo.arm];
+  const int j2 = arm.lastJointBefore(bo.link_index), j1 = j2 - 1;
+  const double slack =
+      (arm.motionBound(bo.link_index, j1, bo.extent) + arm.motionBound(bo.link_index, j2, bo.extent)) * kCertifyStep / 2;
+  Eigen::VectorXd q = home_.segment(joint_offsets_[bo.arm], arm.numJoints());
+  std::vector<Eigen::Isometry3d> links(arm.numLinks());
+  const JointLimits& l1 = arm.limits()[j1];
+  const JointLimits& l2 = arm.limits()[j2];
+  const int n1 = static_cast<int>(std::ceil((l1.upper - l1.lower) / kCertifyStep));
+  const int n2 = static_cast<int>(std::ceil((l2.upper - l2.lower) / kCertifyStep));
+  for (int i = 0; i <= n1; ++i) {
+    q[j1] = std::min(l1.upper, l1.lower + i * kCertifyStep);
+    for (int k = 0; k <= n2; ++k) {
+      q[j2] = std::min(l2.upper, l2.lower + k * kCertifyStep);
+      arm.linkPoses(q.data(), links.data());
+      const Eigen::Isometry3d pi = links[bi.link_index] * bi.local, po = links[bo.link_index] * bo.local;
+      const Eigen::Vector3d zi = pi.linear().col(2) * ci.half_length, zo = po.linear().col(2) * co.half_length;
+      const double d = segmentDistance(pi.translation() - zi, pi.translation() + zi, po.translation() - zo,
+                                       po.translation() + zo) - ci.radius - co.radius;
+      if (d <= slack) return false;
+    }
+  }
+  return true;
+}
+
+bool CellModel::neverTouch(std::size_t a, std::size_t b) const {
+  if (a > b) std::swap(a, b);
+  return std::binary_search(never_touch_.begin(), never_touch_.end(), std::make_pair(a, b));
 }
 
 int CellModel::armIndex(const std::string& name) const {

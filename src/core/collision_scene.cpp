@@ -7,9 +7,6 @@
 namespace multi_arm_planner::core {
 namespace {
 
-// Grid step (rad) for certifying that a pair separated by two joints can never touch.
-constexpr double kCertifyStep = 0.05;
-
 bool finitePose(const Eigen::Isometry3d& t) { return t.matrix().allFinite(); }
 
 }  // namespace
@@ -20,12 +17,13 @@ CollisionScene::CollisionScene(std::shared_ptr<const CellModel> model, std::uniq
   const auto& bodies = model_->bodies();
   robot_count_ = bodies.size();
   pose_.resize(robot_count_);
+  seg0_.resize(robot_count_);
+  seg1_.resize(robot_count_);
   link_pose_.resize(model_->arms().size());
   for (std::size_t a = 0; a < model_->arms().size(); ++a) link_pose_[a].resize(model_->arms()[a].numLinks());
   sample_.resize(model_->numJoints());
   for (std::size_t i = 0; i < robot_count_; ++i) {
-    backend_->setShape(i, bodies[i].shape);
-    body_radius_.push_back(bodies[i].shape.boundingRadius());
+    setBodyGeometry(i, bodies[i].shape);
     const ArmModel& arm = model_->arms()[bodies[i].arm];
     std::vector<Motion> m;
     for (std::size_t j = 0; j < arm.numJoints(); ++j) {
@@ -56,10 +54,14 @@ CollisionScene::CollisionScene(const CollisionScene& o)
       allowed_(o.allowed_),
       motion_(o.motion_),
       body_radius_(o.body_radius_),
+      capsule_(o.capsule_),
+      box_half_(o.box_half_),
       padding_(o.padding_),
       resolution_(o.resolution_),
       version_(o.version_),
       pose_(o.pose_),
+      seg0_(o.seg0_),
+      seg1_(o.seg1_),
       link_pose_(o.link_pose_),
       sample_(o.sample_) {}
 
@@ -71,45 +73,46 @@ void CollisionScene::placeBodies(const double* q) const {
   const auto& arms = model_->arms();
   for (std::size_t a = 0; a < arms.size(); ++a) arms[a].linkPoses(q + model_->jointOffset(a), link_pose_[a].data());
   const auto& bodies = model_->bodies();
-  for (std::size_t i = 0; i < robot_count_; ++i) pose_[i] = link_pose_[bodies[i].arm][bodies[i].link_index] * bodies[i].local;
+  for (std::size_t i = 0; i < robot_count_; ++i) {
+    pose_[i] = link_pose_[bodies[i].arm][bodies[i].link_index] * bodies[i].local;
+    placeCapsule(i);
+  }
+}
+
+void CollisionScene::placeCapsule(std::size_t id) const {
+  if (!capsule_[id].has_capsule) return;
+  const Eigen::Vector3d half = pose_[id].linear().col(2) * capsule_[id].half_length;
+  seg0_[id] = pose_[id].translation() - half;
+  seg1_[id] = pose_[id].translation() + half;
+}
+
+void CollisionScene::setBodyGeometry(std::size_t id, const Shape& shape) {
+  backend_->setShape(id, shape);
+  if (id >= body_radius_.size()) {
+    body_radius_.resize(id + 1);
+    capsule_.resize(id + 1);
+    box_half_.resize(id + 1);
+  }
+  body_radius_[id] = shape.boundingRadius();
+  capsule_[id] = BoundingCapsule::of(shape);
+  box_half_[id] = 0.5 * shape.box_size;
+}
+
+double CollisionScene::lowerBound(const Pair& p) const {
+  const BoundingCapsule &ca = capsule_[p.a], &cb = capsule_[p.b];
+  if (ca.has_capsule && cb.has_capsule)
+    return segmentDistance(seg0_[p.a], seg1_[p.a], seg0_[p.b], seg1_[p.b]) - ca.radius - cb.radius;
+  // A box against anything: distance from the other's centre to the box, less the other's bounding radius.
+  const bool a_is_box = !ca.has_capsule;
+  const std::uint32_t box = a_is_box ? p.a : p.b, other = a_is_box ? p.b : p.a;
+  const Eigen::Vector3d local = pose_[box].inverse() * pose_[other].translation();
+  return pointBoxDistance(local, box_half_[box]) - body_radius_[other];
 }
 
 // Two bodies whose relative pose no joint changes either always touch or never do: decide once.
 bool CollisionScene::fixedTouching(std::size_t a, std::size_t b) const {
   placeBodies(model_->home().data());
   return backend_->collide(a, pose_[a], b, pose_[b]);
-}
-
-// Bodies of one arm separated by exactly two joints: their relative pose depends on those two joints only.
-// Sample both on a grid of step h; between grid points any point of the outer body moves at most
-// (R1 + R2) * h / 2 (R = motion bound per radian), so a grid whose every distance exceeds that proves the pair
-// can never touch.
-bool CollisionScene::certifyNeverTouch(std::size_t a, std::size_t b) const {
-  const auto& bodies = model_->bodies();
-  if (model_->arms()[bodies[a].arm].lastJointBefore(bodies[a].link_index) >
-      model_->arms()[bodies[b].arm].lastJointBefore(bodies[b].link_index))
-    std::swap(a, b);
-  const RobotBody& outer = bodies[b];
-  const ArmModel& arm = model_->arms()[outer.arm];
-  const int j2 = arm.lastJointBefore(outer.link_index);
-  const int j1 = j2 - 1;
-  const double slack = (arm.motionBound(outer.link_index, j1, outer.extent) +
-                        arm.motionBound(outer.link_index, j2, outer.extent)) * kCertifyStep / 2.0;
-  Eigen::VectorXd q = model_->home();
-  const std::size_t off = model_->jointOffset(outer.arm);
-  const JointLimits& l1 = arm.limits()[j1];
-  const JointLimits& l2 = arm.limits()[j2];
-  const int n1 = static_cast<int>(std::ceil((l1.upper - l1.lower) / kCertifyStep));
-  const int n2 = static_cast<int>(std::ceil((l2.upper - l2.lower) / kCertifyStep));
-  for (int i = 0; i <= n1; ++i) {
-    q[off + j1] = std::min(l1.upper, l1.lower + i * kCertifyStep);
-    for (int k = 0; k <= n2; ++k) {
-      q[off + j2] = std::min(l2.upper, l2.lower + k * kCertifyStep);
-      placeBodies(q.data());
-      if (backend_->distance(a, pose_[a], b, pose_[b]) <= slack) return false;
-    }
-  }
-  return true;
 }
 
 // Relative motion of a pair: within one arm only the joints between the two bodies move one against the other
@@ -157,17 +160,21 @@ void CollisionScene::buildRobotPairs() {
         allow(a, b, "adjacent");
         continue;
       }
-      if (joints_between == 2 && certifyNeverTouch(a, b)) {
+      if (joints_between == 2 && model_->neverTouch(a, b)) {
         allow(a, b, "never touch (certified)");
         continue;
       }
       robot_pairs_.push_back(makePair(a, b, same_arm ? PairKind::Self : PairKind::ArmArm));
     }
   }
+  std::stable_partition(robot_pairs_.begin(), robot_pairs_.end(),
+                        [](const Pair& p) { return p.kind == PairKind::ArmArm; });
 }
 
+// Environment pairs first, then arm-arm, then self: in random and planning states the ground and the other
+// arm are hit most often, so an invalid state is usually rejected after a few pairs.
 void CollisionScene::rebuildEnvironmentPairs() {
-  pairs_ = robot_pairs_;
+  pairs_.clear();
   allowed_ = robot_allowed_;
   const auto& bodies = model_->bodies();
   for (std::size_t slot = 0; slot < objects_.size(); ++slot) {
@@ -185,6 +192,7 @@ void CollisionScene::rebuildEnvironmentPairs() {
       pairs_.push_back(makePair(a, e, PairKind::Environment));
     }
   }
+  pairs_.insert(pairs_.end(), robot_pairs_.begin(), robot_pairs_.end());
 }
 
 void CollisionScene::addObject(const EnvironmentObject& object) {
@@ -197,11 +205,12 @@ void CollisionScene::addObject(const EnvironmentObject& object) {
   objects_.push_back(object);
   mounted_.push_back(false);
   const std::size_t id = envId(objects_.size() - 1);
-  backend_->setShape(id, object.shape);
-  body_radius_.resize(id + 1);
-  body_radius_[id] = object.shape.boundingRadius();
+  setBodyGeometry(id, object.shape);
   pose_.resize(id + 1);
+  seg0_.resize(id + 1);
+  seg1_.resize(id + 1);
   pose_[id] = object.pose;
+  placeCapsule(id);
   ++version_;
   rebuildEnvironmentPairs();
 }
@@ -212,6 +221,7 @@ void CollisionScene::moveObject(const std::string& name, const Eigen::Isometry3d
     if (objects_[slot].name != name) continue;
     objects_[slot].pose = pose;
     pose_[envId(slot)] = pose;
+    placeCapsule(envId(slot));
     ++version_;
     rebuildEnvironmentPairs();
     return;
@@ -226,12 +236,15 @@ void CollisionScene::removeObject(const std::string& name) {
     mounted_.erase(mounted_.begin() + slot);
     // Later objects shift down one id: re-register their shapes and poses.
     for (std::size_t s = slot; s < objects_.size(); ++s) {
-      backend_->setShape(envId(s), objects_[s].shape);
-      body_radius_[envId(s)] = objects_[s].shape.boundingRadius();
+      setBodyGeometry(envId(s), objects_[s].shape);
       pose_[envId(s)] = objects_[s].pose;
+      placeCapsule(envId(s));
     }
     backend_->removeShape(envId(objects_.size()));
+    for (auto* v : {&seg0_, &seg1_}) v->pop_back();
     body_radius_.pop_back();
+    capsule_.pop_back();
+    box_half_.pop_back();
     pose_.pop_back();
     ++version_;
     rebuildEnvironmentPairs();
@@ -260,6 +273,7 @@ bool CollisionScene::isValid(const double* q) const {
     const double pad = padFor(p);
     const double reach = p.reach + pad;
     if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
+    if (lowerBound(p) > pad) continue;
     const bool hit = pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
                                : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
     if (hit) return false;
@@ -276,6 +290,7 @@ StateCheck CollisionScene::check(const double* q, std::size_t max_contacts) cons
     const double pad = padFor(p);
     const double reach = p.reach + pad;
     if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
+    if (lowerBound(p) > pad) continue;
     // The cheap boolean test first: contact data only for pairs that really are too close.
     const bool hit = pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
                                : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
@@ -294,8 +309,8 @@ Clearance CollisionScene::clearance(const double* q) const {
   for (const Pair& p : pairs_) {
     double& best = p.kind == PairKind::ArmArm ? out.arm_arm : p.kind == PairKind::Environment ? out.arm_environment
                                                                                               : out.self;
-    const double lower = (pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach;
-    if (lower >= best) continue;  // the spheres already prove this pair is farther than the best so far
+    // The spheres, then the capsules, may already prove this pair farther than the best so far.
+    if ((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach >= best || lowerBound(p) >= best) continue;
     best = std::min(best, backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]));
   }
   return out;
@@ -329,6 +344,7 @@ bool CollisionScene::sampleClear(const double* q, const std::vector<double>& mar
     const double margin = padFor(p) + margins[i];
     const double reach = p.reach + margin;
     if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
+    if (lowerBound(p) > margin) continue;
     const bool hit = margin > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < margin
                                   : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
     if (hit) return false;

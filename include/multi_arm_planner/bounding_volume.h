@@ -1,0 +1,29 @@
+#pragma once
+/// \file Cheap conservative bounds used before the narrow phase: bounding capsules (exact for capsules and
+/// spheres, enclosing for cylinders) and point-to-box distance. A bound may only say "farther than", never
+/// "touching": every reported contact still comes from a collision backend.
+
+#include <Eigen/Geometry>
+
+#include "multi_arm_planner/shape.h"
+
+namespace multi_arm_planner::core {
+
+/// \brief A capsule around a shape: the segment from -half_length to +half_length along the shape's local z,
+/// swept by radius. Exact for spheres and capsules, encloses cylinders; boxes get none (has_capsule false).
+struct BoundingCapsule {
+  bool has_capsule = false;
+  double half_length = 0.0;
+  double radius = 0.0;
+  static BoundingCapsule of(const Shape& shape);
+};
+
+/// \brief Distance between segments [p0, p1] and [q0, q1] (robust for parallel and degenerate segments).
+double segmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
+                       const Eigen::Vector3d& q1);
+
+/// \brief Distance from a point to an axis-aligned box centred at the origin with the given half extents
+/// (0 inside).
+double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& half_extents);
+
+}  // namespace multi_arm_planner::core

@@ -1,0 +1,15 @@
+<!-- The cell description and its state-validity services: robot_description (generated from the cell
+     configuration), cell_config (the configuration's YAML text) and state_validity_server, all in namespace ns. -->
+<launch>
+  <arg name="config" default="$(find multi_arm_planner)/config/two_arms.yaml"/>
+  <arg name="ns" default="two_arms"/>
+  <arg name="backend" default="fcl"/>   <!-- fcl or bullet -->
+  <group ns="$(arg ns)">
+    <param name="robot_description" command="$(find multi_arm_planner)/scripts/generate_urdf $(arg config)"/>
+    <param name="cell_config" textfile="$(arg config)"/>
+    <node pkg="multi_arm_planner" type="state_validity_server" name="state_validity_server" output="screen"
+          required="true">
+      <param name="backend" value="$(arg backend)"/>
+    </node>
+  </group>
+</launch>

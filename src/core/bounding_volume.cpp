@@ -1,0 +1,60 @@
+#include "multi_arm_planner/bounding_volume.h"
+
+#include <algorithm>
+
+namespace multi_arm_planner::core {
+
+BoundingCapsule BoundingCapsule::of(const Shape& shape) {
+  BoundingCapsule c;
+  switch (shape.type) {
+    case Shape::Type::Sphere:
+      c = {true, 0.0, shape.radius};
+      break;
+    case Shape::Type::Capsule:
+    case Shape::Type::Cylinder:  // the capsule of the same radius and straight length contains the cylinder
+      c = {true, 0.5 * shape.length, shape.radius};
+      break;
+    case Shape::Type::Box:
+      break;
+  }
+  return c;
+}
+
+// Closest points of two segments, clamping the unconstrained solution to the unit square (Ericson,
+// Real-Time Collision Detection, 5.1.9).
+double segmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
+                       const Eigen::Vector3d& q1) {
+  constexpr double kEps = 1e-15;
+  const Eigen::Vector3d d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s, t;
+  if (a <= kEps && e <= kEps) return r.norm();
+  if (a <= kEps) {
+    s = 0.0;
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e <= kEps) {
+      t = 0.0;
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2), denom = a * e - b * b;
+      s = denom > kEps ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0.0) {
+        t = 0.0;
+        s = std::clamp(-c / a, 0.0, 1.0);
+      } else if (t > 1.0) {
+        t = 1.0;
+        s = std::clamp((b - c) / a, 0.0, 1.0);
+      }
+    }
+  }
+  return ((p0 + s * d1) - (q0 + t * d2)).norm();
+}
+
+double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& h) {
+  return (p.cwiseAbs() - h).cwiseMax(0.0).norm();
+}
+
+}  // namespace multi_arm_planner::core
