@@ -14,7 +14,7 @@ struct ArmConfig {
   std::string prefix;          ///< prepended to the model's link and joint names, e.g. "left_".
   std::string base_link;       ///< optional; empty = the prefixed link mounted on the world frame.
   std::string tool_link;       ///< optional; empty = the one leaf link below base_link (e.g. "left_tool0").
-  std::vector<double> home;    ///< home configuration; empty = all zeros.
+  std::vector<double> home;    ///< home configuration (required: all zeros is rarely a valid state).
   std::vector<double> acceleration_limits;  ///< per joint (rad/s^2); empty = the default for every joint.
 };
 

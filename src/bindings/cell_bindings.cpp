@@ -48,6 +48,8 @@ class PyScene {
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 4; ++c) t.matrix()(r, c) = m.at(r, c);
     if (!t.matrix().allFinite()) throw py::value_error("a pose must be finite");
+    if (m.at(3, 0) != 0.0 || m.at(3, 1) != 0.0 || m.at(3, 2) != 0.0 || m.at(3, 3) != 1.0)
+      throw py::value_error("a pose's bottom row must be (0, 0, 0, 1)");
     const Eigen::Matrix3d rot = t.linear();
     if ((rot * rot.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 || rot.determinant() < 0)
       throw py::value_error("the pose's 3x3 block must be a rotation matrix");

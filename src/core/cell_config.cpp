@@ -98,13 +98,14 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
   for (std::size_t i = 0; i < arms.size(); ++i) {
     const std::string where = "arms[" + std::to_string(i) + "]";
     const YAML::Node a = arms[i];
-    if (!a.IsMap() || !a["name"] || !a["prefix"]) throw configError(where, "needs 'name' and 'prefix'");
+    if (!a.IsMap() || !a["name"] || !a["prefix"] || !a["home"])
+      throw configError(where, "needs 'name', 'prefix' and 'home'");
     ArmConfig arm;
     arm.name = a["name"].as<std::string>();
     arm.prefix = a["prefix"].as<std::string>();
     if (a["base_link"]) arm.base_link = a["base_link"].as<std::string>();
     if (a["tool_link"]) arm.tool_link = a["tool_link"].as<std::string>();
-    if (a["home"]) arm.home = numbers(a["home"], 0, where + ".home");
+    arm.home = numbers(a["home"], 0, where + ".home");
     if (a["acceleration_limits"]) arm.acceleration_limits = numbers(a["acceleration_limits"], 0, where + ".acceleration_limits");
     for (const auto& other : cfg.arms)
       if (other.name == arm.name || other.prefix == arm.prefix) throw configError(where, "arm names and prefixes must be unique");

@@ -98,9 +98,11 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
     cell->joint_offsets_.push_back(cell->joint_names_.size());
     cell->arms_.emplace_back(arm_cfg.name, chain, limits);
     const ArmModel& arm = cell->arms_.back();
-    if (!arm_cfg.home.empty() && arm_cfg.home.size() != arm.numJoints())
+    if (arm_cfg.home.size() != arm.numJoints())
       throw std::invalid_argument("arm " + arm.name() + ": home has " + std::to_string(arm_cfg.home.size()) +
                                   " values for " + std::to_string(arm.numJoints()) + " joints");
+    if (!arm.withinLimits(arm_cfg.home.data()))
+      throw std::invalid_argument("arm " + arm.name() + ": home is outside the joint limits");
     for (const auto& n : arm.jointNames()) cell->joint_names_.push_back(n);
 
     const int arm_index = static_cast<int>(cell->arms_.size()) - 1;

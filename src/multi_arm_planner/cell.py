@@ -28,7 +28,8 @@ class Cell:
         return cls(config, text, urdf_generator.generate(config), backend)
 
     def copy(self, backend=None):
-        """An independent cell with the same configuration (environment edits are not copied)."""
+        """An independent cell built afresh from the same configuration: environment edits, padding and
+        segment resolution changed since loading are not copied."""
         return Cell(self.config, self.config_text, self.urdf, backend or self.backend)
 
     @property

@@ -68,7 +68,7 @@ def parse(text):
     names, prefixes = set(), set()
     for i, arm in enumerate(arms):
         where = f"arms[{i}]"
-        for key in ("name", "model", "prefix", "base_xyz", "base_rpy"):
+        for key in ("name", "model", "prefix", "base_xyz", "base_rpy", "home"):
             if key not in arm:
                 raise CellConfigError(f"{where}: missing '{key}'")
         if arm["name"] in names or arm["prefix"] in prefixes:

@@ -166,13 +166,14 @@ TEST(CellModel, MotionBoundHoldsForRandomMotions) {
 TEST(CellConfig, RejectsMalformedConfigurations) {
   EXPECT_THROW(parseCellConfig("arms: ["), std::invalid_argument);
   EXPECT_THROW(parseCellConfig("name: x"), std::invalid_argument);
-  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_}, {name: a, prefix: b_}]"), std::invalid_argument);
-  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_}]\nenvironment: [{name: b, type: box, size: [1, -1, 1]}]"),
+  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_, home: [0]}, {name: a, prefix: b_, home: [0]}]"), std::invalid_argument);
+  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_, home: [0]}]\nenvironment: [{name: b, type: box, size: [1, -1, 1]}]"),
                std::invalid_argument);
-  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_}]\nenvironment: [{name: b, type: cone, radius: 1}]"),
+  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_, home: [0]}]\nenvironment: [{name: b, type: cone, radius: 1}]"),
                std::invalid_argument);
-  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_}]\ncollision: {padding: -0.1}"), std::invalid_argument);
-  EXPECT_NO_THROW(parseCellConfig("arms: [{name: a, prefix: a_}]"));
+  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_, home: [0]}]\ncollision: {padding: -0.1}"), std::invalid_argument);
+  EXPECT_THROW(parseCellConfig("arms: [{name: a, prefix: a_}]"), std::invalid_argument);  // home is required
+  EXPECT_NO_THROW(parseCellConfig("arms: [{name: a, prefix: a_, home: [0]}]"));
 }
 
 TEST(CellModel, ValidatesStates) {

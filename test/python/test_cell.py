@@ -91,6 +91,29 @@ def test_third_arm_from_config_file(default_config, write_config):
     assert any(np.allclose(s, q, atol=1e-7) for s in cell.ik("middle_arm", pose))
 
 
+def test_arm_on_a_rotated_base_round_trips_through_ik(default_config, write_config):
+    """Base poses come from the configuration: a tilted, yawed base must not break fk/ik."""
+    default_config["arms"].append({"name": "middle_arm", "model": "ur5", "prefix": "middle_",
+                                   "base_xyz": [0.0, 0.6, 0.025], "base_rpy": [0.3, 0.2, PI / 2],
+                                   "home": HOME_ARM.tolist()})
+    cell = Cell.load(write_config(default_config))
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        q = rng.uniform(-PI, PI, 6)
+        pose = cell.fk("middle_arm", q)
+        solutions = cell.ik("middle_arm", pose)
+        for s in solutions:
+            np.testing.assert_allclose(cell.fk("middle_arm", s), pose, rtol=0, atol=1e-9)
+        assert min(np.abs(s - q).max() for s in solutions) < 1e-7
+
+
+def test_home_outside_joint_limits_is_rejected(default_config, write_config):
+    """A configured home outside the limits fails at load instead of giving an invalid Cell.home."""
+    default_config["arms"][0]["home"] = [0.0, -PI / 2, 0.0, 0.0, 0.0, 5.0]  # wrist_3 beyond +pi
+    with pytest.raises(ValueError, match="home"):
+        Cell.load(write_config(default_config))
+
+
 # --- forward kinematics ---------------------------------------------------------------------------
 @pytest.mark.parametrize("arm", ["left_arm", "right_arm"])
 def test_fk_at_home_and_zero_matches_contract(cell, arm):
@@ -330,6 +353,15 @@ def test_unknown_backend_raises_value_error():
         Cell.load(backend="ode")
 
 
+@pytest.mark.parametrize("bottom", [(0, 0, 0, 2), (1, 1, 1, 1)])
+def test_pose_with_bad_bottom_row_raises(cell, bottom):
+    """A pose's bottom row is checked, not silently taken as (0, 0, 0, 1)."""
+    pose = cell.fk("left_arm", HOME_ARM)
+    pose[3] = bottom
+    with pytest.raises(ValueError, match="pose"):
+        cell.ik("left_arm", pose)
+
+
 def test_missing_config_file_raises_value_error(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         Cell.load(str(tmp_path / "missing.yaml"))
@@ -433,6 +465,55 @@ def test_segment_through_a_thin_obstacle_is_invalid(fresh_cell):
     assert cell.check_segment(q1, q2) is False
     assert cell.check_segment(q2, q1) is False
     assert cell.segment_intervals(q1, q2) >= 4
+
+
+@pytest.mark.parametrize("padding", [0.0, 0.005])  # home keeps 9 mm to the base box
+def test_check_segment_is_never_more_permissive_than_dense_sampling(fresh_cell, padding):
+    """A certified segment is free at every point: 1001 samples of each accepted segment must all be valid."""
+    cell = fresh_cell
+    cell.padding = padding
+    rng = np.random.default_rng(51)
+    free = [q for q in mixed_states(1200, 12, seed=52)[600:] if cell.check(q)]
+    assert len(free) > 100
+    accepted = rejected = 0
+    s = np.linspace(0.0, 1.0, 1001)[:, None]
+    for _ in range(100):
+        a, b = (free[i] for i in rng.integers(len(free), size=2))
+        densely_free = cell.check_many(a + s * (b - a)).all()
+        if cell.check_segment(a, b):
+            accepted += 1
+            assert densely_free, f"check_segment accepted a colliding motion {a.tolist()} -> {b.tolist()}"
+        else:
+            rejected += 1
+    assert accepted > 10 and rejected > 10, (accepted, rejected)
+
+
+def test_segment_resolution_sets_the_number_of_intervals(fresh_cell):
+    cell = fresh_cell
+    q = cell.home.copy()
+    q[0], q[7] = 1.0, -1.0
+    coarse = cell.segment_intervals(cell.home, q)
+    cell.segment_resolution = 0.005
+    fine = cell.segment_intervals(cell.home, q)
+    assert abs(fine - 2 * coarse) <= 1
+    assert cell.segment_intervals(cell.home, cell.home) == 1
+
+
+@pytest.mark.parametrize("backend", ["fcl", "bullet"])
+@pytest.mark.parametrize("padding", [0.0, 0.02])
+def test_check_agrees_with_clearance_and_check_contacts(backend, padding):
+    """Within the limits a state is valid exactly when every checked pair is farther apart than its margin
+    (the padding against the other arms and the environment, nothing within one arm)."""
+    cell = Cell.load(backend=backend)
+    cell.padding = padding
+    states = mixed_states(1000, 12, seed=61)
+    states = states[np.all(np.abs(states) <= PI, axis=1)]
+    for q in states:
+        c = cell.clearance(q)
+        expected = min(c["arm_arm"], c["arm_environment"]) > padding and c["self"] > 0
+        valid = cell.check(q)
+        assert valid == expected, (q.tolist(), c)
+        assert cell.check_contacts(q)["valid"] == valid
 
 
 # --- padding ----------------------------------------------------------------------------------------

@@ -64,7 +64,8 @@ def test_check_urdf_parses_committed_urdf():
 @pytest.mark.skipif(shutil.which("check_urdf") is None, reason="check_urdf (liburdfdom-tools) is not installed")
 def test_check_urdf_parses_a_three_arm_urdf(default_config, write_config, tmp_path):
     default_config["arms"].append({"name": "middle_arm", "model": "ur5", "prefix": "middle_",
-                                   "base_xyz": [0.0, 0.6, 0.025], "base_rpy": [0.0, 0.0, 0.0]})
+                                   "base_xyz": [0.0, 0.6, 0.025], "base_rpy": [0.0, 0.0, 0.0],
+                                   "home": [0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0]})
     cfg, _ = cell_config.load(write_config(default_config))
     path = tmp_path / "three_arms.urdf"
     path.write_text(urdf_generator.generate(cfg))
@@ -113,7 +114,8 @@ def test_every_moving_link_has_collision_geometry():
 
 # --- malformed configurations -----------------------------------------------------------------------
 def _arm(name="left_arm", prefix="left_", xyz=(-0.25, 0.0, 0.025)):
-    return {"name": name, "model": "ur5", "prefix": prefix, "base_xyz": list(xyz), "base_rpy": [0.0, 0.0, 0.0]}
+    return {"name": name, "model": "ur5", "prefix": prefix, "base_xyz": list(xyz), "base_rpy": [0.0, 0.0, 0.0],
+            "home": [0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0]}
 
 
 MALFORMED = [
