@@ -19,6 +19,7 @@ find_package(fcl REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(BULLET64 REQUIRED bullet-float64)
 find_package(yaml-cpp REQUIRED)
+find_package(ompl REQUIRED)
 # Debian's catkin pulls in FindPython3 partially; ask for the development parts of /usr/bin/python3 explicitly
 # so pybind11's new-style tooling has python3_add_library.
 set(Python3_EXECUTABLE ${PYTHON_EXECUTABLE})
@@ -46,11 +47,16 @@ add_library(multi_arm_planner_core
   src/core/ur_kinematics.cpp
   src/core/arm_model.cpp
   src/core/cell_model.cpp
-  src/core/collision_scene.cpp)
+  src/core/collision_scene.cpp
+  src/core/trajectory.cpp
+  src/core/state_checker.cpp
+  src/core/naive_planner.cpp
+  src/core/rework/rework.cpp
+  src/core/rework/birrt_star.cpp)
 target_include_directories(multi_arm_planner_core PUBLIC include ${EIGEN3_INCLUDE_DIR}
-  ${orocos_kdl_INCLUDE_DIRS} ${kdl_parser_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS})
+  ${orocos_kdl_INCLUDE_DIRS} ${kdl_parser_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS} ${OMPL_INCLUDE_DIRS})
 target_link_libraries(multi_arm_planner_core PUBLIC ${orocos_kdl_LIBRARIES} ${kdl_parser_LIBRARIES}
-  ${urdfdom_LIBRARIES} yaml-cpp)
+  ${urdfdom_LIBRARIES} yaml-cpp ${OMPL_LIBRARIES})
 
 # ---- Collision backends behind CollisionBackend: FCL (default) and Bullet ----
 add_library(multi_arm_planner_collision
@@ -93,7 +99,11 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_ur_kinematics.cpp
     test/core/test_bounding_volume.cpp
     test/core/test_cell_model.cpp
-    test/core/test_collision_scene.cpp)
+    test/core/test_collision_scene.cpp
+    test/core/test_trajectory.cpp
+    test/core/test_state_checker.cpp
+    test/core/test_rework.cpp
+    test/core/test_birrt_star.cpp)
   target_link_libraries(test_core multi_arm_planner_core multi_arm_planner_collision gtest_main)
   target_compile_definitions(test_core PRIVATE MAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

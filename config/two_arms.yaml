@@ -34,4 +34,4 @@ environment:
 
 collision:
   padding: 0.0                   # clearance margin (m) added to every robot shape in a state check
-  segment_resolution: 0.01       # certified motion checks: no link point moves more than this (m) between samples
+  motion_clearance: 0.001        # certified motions keep this (m) beyond the padding at every instant

@@ -47,12 +47,19 @@ class ArmModel {
 
   /// \brief World poses of every link (numLinks() entries) for joint values q (numJoints()).
   void linkPoses(const double* q, Eigen::Isometry3d* out) const;
+  /// \brief Pose of link `to` in the frame of link `from` (from < to): only the segments between them.
+  Eigen::Isometry3d relativeLinkPose(int from, int to, const double* q) const;
+  /// \brief A text that is equal for two arms exactly when the chain between links `from` and `to` (offsets,
+  /// axes, joint limits) is the same: the key under which geometric facts about that stretch can be shared.
+  std::string chainSignature(int from, int to) const;
   /// \brief World pose of the tool link.
   Eigen::Isometry3d toolPose(const double* q) const;
 
   /// \brief Every joint solution within limits that puts the tool link at `pose` (world frame), nearest to
   /// `seed` first when a seed is given. Closed form for UR-type chains, KDL's numeric solver otherwise.
-  std::vector<Eigen::VectorXd> inverseKinematics(const Eigen::Isometry3d& pose, const double* seed = nullptr) const;
+  /// `outside_limits`, when given, receives the number of solutions dropped for being outside the limits.
+  std::vector<Eigen::VectorXd> inverseKinematics(const Eigen::Isometry3d& pose, const double* seed = nullptr,
+                                                 std::size_t* outside_limits = nullptr) const;
   /// \brief True when IK uses the closed-form UR solution (the chain was recognised and verified at load).
   bool hasAnalyticIk() const { return static_cast<bool>(ur_); }
 

@@ -26,4 +26,7 @@ double segmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, con
 /// (0 inside).
 double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& half_extents);
 
+/// \brief Lower bound (within 1e-9 m of exact) on the distance from segment [p0, p1] to the same box.
+double segmentBoxDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& half_extents);
+
 }  // namespace multi_arm_planner::core

@@ -25,7 +25,7 @@ struct CellConfig {
   std::vector<ArmConfig> arms;
   std::vector<EnvironmentObject> environment;
   double padding = 0.0;              ///< clearance margin added around every robot shape (m).
-  double segment_resolution = 0.01;  ///< certified motions: max displacement of any link point between samples (m).
+  double motion_clearance = 0.001;   ///< certified motions keep this much (m) beyond the padding at every instant.
   double default_acceleration_limit = 5.0;  ///< rad/s^2, for joints without an explicit limit.
 };
 

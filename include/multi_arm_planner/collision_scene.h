@@ -4,6 +4,7 @@
 /// matrix, a bounding-sphere broad phase and a narrow-phase backend (FCL or Bullet).
 
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <string>
@@ -76,9 +77,10 @@ class CollisionScene {
   /// \brief Clearance margin (m, >= 0) every robot body must keep from the other arms and the environment (not
   /// within its own arm, whose housings sit millimetres apart by design); throws std::invalid_argument if negative.
   void setPadding(double padding);
-  double segmentResolution() const { return resolution_; }
-  /// \brief Max travel (m, > 0) of any robot point between two samples of a certified motion check.
-  void setSegmentResolution(double resolution);
+  double motionClearance() const { return motion_clearance_; }
+  /// \brief A motion that comes within this distance (m, > 0) of a contact (beyond the padding) is rejected rather
+  /// than certified: conservative advancement would need ever shorter steps there.
+  void setMotionClearance(double clearance);
 
   /// \brief True when q is within limits and collision free (self, arm-arm, arm-environment). The fast path.
   bool isValid(const double* q) const;
@@ -89,16 +91,25 @@ class CollisionScene {
   /// \brief isValid for `count` row-major states; out[i] = 1 when state i is valid.
   void checkMany(const double* states, std::size_t count, std::uint8_t* out) const;
 
-  /// \brief Certified check of the straight joint-space motion q1 -> q2 (every arm may move). Samples are
-  /// spaced so that no robot point travels more than segmentResolution() between two of them. Each pair must keep,
-  /// at every sample, a clearance of half the most its two bodies can move relative to each other in one interval
-  /// (0 for a pair the motion does not move): then nothing can pass through anything between samples. Samples
-  /// are visited midpoint first.
+  /// \brief A motion to certify: `at(s, q)` writes the full-cell state at s in [0, 1].
+  using Motion = std::function<void(double s, double* q)>;
+  /// \brief Certifies a motion by conservative advancement. Between s and s' joint j moves at most
+  /// rate[j] * |s' - s|, so a pair whose bodies are d apart can close at most the pair's relative motion bound
+  /// times |s' - s|: each step goes exactly as far as no pair can touch (closer than its padding). Returns the first
+  /// s, going from `from` to `to`, at which a pair is within motionClearance() of that or a joint is outside its
+  /// limits; NaN when there is none, i.e. the motion is collision free everywhere, not just at the steps.
+  double firstContact(const Motion& at, const double* rate, double from, double to) const;
+  /// \brief Number of states the last firstContact() call placed (a cost measure for benchmarks and tests).
+  std::size_t lastMotionSteps() const { return last_steps_; }
+
+  /// \brief Certified check of the straight joint-space motion q1 -> q2 (every arm may move): nothing passes
+  /// through anything anywhere along it, not just at samples.
   bool isSegmentValid(const double* q1, const double* q2) const;
-  /// \brief Number of intervals isSegmentValid uses for q1 -> q2.
-  std::size_t segmentIntervals(const double* q1, const double* q2) const;
-  /// \brief Upper bound (m) on how far any robot point moves along q1 -> q2.
-  double maxTravel(const double* q1, const double* q2) const;
+
+  /// \brief Restricts every check to one arm's self and environment pairs (-1: every pair again). What the naive
+  /// planner uses: other arms are the Planner's business.
+  void setFocusArm(int arm);
+  int focusArm() const { return focus_arm_; }
 
   /// \brief The robot-robot and robot-environment pairs never checked, with the reason.
   const std::vector<AllowedPair>& allowedPairs() const { return allowed_; }
@@ -107,7 +118,7 @@ class CollisionScene {
 
  private:
   enum class PairKind : std::uint8_t { Self, ArmArm, Environment };
-  struct Motion {        // how far a body can move (relative to the other of its pair) per radian of a joint
+  struct JointMotion {        // how far a body can move (relative to the other of its pair) per radian of a joint
     std::uint32_t joint;
     double bound;
   };
@@ -115,7 +126,7 @@ class CollisionScene {
     std::uint32_t a, b;  // body ids; b is an environment body when kind == Environment
     PairKind kind;
     double reach;        // sum of bounding radii
-    std::vector<Motion> relative;  // joints that move a and b relative to each other
+    std::vector<JointMotion> relative;  // joints that move a and b relative to each other
   };
 
   void buildRobotPairs();
@@ -126,7 +137,6 @@ class CollisionScene {
   void placeCapsule(std::size_t id) const;
   /// Conservative lower bound on the distance of a pair at the placed poses (bounding capsules or boxes).
   double lowerBound(const Pair& p) const;
-  bool sampleClear(const double* q, const std::vector<double>& margins) const;
   Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;
   const std::string& bodyName(std::uint32_t id) const;
   double padFor(const Pair& p) const { return p.kind == PairKind::Self ? 0.0 : padding_; }
@@ -141,12 +151,13 @@ class CollisionScene {
   std::vector<Pair> pairs_;                  // robot_pairs_ + environment pairs
   std::vector<AllowedPair> robot_allowed_;
   std::vector<AllowedPair> allowed_;
-  std::vector<std::vector<Motion>> motion_;  // per robot body
+  std::vector<std::vector<JointMotion>> motion_;  // per robot body
   std::vector<double> body_radius_;          // per body id
   std::vector<BoundingCapsule> capsule_;     // per body id
   std::vector<Eigen::Vector3d> box_half_;    // per body id (boxes only)
   double padding_ = 0.0;
-  double resolution_ = 0.01;
+  double motion_clearance_ = 0.001;
+  int focus_arm_ = -1;
   std::uint64_t version_ = 0;
 
   // Scratch: world poses of every body for the last placed state, per-arm link poses, the full state.
@@ -154,7 +165,9 @@ class CollisionScene {
   mutable std::vector<Eigen::Vector3d> seg0_, seg1_;  // world end points of the bounding capsules
   mutable std::vector<std::vector<Eigen::Isometry3d>> link_pose_;
   mutable std::vector<double> sample_;
-  mutable std::vector<double> margin_;       // per pair, for the segment being checked
+  mutable std::vector<double> pair_rate_;    // per pair, for the motion being certified: closing speed bound
+  mutable std::vector<double> pair_due_;     // and where along the motion it must be looked at again
+  mutable std::size_t last_steps_ = 0;
 };
 
 }  // namespace multi_arm_planner::core

@@ -148,9 +148,6 @@ void defineCell(py::module_& m) {
       .def("check_segment", [](PyScene& s, const Array& q1, const Array& q2) {
         return s.scene().isSegmentValid(s.state(q1), s.state(q2));
       }, py::arg("q1"), py::arg("q2"))
-      .def("segment_intervals", [](PyScene& s, const Array& q1, const Array& q2) {
-        return s.scene().segmentIntervals(s.state(q1), s.state(q2));
-      }, py::arg("q1"), py::arg("q2"))
       .def("fk", [](const PyScene& s, const std::string& arm, const Array& q) {
         const int a = s.model().requireArm(arm);
         return toArray(s.model().arms()[a].toolPose(s.armState(a, q)));
@@ -206,8 +203,8 @@ void defineCell(py::module_& m) {
       })
       .def_property("padding", [](PyScene& s) { return s.scene().padding(); },
                     [](PyScene& s, double p) { s.scene().setPadding(p); })
-      .def_property("segment_resolution", [](PyScene& s) { return s.scene().segmentResolution(); },
-                    [](PyScene& s, double r) { s.scene().setSegmentResolution(r); });
+      .def_property("motion_clearance", [](PyScene& s) { return s.scene().motionClearance(); },
+                    [](PyScene& s, double c) { s.scene().setMotionClearance(c); });
 }
 
 }  // namespace multi_arm_planner::core

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <sstream>
 #include <stdexcept>
 
 namespace multi_arm_planner::core {
@@ -110,6 +111,34 @@ void ArmModel::linkPoses(const double* q, Eigen::Isometry3d* out) const {
   }
 }
 
+Eigen::Isometry3d ArmModel::relativeLinkPose(int from, int to, const double* q) const {
+  Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
+  for (int i = from + 1; i <= to; ++i) {
+    const Segment& s = segments_[i];
+    if (s.joint < 0) {
+      f = f * s.post;
+    } else {
+      Eigen::Isometry3d r = Eigen::Isometry3d::Identity();
+      r.linear() = rotationAbout(s.axis, q[s.joint]);
+      f = f * s.pre * r * s.post;
+    }
+  }
+  return f;
+}
+
+std::string ArmModel::chainSignature(int from, int to) const {
+  std::ostringstream out;
+  out.precision(17);
+  for (int i = from + 1; i <= to; ++i) {
+    const Segment& s = segments_[i];
+    out << s.pre.matrix().format(Eigen::IOFormat(17)) << s.post.matrix().format(Eigen::IOFormat(17))
+        << s.axis.transpose().format(Eigen::IOFormat(17));
+    if (s.joint >= 0) out << limits_[s.joint].lower << ' ' << limits_[s.joint].upper;
+    out << ';';
+  }
+  return out.str();
+}
+
 Eigen::Isometry3d ArmModel::toolPose(const double* q) const {
   std::vector<Eigen::Isometry3d> poses(segments_.size());
   linkPoses(q, poses.data());
@@ -180,7 +209,8 @@ void ArmModel::detectUrKinematics() {
   }
 }
 
-std::vector<Eigen::VectorXd> ArmModel::inverseKinematics(const Eigen::Isometry3d& pose, const double* seed) const {
+std::vector<Eigen::VectorXd> ArmModel::inverseKinematics(const Eigen::Isometry3d& pose, const double* seed,
+                                                         std::size_t* outside_limits) const {
   std::vector<Eigen::VectorXd> raw;
   if (ur_) {
     const Eigen::Isometry3d target = ur_base_offset_.inverse() * pose * ur_tool_offset_.inverse();
@@ -194,6 +224,7 @@ std::vector<Eigen::VectorXd> ArmModel::inverseKinematics(const Eigen::Isometry3d
   }
   // Every representation within limits (q + 2*pi*k), then keep the ones whose FK really is the pose.
   std::vector<Eigen::VectorXd> out;
+  if (outside_limits) *outside_limits = 0;
   for (const auto& q0 : raw) {
     std::vector<Eigen::VectorXd> variants{q0};
     for (std::size_t j = 0; j < numJoints(); ++j) {
@@ -210,6 +241,7 @@ std::vector<Eigen::VectorXd> ArmModel::inverseKinematics(const Eigen::Isometry3d
       }
       variants.swap(next);
     }
+    if (variants.empty() && outside_limits && poseError(toolPose(q0.data()), pose) < 1e-8) ++*outside_limits;
     for (const auto& v : variants)
       if (poseError(toolPose(v.data()), pose) < 1e-8) out.push_back(v);
   }

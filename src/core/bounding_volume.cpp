@@ -57,4 +57,33 @@ double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& h) {
   return (p.cwiseAbs() - h).cwiseMax(0.0).norm();
 }
 
+// The distance from a point moving along a segment to a convex set is convex in the segment parameter: golden
+// section search finds its minimum. The result is exact to ~1e-9 of the segment's length; the returned value is
+// lowered by that much so it stays a lower bound.
+double segmentBoxDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& h) {
+  const Eigen::Vector3d d = p1 - p0;
+  const double len = d.norm();
+  auto f = [&](double t) { return pointBoxDistance(p0 + t * d, h); };
+  if (len < 1e-12) return f(0.0);
+  constexpr double kInvPhi = 0.6180339887498949;
+  double a = 0.0, b = 1.0, c = b - kInvPhi * (b - a), e = a + kInvPhi * (b - a);
+  double fc = f(c), fe = f(e);
+  while ((b - a) * len > 1e-9) {
+    if (fc < fe) {
+      b = e;
+      e = c;
+      fe = fc;
+      c = b - kInvPhi * (b - a);
+      fc = f(c);
+    } else {
+      a = c;
+      c = e;
+      fc = fe;
+      e = a + kInvPhi * (b - a);
+      fe = f(e);
+    }
+  }
+  return std::max(0.0, std::min({f(0.0), f(1.0), fc, fe}) - 1e-9);
+}
+
 }  // namespace multi_arm_planner::core

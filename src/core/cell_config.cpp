@@ -122,12 +122,12 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
   }
   if (const YAML::Node c = root["collision"]) {
     if (c["padding"]) cfg.padding = number(c["padding"], "collision.padding");
-    if (c["segment_resolution"]) cfg.segment_resolution = number(c["segment_resolution"], "collision.segment_resolution");
+    if (c["motion_clearance"]) cfg.motion_clearance = number(c["motion_clearance"], "collision.motion_clearance");
     if (c["default_acceleration_limit"])
       cfg.default_acceleration_limit = number(c["default_acceleration_limit"], "collision.default_acceleration_limit");
   }
   if (cfg.padding < 0.0) throw configError("collision.padding", "must be >= 0");
-  if (cfg.segment_resolution <= 0.0) throw configError("collision.segment_resolution", "must be > 0");
+  if (cfg.motion_clearance <= 0.0) throw configError("collision.motion_clearance", "must be > 0");
   if (cfg.default_acceleration_limit <= 0.0) throw configError("collision.default_acceleration_limit", "must be > 0");
   return cfg;
 }

@@ -7,6 +7,9 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <algorithm>
+#include <limits>
+#include <map>
+#include <mutex>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -131,8 +134,10 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
   return cell;
 }
 
-// Grid step (rad) for certifying that a pair separated by two joints can never touch.
+// Coarsest grid step (rad) for certifying that a pair separated by two joints can never touch, and the most
+// grid points a refinement may use.
 constexpr double kCertifyStep = 0.05;
+constexpr double kMaxCertifyPoints = 1.5e6;
 
 void CellModel::certifyNeverTouchingPairs() {
   for (std::size_t a = 0; a < bodies_.size(); ++a) {
@@ -149,7 +154,9 @@ void CellModel::certifyNeverTouchingPairs() {
 // The relative pose of two bodies of one arm separated by two joints depends on those two joints only. Sample
 // both on a grid of step h: between grid points any point of the outer body moves at most (R1 + R2) * h / 2
 // (R = motion bound per radian), so if the bounding capsules are farther apart than that at every grid point,
-// the bodies can never touch. Pure geometry: no backend, computed once per model.
+// the bodies can never touch. A pair that clears every grid point, but by less than that slack, gets a finer
+// grid (housings a few millimetres apart by design). Pure geometry, no backend; the answer depends only on the
+// stretch of chain and the two shapes, so identical arms share it (cached for the process).
 bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
   const RobotBody& bi = bodies_[inner];
   const RobotBody& bo = bodies_[outer];
@@ -157,27 +164,52 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
   if (!ci.has_capsule || !co.has_capsule) return false;
   const ArmModel& arm = arms_[bo.arm];
   const int j2 = arm.lastJointBefore(bo.link_index), j1 = j2 - 1;
-  const double slack =
-      (arm.motionBound(bo.link_index, j1, bo.extent) + arm.motionBound(bo.link_index, j2, bo.extent)) * kCertifyStep / 2;
+
+  std::ostringstream key;
+  key.precision(17);
+  key << arm.chainSignature(bi.link_index, bo.link_index) << '|' << bi.local.matrix() << ci.half_length << ' '
+      << ci.radius << '|' << bo.local.matrix() << co.half_length << ' ' << co.radius;
+  static std::mutex cache_mutex;
+  static std::map<std::string, bool> cache;
+  {
+    std::lock_guard<std::mutex> lock(cache_mutex);
+    auto it = cache.find(key.str());
+    if (it != cache.end()) return it->second;
+  }
+
+  const double reach = arm.motionBound(bo.link_index, j1, bo.extent) + arm.motionBound(bo.link_index, j2, bo.extent);
   Eigen::VectorXd q = home_.segment(joint_offsets_[bo.arm], arm.numJoints());
-  std::vector<Eigen::Isometry3d> links(arm.numLinks());
   const JointLimits& l1 = arm.limits()[j1];
   const JointLimits& l2 = arm.limits()[j2];
-  const int n1 = static_cast<int>(std::ceil((l1.upper - l1.lower) / kCertifyStep));
-  const int n2 = static_cast<int>(std::ceil((l2.upper - l2.lower) / kCertifyStep));
-  for (int i = 0; i <= n1; ++i) {
-    q[j1] = std::min(l1.upper, l1.lower + i * kCertifyStep);
-    for (int k = 0; k <= n2; ++k) {
-      q[j2] = std::min(l2.upper, l2.lower + k * kCertifyStep);
-      arm.linkPoses(q.data(), links.data());
-      const Eigen::Isometry3d pi = links[bi.link_index] * bi.local, po = links[bo.link_index] * bo.local;
-      const Eigen::Vector3d zi = pi.linear().col(2) * ci.half_length, zo = po.linear().col(2) * co.half_length;
-      const double d = segmentDistance(pi.translation() - zi, pi.translation() + zi, po.translation() - zo,
-                                       po.translation() + zo) - ci.radius - co.radius;
-      if (d <= slack) return false;
+  bool certified = false;
+  for (double step = kCertifyStep;;) {
+    const double slack = reach * step / 2.0;
+    const int n1 = static_cast<int>(std::ceil((l1.upper - l1.lower) / step));
+    const int n2 = static_cast<int>(std::ceil((l2.upper - l2.lower) / step));
+    double closest = std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= n1 && closest > 0.0; ++i) {
+      q[j1] = std::min(l1.upper, l1.lower + i * step);
+      for (int k = 0; k <= n2; ++k) {
+        q[j2] = std::min(l2.upper, l2.lower + k * step);
+        const Eigen::Isometry3d po = arm.relativeLinkPose(bi.link_index, bo.link_index, q.data()) * bo.local;
+        const Eigen::Vector3d zi = bi.local.linear().col(2) * ci.half_length, zo = po.linear().col(2) * co.half_length;
+        const Eigen::Vector3d c = bi.local.translation();
+        closest = std::min(closest, segmentDistance(c - zi, c + zi, po.translation() - zo, po.translation() + zo) -
+                                        ci.radius - co.radius);
+        if (closest <= 0.0) break;
+      }
     }
+    if (closest > slack) {
+      certified = true;
+      break;
+    }
+    const double finer = 1.8 * closest / reach;  // slack below the closest approach seen
+    if (closest <= 0.0 || ((l1.upper - l1.lower) / finer) * ((l2.upper - l2.lower) / finer) > kMaxCertifyPoints) break;
+    step = finer;
   }
-  return true;
+  std::lock_guard<std::mutex> lock(cache_mutex);
+  cache[key.str()] = certified;
+  return certified;
 }
 
 bool CellModel::neverTouch(std::size_t a, std::size_t b) const {

@@ -25,7 +25,7 @@ CollisionScene::CollisionScene(std::shared_ptr<const CellModel> model, std::uniq
   for (std::size_t i = 0; i < robot_count_; ++i) {
     setBodyGeometry(i, bodies[i].shape);
     const ArmModel& arm = model_->arms()[bodies[i].arm];
-    std::vector<Motion> m;
+    std::vector<JointMotion> m;
     for (std::size_t j = 0; j < arm.numJoints(); ++j) {
       double bound = arm.motionBound(bodies[i].link_index, static_cast<int>(j), bodies[i].extent);
       if (bound > 0.0) m.push_back({static_cast<std::uint32_t>(model_->jointOffset(bodies[i].arm) + j), bound});
@@ -33,7 +33,7 @@ CollisionScene::CollisionScene(std::shared_ptr<const CellModel> model, std::uniq
     motion_.push_back(m);
   }
   setPadding(model_->config().padding);
-  setSegmentResolution(model_->config().segment_resolution);
+  setMotionClearance(model_->config().motion_clearance);
   buildRobotPairs();
   for (const auto& obj : model_->config().environment) {
     addObject(obj);
@@ -57,7 +57,8 @@ CollisionScene::CollisionScene(const CollisionScene& o)
       capsule_(o.capsule_),
       box_half_(o.box_half_),
       padding_(o.padding_),
-      resolution_(o.resolution_),
+      motion_clearance_(o.motion_clearance_),
+      focus_arm_(o.focus_arm_),
       version_(o.version_),
       pose_(o.pose_),
       seg0_(o.seg0_),
@@ -102,11 +103,14 @@ double CollisionScene::lowerBound(const Pair& p) const {
   const BoundingCapsule &ca = capsule_[p.a], &cb = capsule_[p.b];
   if (ca.has_capsule && cb.has_capsule)
     return segmentDistance(seg0_[p.a], seg1_[p.a], seg0_[p.b], seg1_[p.b]) - ca.radius - cb.radius;
-  // A box against anything: distance from the other's centre to the box, less the other's bounding radius.
+  // A box against a capsule: the capsule's segment against the box, less its radius; box against box: the
+  // other's centre, less its bounding radius.
   const bool a_is_box = !ca.has_capsule;
   const std::uint32_t box = a_is_box ? p.a : p.b, other = a_is_box ? p.b : p.a;
-  const Eigen::Vector3d local = pose_[box].inverse() * pose_[other].translation();
-  return pointBoxDistance(local, box_half_[box]) - body_radius_[other];
+  const Eigen::Isometry3d to_box = pose_[box].inverse();
+  if (capsule_[other].has_capsule)
+    return segmentBoxDistance(to_box * seg0_[other], to_box * seg1_[other], box_half_[box]) - capsule_[other].radius;
+  return pointBoxDistance(to_box * pose_[other].translation(), box_half_[box]) - body_radius_[other];
 }
 
 // Two bodies whose relative pose no joint changes either always touch or never do: decide once.
@@ -126,7 +130,7 @@ CollisionScene::Pair CollisionScene::makePair(std::size_t a, std::size_t b, Pair
     std::size_t inner = a, outer = b;
     if (arm.lastJointBefore(bodies[a].link_index) > arm.lastJointBefore(bodies[b].link_index)) std::swap(inner, outer);
     const int first = arm.lastJointBefore(bodies[inner].link_index) + 1;
-    for (const Motion& m : motion_[outer])
+    for (const JointMotion& m : motion_[outer])
       if (static_cast<int>(m.joint - model_->jointOffset(bodies[outer].arm)) >= first) p.relative.push_back(m);
   } else {
     p.relative = motion_[a];
@@ -193,6 +197,20 @@ void CollisionScene::rebuildEnvironmentPairs() {
     }
   }
   pairs_.insert(pairs_.end(), robot_pairs_.begin(), robot_pairs_.end());
+  if (focus_arm_ >= 0) {
+    const auto& bodies = model_->bodies();
+    auto outside = [&](const Pair& p) {
+      return p.kind == PairKind::ArmArm || bodies[p.a].arm != focus_arm_;
+    };
+    pairs_.erase(std::remove_if(pairs_.begin(), pairs_.end(), outside), pairs_.end());
+  }
+}
+
+void CollisionScene::setFocusArm(int arm) {
+  if (arm < -1 || arm >= static_cast<int>(model_->arms().size()))
+    throw std::invalid_argument("focus arm index out of range");
+  focus_arm_ = arm;
+  rebuildEnvironmentPairs();
 }
 
 void CollisionScene::addObject(const EnvironmentObject& object) {
@@ -260,10 +278,9 @@ void CollisionScene::setPadding(double padding) {
   padding_ = padding;
 }
 
-void CollisionScene::setSegmentResolution(double resolution) {
-  if (!std::isfinite(resolution) || resolution <= 0.0)
-    throw std::invalid_argument("segment resolution must be finite and > 0");
-  resolution_ = resolution;
+void CollisionScene::setMotionClearance(double clearance) {
+  if (!std::isfinite(clearance) || clearance <= 0.0) throw std::invalid_argument("motion clearance must be finite and > 0");
+  motion_clearance_ = clearance;
 }
 
 bool CollisionScene::isValid(const double* q) const {
@@ -321,62 +338,67 @@ void CollisionScene::checkMany(const double* states, std::size_t count, std::uin
   for (std::size_t i = 0; i < count; ++i) out[i] = isValid(states + i * n) ? 1 : 0;
 }
 
-double CollisionScene::maxTravel(const double* q1, const double* q2) const {
-  double travel = 0.0;
-  for (const auto& motions : motion_) {
-    double t = 0.0;
-    for (const Motion& m : motions) t += std::abs(q2[m.joint] - q1[m.joint]) * m.bound;
-    travel = std::max(travel, t);
-  }
-  return travel;
-}
 
-std::size_t CollisionScene::segmentIntervals(const double* q1, const double* q2) const {
-  return std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(maxTravel(q1, q2) / resolution_)));
-}
+// Near contact the bounds give way to the backend's exact distance, so steps stay as long as they can be.
+constexpr double kExactBelow = 0.02;
+// A motion that needs more steps than this is crawling along a contact: treated as touching.
+constexpr std::size_t kMaxMotionSteps = 200000;
 
-// A sample is clear when every pair keeps its margin (beyond the padding).
-bool CollisionScene::sampleClear(const double* q, const std::vector<double>& margins) const {
-  if (!model_->withinLimits(q)) return false;
-  placeBodies(q);
-  for (std::size_t i = 0; i < pairs_.size(); ++i) {
-    const Pair& p = pairs_[i];
-    const double margin = padFor(p) + margins[i];
-    const double reach = p.reach + margin;
-    if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
-    if (lowerBound(p) > margin) continue;
-    const bool hit = margin > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < margin
-                                  : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
-    if (hit) return false;
+// Event-driven: a pair found d apart, closing at most r per unit s, cannot touch before s + (d - pad) / r, so it
+// is looked at again only then. Far pairs are evaluated a few times per motion, near ones often, and each step
+// costs the kinematics plus the pairs that are due.
+double CollisionScene::firstContact(const Motion& at, const double* rate, double from, double to) const {
+  const std::size_t n = pairs_.size();
+  const double dir = to >= from ? 1.0 : -1.0;
+  pair_rate_.resize(n);
+  pair_due_.assign(n, from);
+  for (std::size_t i = 0; i < n; ++i) {
+    double r = 0.0;
+    for (const JointMotion& m : pairs_[i].relative) r += rate[m.joint] * m.bound;
+    pair_rate_[i] = r;
   }
-  return true;
+  double s = from, horizon = from;
+  for (last_steps_ = 1; last_steps_ <= kMaxMotionSteps; ++last_steps_) {
+    at(s, sample_.data());
+    if (!model_->withinLimits(sample_.data())) return s;
+    placeBodies(sample_.data());
+    double next = std::numeric_limits<double>::infinity();  // in units of progress from `from`
+    for (std::size_t i = 0; i < n; ++i) {
+      if ((pair_due_[i] - horizon) * dir > 0.0) {
+        next = std::min(next, (pair_due_[i] - from) * dir);
+        continue;
+      }
+      const Pair& p = pairs_[i];
+      const double pad = padFor(p), r = pair_rate_[i];
+      double d = std::max((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach, lowerBound(p));
+      if (d - pad < motion_clearance_ + kExactBelow) d = backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]);
+      // Within the clearance of a contact the steps would shrink without end: rejected, not certified.
+      if (d - pad <= motion_clearance_) return s;
+      if (r == 0.0) {
+        pair_due_[i] = dir * std::numeric_limits<double>::infinity();
+        continue;
+      }
+      pair_due_[i] = s + dir * (d - pad) / r;
+      next = std::min(next, (pair_due_[i] - from) * dir);
+    }
+    if (next >= std::abs(to - from)) return std::numeric_limits<double>::quiet_NaN();
+    // Pairs due soon after the next one are looked at together with it (early is always safe): fewer steps.
+    const double progress = (s - from) * dir;
+    s = from + dir * next;
+    horizon = from + dir * (next + 0.5 * (next - progress));
+  }
+  return s;
 }
 
 bool CollisionScene::isSegmentValid(const double* q1, const double* q2) const {
-  const std::size_t n = segmentIntervals(q1, q2);
-  // Between two samples a pair's bodies move at most travel/n relative to each other, so from the nearer sample
-  // at most half of that.
-  margin_.resize(pairs_.size());
-  for (std::size_t i = 0; i < pairs_.size(); ++i) {
-    double travel = 0.0;
-    for (const Motion& m : pairs_[i].relative) travel += std::abs(q2[m.joint] - q1[m.joint]) * m.bound;
-    margin_[i] = 0.5 * travel / static_cast<double>(n);
-  }
   const std::size_t dof = model_->numJoints();
-  auto clearAt = [&](std::size_t k) {
-    const double s = static_cast<double>(k) / static_cast<double>(n);
-    for (std::size_t j = 0; j < dof; ++j) sample_[j] = q1[j] + s * (q2[j] - q1[j]);
-    return sampleClear(sample_.data(), margin_);
+  std::vector<double> rate(dof);
+  for (std::size_t j = 0; j < dof; ++j) rate[j] = std::abs(q2[j] - q1[j]);
+  const Motion lerp = [&](double s, double* q) {
+    for (std::size_t j = 0; j < dof; ++j) q[j] = q1[j] + s * (q2[j] - q1[j]);
   };
-  if (!clearAt(n) || !clearAt(0)) return false;
-  // Midpoint first: a colliding stretch is usually found after a few samples.
-  for (std::size_t stride = std::size_t(1) << static_cast<int>(std::ceil(std::log2(static_cast<double>(n))));
-       stride >= 1; stride /= 2) {
-    for (std::size_t k = stride; k < n; k += 2 * stride)
-      if (!clearAt(k)) return false;
-    if (stride == 1) break;
-  }
-  return true;
+  // The end first (a rejected motion usually fails there), then advance from the start.
+  return std::isnan(firstContact(lerp, rate.data(), 1.0, 1.0)) && std::isnan(firstContact(lerp, rate.data(), 0.0, 1.0));
 }
 
 }  // namespace multi_arm_planner::core

@@ -29,7 +29,7 @@ class Cell:
 
     def copy(self, backend=None):
         """An independent cell built afresh from the same configuration: environment edits, padding and
-        segment resolution changed since loading are not copied."""
+        motion clearance changed since loading are not copied."""
         return Cell(self.config, self.config_text, self.urdf, backend or self.backend)
 
     @property
@@ -69,9 +69,6 @@ class Cell:
         """Certified check of the straight joint-space motion q1 -> q2 (see docs/collision_model.md)."""
         return self._scene.check_segment(np.asarray(q1, dtype=float), np.asarray(q2, dtype=float))
 
-    def segment_intervals(self, q1, q2):
-        return self._scene.segment_intervals(np.asarray(q1, dtype=float), np.asarray(q2, dtype=float))
-
     @property
     def padding(self):
         return self._scene.padding
@@ -81,12 +78,13 @@ class Cell:
         self._scene.padding = float(value)
 
     @property
-    def segment_resolution(self):
-        return self._scene.segment_resolution
+    def motion_clearance(self):
+        """Clearance (m) beyond the padding that certified motions keep at every instant."""
+        return self._scene.motion_clearance
 
-    @segment_resolution.setter
-    def segment_resolution(self, value):
-        self._scene.segment_resolution = float(value)
+    @motion_clearance.setter
+    def motion_clearance(self, value):
+        self._scene.motion_clearance = float(value)
 
     def allowed_pairs(self):
         """[(body_a, body_b, reason)] that the allowed-collision matrix never checks."""

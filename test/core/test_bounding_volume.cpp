@@ -32,6 +32,20 @@ TEST(BoundingVolume, PointBoxDistance) {
   EXPECT_NEAR(pointBoxDistance(Eigen::Vector3d(-1.5, -2.0, 0), h), std::sqrt(2.0), 1e-15);
 }
 
+TEST(BoundingVolume, SegmentBoxDistanceIsALowerBoundAndTight) {
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  const Eigen::Vector3d h(0.5, 0.3, 0.1);
+  for (int trial = 0; trial < 300; ++trial) {
+    const Eigen::Vector3d p0(u(rng), u(rng), u(rng)), p1(u(rng), u(rng), u(rng));
+    double best = 1e9;
+    for (int i = 0; i <= 2000; ++i) best = std::min(best, pointBoxDistance(p0 + (p1 - p0) * (i / 2000.0), h));
+    const double d = segmentBoxDistance(p0, p1, h);
+    EXPECT_LE(d, best + 1e-12);
+    EXPECT_GE(d, best - 0.005);  // samples 1/2000 of a segment apart
+  }
+}
+
 TEST(BoundingVolume, CapsulesEncloseTheirShapes) {
   EXPECT_TRUE(BoundingCapsule::of(Shape::sphere(0.2)).has_capsule);
   EXPECT_EQ(BoundingCapsule::of(Shape::sphere(0.2)).half_length, 0.0);

@@ -31,3 +31,22 @@ inline Eigen::VectorXd randomState(const CellModel& cell, std::mt19937& rng) {
 
 }  // namespace test
 }  // namespace multi_arm_planner::core
+
+namespace multi_arm_planner::core::test {
+
+// Configurations of the paper's Table I trial (section V): the left arm's tool in front of it at half its home
+// height, and a right-arm goal close to it whose straight path from home runs into the parked left arm.
+inline Eigen::VectorXd leftInFront() {
+  Eigen::VectorXd q(6);
+  q << 1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998, 1.2200879940265308,
+      -1.5707963267948961;
+  return q;
+}
+inline Eigen::VectorXd rightNearLeft() {
+  Eigen::VectorXd q(6);
+  q << -0.654, -1.828, -1.761, 0.448, 0.654, 1.571;
+  return q;
+}
+inline Eigen::VectorXd armHome() { return defaultCell()->home().head(6); }
+
+}  // namespace multi_arm_planner::core::test

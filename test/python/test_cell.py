@@ -323,7 +323,7 @@ BAD_CALLS = [
     ("move_object_bad_pose", lambda c: c.move_object("ground", _pose_reflected(c)), "rotation"),
     ("padding_negative", lambda c: setattr(c, "padding", -0.01), "padding"),
     ("padding_nan", lambda c: setattr(c, "padding", float("nan")), "padding"),
-    ("segment_resolution_zero", lambda c: setattr(c, "segment_resolution", 0.0), "segment resolution"),
+    ("motion_clearance_zero", lambda c: setattr(c, "motion_clearance", 0.0), "motion clearance"),
 ]
 
 
@@ -344,7 +344,7 @@ def test_bad_input_raises_value_error_and_leaves_cell_intact(abused_cell, call, 
     assert cell.check(crossing_state(cell)) is False
     assert [o["name"] for o in cell.objects()] == ["base_box", "ground"]
     assert cell.objects()[0]["dimensions"] == pytest.approx([0.70, 0.25, 0.025])
-    assert cell.padding == 0.0 and cell.segment_resolution == pytest.approx(0.01)
+    assert cell.padding == 0.0 and cell.motion_clearance == pytest.approx(0.001)
     np.testing.assert_allclose(cell.fk("left_arm", HOME_ARM)[:3, 3], BASES["left_arm"] + HOME_TOOL_OFFSET, atol=1e-9)
 
 
@@ -464,7 +464,6 @@ def test_segment_through_a_thin_obstacle_is_invalid(fresh_cell):
     assert not cell.check(_pan_state(cell, PI / 2 + 0.2)), "the rod must be in the tool's way"
     assert cell.check_segment(q1, q2) is False
     assert cell.check_segment(q2, q1) is False
-    assert cell.segment_intervals(q1, q2) >= 4
 
 
 @pytest.mark.parametrize("padding", [0.0, 0.005])  # home keeps 9 mm to the base box
@@ -488,15 +487,25 @@ def test_check_segment_is_never_more_permissive_than_dense_sampling(fresh_cell, 
     assert accepted > 10 and rejected > 10, (accepted, rejected)
 
 
-def test_segment_resolution_sets_the_number_of_intervals(fresh_cell):
+def test_motion_clearance_is_kept_along_a_motion(fresh_cell):
+    """A motion passing a few millimetres from an obstacle is certified with a 1 mm motion clearance and rejected
+    with a clearance larger than its closest approach (measured by dense sampling)."""
     cell = fresh_cell
-    q = cell.home.copy()
-    q[0], q[7] = 1.0, -1.0
-    coarse = cell.segment_intervals(cell.home, q)
-    cell.segment_resolution = 0.005
-    fine = cell.segment_intervals(cell.home, q)
-    assert abs(fine - 2 * coarse) <= 1
-    assert cell.segment_intervals(cell.home, cell.home) == 1
+    q1, q2 = _pan_state(cell, PI / 2 + 0.8), _pan_state(cell, PI / 2 - 0.8)
+    through = cell.fk("left_arm", _pan_state(cell, PI / 2 + 0.2)[LEFT])
+    s = np.linspace(0.0, 1.0, 4001)
+    for offset in np.arange(0.15, 0.30, 0.002):  # along the tool axis, beyond the gripper
+        cell.add_object("twig", "sphere", [0.004], translation(through[:3, 3] + offset * through[:3, 2]))
+        closest = min(cell.clearance(q1 + x * (q2 - q1))["arm_environment"] for x in s)
+        if 0.003 < closest < 0.02:
+            break
+        cell.remove_object("twig")
+    else:
+        pytest.fail("no obstacle position a few millimetres from the motion")
+    assert cell.motion_clearance == pytest.approx(0.001)
+    assert cell.check_segment(q1, q2) is True
+    cell.motion_clearance = closest + 0.002
+    assert cell.check_segment(q1, q2) is False
 
 
 @pytest.mark.parametrize("backend", ["fcl", "bullet"])

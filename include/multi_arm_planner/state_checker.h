@@ -1,0 +1,83 @@
+#pragma once
+/// \file The paper's CollisionChecker / StateChecker: the cell in time. It holds the committed trajectories of
+/// the other arms (each with its absolute start time; an arm without one stays where it was last seen) and
+/// answers, for the arm being planned, whether a configuration, a timed move or a whole trajectory is free of
+/// collision at the times it happens. Motions are certified in time, with every arm moving: by conservative
+/// advancement (CollisionScene::firstContact) over bounds on how fast each arm's joints can move.
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "multi_arm_planner/collision_scene.h"
+#include "multi_arm_planner/trajectory.h"
+
+namespace multi_arm_planner::core {
+
+/// \brief Where along a timed trajectory it collides with the rest of the cell.
+struct CollisionSpan {
+  bool collides = false;
+  std::size_t first_point = 0;  ///< end point of the first colliding segment (the paper's "to").
+  std::size_t last_point = 0;   ///< end point of the last colliding segment.
+  double first_time = 0.0;      ///< absolute time of the first sample that failed.
+  double last_time = 0.0;       ///< absolute time of the last sample that failed.
+};
+
+/// \brief The time-aware checker. Not thread safe (it owns a CollisionScene): clone() per thread.
+class StateChecker {
+ public:
+  /// \brief Starts from a copy of `scene` (its environment, padding and resolution); every arm parked at home.
+  explicit StateChecker(const CollisionScene& scene);
+  StateChecker(const StateChecker& other);
+  StateChecker& operator=(const StateChecker&) = delete;
+  std::unique_ptr<StateChecker> clone() const { return std::make_unique<StateChecker>(*this); }
+
+  const CellModel& model() const { return scene_->model(); }
+  /// \brief The scene used for every check (environment edits go here).
+  CollisionScene& scene() { return *scene_; }
+  const CollisionScene& scene() const { return *scene_; }
+
+  /// \brief Commits a trajectory for `arm`: it is where the trajectory puts it at each time (held at its first
+  /// point before, at its last point after). Throws std::invalid_argument on a joint-count mismatch or an empty one.
+  void setTrajectory(int arm, const Trajectory& trajectory);
+  /// \brief No trajectory for `arm`: it stays at q (e.g. its last joint state).
+  void setParked(int arm, const double* q);
+  /// \brief The committed trajectory of `arm`, or null when it is parked.
+  const Trajectory* trajectory(int arm) const;
+  /// \brief Where `arm` is at absolute time t (its joints only).
+  void armState(int arm, double t, double* q) const;
+  /// \brief Latest end time of any committed trajectory (-inf when every arm is parked).
+  double latestEndTime() const;
+
+  /// \brief Is `arm` at q_arm at absolute time t valid with the others where they are then?
+  bool isValid(int arm, const double* q_arm, double t) const;
+  /// \brief Like isValid, with the contacts.
+  StateCheck check(int arm, const double* q_arm, double t) const;
+  /// \brief The rest-to-rest minimum-jerk move of `arm` from q1 at t1 to q2 at t2 (t2 > t1), certified in time.
+  bool isEdgeValid(int arm, const double* q1, double t1, const double* q2, double t2) const;
+  /// \brief The whole trajectory of `arm` (with its own start time), certified in time against the others.
+  bool isTrajectoryValid(int arm, const Trajectory& trajectory) const;
+  /// \brief The paper's FindCollisions over a whole trajectory: which of its segments collide, and when.
+  CollisionSpan findCollisions(int arm, const Trajectory& trajectory) const;
+  /// \brief Does segment [point i-1, point i] of `arm`'s trajectory collide?
+  bool segmentCollides(int arm, const Trajectory& trajectory, std::size_t i) const;
+  /// \brief The paper's FirstValidPoint: from point `from` (the end of a colliding segment) on, the first point
+  /// whose incoming segment is free and whose state is valid at its time; nullopt when none is.
+  std::optional<std::size_t> firstValidPoint(int arm, const Trajectory& trajectory, std::size_t from) const;
+
+ private:
+  // The first contact of a motion of `arm` over [ta, tb] (absolute time, NaN when none), searched forward from ta
+  // or backward from tb; `at(t, q_arm)` gives its configuration, `speed` bounds its joint speeds.
+  template <typename At>
+  double firstContact(int arm, const At& at, const double* speed, double ta, double tb, bool forward) const;
+  template <typename At>
+  bool motionClear(int arm, const At& at, const double* speed, double ta, double tb) const;
+  void fullState(int arm, const double* q_arm, double t, double* full) const;
+
+  std::unique_ptr<CollisionScene> scene_;
+  std::vector<std::optional<Trajectory>> trajectories_;
+  std::vector<Eigen::VectorXd> parked_;
+  mutable std::vector<double> full_, rate_, arm_q_;
+};
+
+}  // namespace multi_arm_planner::core

@@ -1,0 +1,154 @@
+#include "multi_arm_planner/naive_planner.h"
+
+#include <ompl/base/MotionValidator.h>
+#include <ompl/base/ProblemDefinition.h>
+#include <ompl/base/SpaceInformation.h>
+#include <ompl/base/spaces/RealVectorStateSpace.h>
+#include <ompl/geometric/PathGeometric.h>
+#include <ompl/geometric/PathSimplifier.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <ompl/util/Console.h>
+
+#include <chrono>
+#include <sstream>
+
+namespace multi_arm_planner::core {
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+
+namespace {
+
+// Joint-space validity and certified motions for one arm; the rest of the cell state is fixed (and ignored by
+// the focused scene).
+struct ArmSpace {
+  const CollisionScene& scene;
+  std::size_t offset, dof;
+  mutable Eigen::VectorXd full_a, full_b;
+
+  bool valid(const double* q) const {
+    full_a.segment(offset, dof) = Eigen::Map<const Eigen::VectorXd>(q, dof);
+    return scene.isValid(full_a.data());
+  }
+  bool motion(const double* q1, const double* q2) const {
+    full_a.segment(offset, dof) = Eigen::Map<const Eigen::VectorXd>(q1, dof);
+    full_b.segment(offset, dof) = Eigen::Map<const Eigen::VectorXd>(q2, dof);
+    return scene.isSegmentValid(full_a.data(), full_b.data());
+  }
+};
+
+class ArmMotionValidator : public ob::MotionValidator {
+ public:
+  ArmMotionValidator(const ob::SpaceInformationPtr& si, const ArmSpace& arm) : ob::MotionValidator(si), arm_(arm) {}
+  bool checkMotion(const ob::State* a, const ob::State* b) const override {
+    return arm_.motion(a->as<ob::RealVectorStateSpace::StateType>()->values,
+                       b->as<ob::RealVectorStateSpace::StateType>()->values);
+  }
+  bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
+    const bool ok = checkMotion(a, b);
+    if (!ok) {
+      if (last.first) si_->copyState(last.first, a);
+      last.second = 0.0;
+    }
+    return ok;
+  }
+
+ private:
+  const ArmSpace& arm_;
+};
+
+}  // namespace
+
+NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest& req) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  NaivePlanResult out;
+  auto fail = [&](NaivePlanError e, const std::string& why) {
+    out.error = e;
+    out.reason = why;
+    out.planning_time = elapsed();
+    return out;
+  };
+  const CellModel& model = scene_in.model();
+  if (req.arm < 0 || req.arm >= static_cast<int>(model.arms().size()))
+    throw std::invalid_argument("naive plan: arm index out of range");
+  const ArmModel& arm = model.arms()[req.arm];
+  if (static_cast<std::size_t>(req.start.size()) != arm.numJoints() || !req.start.allFinite())
+    throw std::invalid_argument("naive plan: start needs " + std::to_string(arm.numJoints()) + " finite values");
+  if (!req.goal.matrix().allFinite()) throw std::invalid_argument("naive plan: goal pose is not finite");
+
+  auto scene = scene_in.clone();
+  scene->setFocusArm(req.arm);
+  ArmSpace space{*scene, model.jointOffset(req.arm), arm.numJoints(), model.home(), model.home()};
+  if (!arm.withinLimits(req.start.data())) return fail(NaivePlanError::StartInvalid, "start is outside the joint limits");
+  if (!space.valid(req.start.data()))
+    return fail(NaivePlanError::StartInvalid, "start is in collision with the arm itself or the environment");
+
+  std::size_t outside = 0;
+  const auto solutions = arm.inverseKinematics(req.goal, req.start.data(), &outside);
+  if (solutions.empty()) {
+    return outside ? fail(NaivePlanError::OutsideLimits, std::to_string(outside) +
+                                                             " IK solutions reach the pose, all outside the joint limits")
+                   : fail(NaivePlanError::Unreachable, "the pose is out of reach of " + arm.name());
+  }
+  for (const auto& q : solutions) {
+    if (space.valid(q.data())) {
+      out.goal = q;
+      break;
+    }
+  }
+  if (out.goal.size() == 0) {
+    space.full_a.segment(space.offset, space.dof) = solutions.front();
+    std::ostringstream why;
+    why << "all " << solutions.size() << " IK solutions collide";
+    const StateCheck c = scene->check(space.full_a.data(), 1);
+    if (!c.contacts.empty()) why << " (nearest: " << c.contacts[0].body_a << " with " << c.contacts[0].body_b << ")";
+    return fail(NaivePlanError::GoalInCollision, why.str());
+  }
+
+  if (space.motion(req.start.data(), out.goal.data())) {
+    out.straight = true;
+    out.waypoints = {req.start, out.goal};
+  } else {
+    ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+    auto rv = std::make_shared<ob::RealVectorStateSpace>(arm.numJoints());
+    ob::RealVectorBounds bounds(arm.numJoints());
+    for (std::size_t j = 0; j < arm.numJoints(); ++j) {
+      bounds.setLow(j, arm.limits()[j].lower);
+      bounds.setHigh(j, arm.limits()[j].upper);
+    }
+    rv->setBounds(bounds);
+    auto si = std::make_shared<ob::SpaceInformation>(rv);
+    si->setStateValidityChecker(
+        [&space](const ob::State* s) { return space.valid(s->as<ob::RealVectorStateSpace::StateType>()->values); });
+    si->setMotionValidator(std::make_shared<ArmMotionValidator>(si, space));
+    si->setup();
+    ob::ScopedState<> start(rv), goal(rv);
+    for (std::size_t j = 0; j < arm.numJoints(); ++j) {
+      start[j] = req.start[j];
+      goal[j] = out.goal[j];
+    }
+    auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+    pdef->setStartAndGoalStates(start, goal);
+    auto planner = std::make_shared<og::RRTConnect>(si);
+    planner->setProblemDefinition(pdef);
+    planner->setup();
+    if (planner->solve(ob::timedPlannerTerminationCondition(std::max(0.0, req.budget - elapsed()))) !=
+        ob::PlannerStatus::EXACT_SOLUTION)
+      return fail(NaivePlanError::NoPath, "no collision-free path to the goal found within " +
+                                              std::to_string(req.budget) + " s");
+    og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
+    og::PathSimplifier simplifier(si);
+    simplifier.reduceVertices(path);
+    simplifier.shortcutPath(path);
+    for (std::size_t i = 0; i < path.getStateCount(); ++i) {
+      const double* v = path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values;
+      out.waypoints.emplace_back(Eigen::Map<const Eigen::VectorXd>(v, arm.numJoints()));
+    }
+  }
+  out.trajectory = timeParameterize(out.waypoints, arm.limits(), req.start_time);
+  out.success = true;
+  out.planning_time = elapsed();
+  return out;
+}
+
+}  // namespace multi_arm_planner::core

@@ -1,0 +1,383 @@
+// Rework in space-time on OMPL 1.5 (which has no SpaceTimeStateSpace): a compound (joints, time) space whose
+// motions are directed in time, a validity checker and a motion validator over the StateChecker, a goal region
+// "this configuration at any time", and the paper's influential-joints sampler.
+#include "multi_arm_planner/rework/rework.h"
+
+#include <ompl/base/MotionValidator.h>
+#include <ompl/base/ProblemDefinition.h>
+#include <ompl/base/SpaceInformation.h>
+#include <ompl/base/StateSampler.h>
+#include <ompl/base/goals/GoalSampleableRegion.h>
+#include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/base/spaces/RealVectorStateSpace.h>
+#include <ompl/geometric/PathGeometric.h>
+#include <ompl/geometric/PathSimplifier.h>
+#include <ompl/geometric/planners/rrt/RRT.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <ompl/geometric/planners/rrt/RRTstar.h>
+#include <ompl/util/Console.h>
+#include <ompl/util/RandomNumbers.h>
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "multi_arm_planner/rework/birrt_star.h"
+
+namespace multi_arm_planner::core {
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+
+namespace {
+
+// Seconds of the first planner run; each restart gets twice as long.
+constexpr double kFirstSlice = 0.02;
+
+// Joints first, time last; one second weighs as much as one radian in the metric.
+class SpaceTimeSpace : public ob::CompoundStateSpace {
+ public:
+  SpaceTimeSpace(const std::vector<JointLimits>& limits, double t_min, double t_max) : dof_(limits.size()) {
+    auto joints = std::make_shared<ob::RealVectorStateSpace>(dof_);
+    ob::RealVectorBounds jb(dof_);
+    for (std::size_t j = 0; j < dof_; ++j) {
+      jb.setLow(j, limits[j].lower);
+      jb.setHigh(j, limits[j].upper);
+    }
+    joints->setBounds(jb);
+    auto time = std::make_shared<ob::RealVectorStateSpace>(1);
+    time->setBounds(t_min, t_max);
+    addSubspace(joints, 1.0);
+    addSubspace(time, 1.0);
+    setName("SpaceTime");
+    lock();
+  }
+  // Motions are directed (time only moves forward): planners must not reuse a check for the reverse motion.
+  bool hasSymmetricInterpolate() const override { return false; }
+
+  // Time runs as sqrt(fraction) along an edge. A rest-to-rest move is acceleration-limited for short moves: its
+  // minimum duration grows like sqrt(distance), so with linear time any part of a feasible edge would be too
+  // fast. With sqrt time every part of a feasible edge is feasible too.
+  void interpolate(const ob::State* from, const ob::State* to, double t, ob::State* state) const override {
+    const double *a = joints(from), *b = joints(to);
+    double* q = joints(state);
+    for (std::size_t j = 0; j < dof_; ++j) q[j] = a[j] + t * (b[j] - a[j]);
+    time(state) = time(from) + std::sqrt(std::clamp(t, 0.0, 1.0)) * (time(to) - time(from));
+  }
+
+  static double* joints(ob::State* s) {
+    return s->as<ob::CompoundState>()->as<ob::RealVectorStateSpace::StateType>(0)->values;
+  }
+  static const double* joints(const ob::State* s) {
+    return s->as<ob::CompoundState>()->as<ob::RealVectorStateSpace::StateType>(0)->values;
+  }
+  static double& time(ob::State* s) {
+    return s->as<ob::CompoundState>()->as<ob::RealVectorStateSpace::StateType>(1)->values[0];
+  }
+  static double time(const ob::State* s) {
+    return s->as<ob::CompoundState>()->as<ob::RealVectorStateSpace::StateType>(1)->values[0];
+  }
+
+ private:
+  std::size_t dof_;
+};
+
+struct Problem {
+  const StateChecker& checker;
+  int arm;
+  std::vector<JointLimits> limits;
+  Eigen::VectorXd from, to;
+  double t_from, t_max;
+
+  double earliestArrival(const double* q) const {
+    Eigen::VectorXd dq = Eigen::Map<const Eigen::VectorXd>(q, from.size()) - from;
+    return t_from + minimumDuration(dq.data(), limits);
+  }
+  // Between the earliest arrival and the horizon, denser early: most solutions wait little.
+  double sampleTime(const double* q, ompl::RNG& rng) const {
+    const double lo = std::min(earliestArrival(q), t_max), u = rng.uniform01();
+    return lo + (t_max - lo) * u * u;
+  }
+};
+
+class SpaceTimeValidity : public ob::StateValidityChecker {
+ public:
+  SpaceTimeValidity(const ob::SpaceInformationPtr& si, const Problem& p) : ob::StateValidityChecker(si), p_(p) {}
+  bool isValid(const ob::State* s) const override {
+    const double t = SpaceTimeSpace::time(s);
+    return t >= p_.t_from && t <= p_.t_max && p_.checker.isValid(p_.arm, SpaceTimeSpace::joints(s), t);
+  }
+
+ private:
+  const Problem& p_;
+};
+
+// An edge is feasible when it moves forward in time, slowly enough for a rest-to-rest move within the velocity
+// and acceleration limits, and that move is certified free against the other arms at the times it happens.
+class SpaceTimeMotion : public ob::MotionValidator {
+ public:
+  SpaceTimeMotion(const ob::SpaceInformationPtr& si, const Problem& p) : ob::MotionValidator(si), p_(p) {}
+
+  bool feasible(const ob::State* a, const ob::State* b) const {
+    const double ta = SpaceTimeSpace::time(a), tb = SpaceTimeSpace::time(b);
+    if (!(tb > ta)) return false;
+    const double *qa = SpaceTimeSpace::joints(a), *qb = SpaceTimeSpace::joints(b);
+    dq_.resize(p_.limits.size());
+    for (std::size_t j = 0; j < dq_.size(); ++j) dq_[j] = qb[j] - qa[j];
+    return tb - ta >= minimumDuration(dq_.data(), p_.limits);
+  }
+
+  bool checkMotion(const ob::State* a, const ob::State* b) const override {
+    if (!feasible(a, b)) {
+      ++invalid_;
+      return false;
+    }
+    const bool ok = p_.checker.isEdgeValid(p_.arm, SpaceTimeSpace::joints(a), SpaceTimeSpace::time(a),
+                                           SpaceTimeSpace::joints(b), SpaceTimeSpace::time(b));
+    ++(ok ? valid_ : invalid_);
+    return ok;
+  }
+
+  // No planner used here asks for the last valid state; answer conservatively (only the start is known valid).
+  bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last_valid) const override {
+    const bool ok = checkMotion(a, b);
+    if (!ok) {
+      if (last_valid.first) si_->copyState(last_valid.first, a);
+      last_valid.second = 0.0;
+    }
+    return ok;
+  }
+
+ private:
+  const Problem& p_;
+  mutable std::vector<double> dq_;
+};
+
+// "This configuration, at any time from the earliest arrival on."
+class ConfigurationGoal : public ob::GoalSampleableRegion {
+ public:
+  ConfigurationGoal(const ob::SpaceInformationPtr& si, const Problem& p) : ob::GoalSampleableRegion(si), p_(p) {
+    setThreshold(1e-9);
+  }
+  double distanceGoal(const ob::State* s) const override {
+    const double* q = SpaceTimeSpace::joints(s);
+    double d = 0.0;
+    for (int j = 0; j < p_.to.size(); ++j) d += (q[j] - p_.to[j]) * (q[j] - p_.to[j]);
+    return std::sqrt(d);
+  }
+  void sampleGoal(ob::State* s) const override {
+    double* q = SpaceTimeSpace::joints(s);
+    for (int j = 0; j < p_.to.size(); ++j) q[j] = p_.to[j];
+    SpaceTimeSpace::time(s) = p_.sampleTime(p_.to.data(), rng_);
+  }
+  unsigned int maxSampleCount() const override { return std::numeric_limits<unsigned int>::max(); }
+
+ private:
+  const Problem& p_;
+  mutable ompl::RNG rng_;
+};
+
+// Configurations uniform (or the influential joints only, the rest from the goal); the time uniform between the
+// earliest moment the arm could be there and the horizon, so no sample lies where it cannot be reached in time.
+class SpaceTimeSampler : public ob::StateSampler {
+ public:
+  SpaceTimeSampler(const ob::StateSpace* space, const Problem& p, int influential)
+      : ob::StateSampler(space), p_(p), influential_(influential) {}
+
+  void sampleUniform(ob::State* s) override {
+    double* q = SpaceTimeSpace::joints(s);
+    for (std::size_t j = 0; j < p_.limits.size(); ++j)
+      q[j] = static_cast<int>(j) < influential_ ? rng_.uniformReal(p_.limits[j].lower, p_.limits[j].upper) : p_.to[j];
+    SpaceTimeSpace::time(s) = p_.sampleTime(q, rng_);
+  }
+  void sampleUniformNear(ob::State* s, const ob::State* near, double distance) override {
+    double* q = SpaceTimeSpace::joints(s);
+    const double* c = SpaceTimeSpace::joints(near);
+    for (std::size_t j = 0; j < p_.limits.size(); ++j)
+      q[j] = std::clamp(rng_.uniformReal(c[j] - distance, c[j] + distance), p_.limits[j].lower, p_.limits[j].upper);
+    SpaceTimeSpace::time(s) = std::clamp(rng_.uniformReal(SpaceTimeSpace::time(near) - distance,
+                                                          SpaceTimeSpace::time(near) + distance),
+                                         p_.t_from, p_.t_max);
+  }
+  void sampleGaussian(ob::State* s, const ob::State* mean, double stddev) override {
+    sampleUniformNear(s, mean, stddev);
+  }
+
+ private:
+  const Problem& p_;
+  int influential_;
+};
+
+ob::PlannerPtr makePlanner(ReworkPlanner kind, const ob::SpaceInformationPtr& si) {
+  switch (kind) {
+    case ReworkPlanner::Rrt:
+      return std::make_shared<og::RRT>(si);
+    case ReworkPlanner::RrtStar:
+      return std::make_shared<og::RRTstar>(si);
+    case ReworkPlanner::BiRrt:
+      return std::make_shared<og::RRTConnect>(si);
+    case ReworkPlanner::BiRrtStar:
+      return std::make_shared<BiRRTstar>(si);
+  }
+  throw std::invalid_argument("unknown planner");
+}
+
+Trajectory toTrajectory(const og::PathGeometric& path, double t_from) {
+  const std::size_t dof = path.getSpaceInformation()->getStateSpace()->as<SpaceTimeSpace>()->getSubspace(0)->getDimension();
+  Trajectory traj(dof, t_from);
+  traj.addPoint(0.0, SpaceTimeSpace::joints(path.getState(0)));
+  for (std::size_t i = 1; i < path.getStateCount(); ++i) {
+    const double t = SpaceTimeSpace::time(path.getState(i)) - t_from;
+    appendRestToRest(traj, SpaceTimeSpace::joints(path.getState(i - 1)), SpaceTimeSpace::joints(path.getState(i)),
+                     t - traj.duration());
+  }
+  return traj;
+}
+
+}  // namespace
+
+ReworkPlanner parseReworkPlanner(const std::string& name) {
+  if (name == "rrt") return ReworkPlanner::Rrt;
+  if (name == "rrt_star") return ReworkPlanner::RrtStar;
+  if (name == "birrt") return ReworkPlanner::BiRrt;
+  if (name == "birrt_star") return ReworkPlanner::BiRrtStar;
+  throw std::invalid_argument("unknown planner '" + name + "' (expected rrt, rrt_star, birrt or birrt_star)");
+}
+
+const char* reworkPlannerName(ReworkPlanner planner) {
+  switch (planner) {
+    case ReworkPlanner::Rrt:
+      return "rrt";
+    case ReworkPlanner::RrtStar:
+      return "rrt_star";
+    case ReworkPlanner::BiRrt:
+      return "birrt";
+    case ReworkPlanner::BiRrtStar:
+      return "birrt_star";
+  }
+  return "?";
+}
+
+ReworkSampler parseReworkSampler(const std::string& name) {
+  if (name == "uniform") return ReworkSampler::Uniform;
+  if (name == "influential") return ReworkSampler::InfluentialJoints;
+  throw std::invalid_argument("unknown sampler '" + name + "' (expected uniform or influential)");
+}
+
+ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count(); };
+  ReworkResult result;
+  const CellModel& model = checker.model();
+  if (req.arm < 0 || req.arm >= static_cast<int>(model.arms().size()))
+    throw std::invalid_argument("rework: arm index out of range");
+  const ArmModel& arm = model.arms()[req.arm];
+  const std::size_t dof = arm.numJoints();
+  if (static_cast<std::size_t>(req.from.size()) != dof || static_cast<std::size_t>(req.to.size()) != dof)
+    throw std::invalid_argument("rework: from and to need " + std::to_string(dof) + " joint values");
+  if (!req.from.allFinite() || !req.to.allFinite() || !std::isfinite(req.t_from))
+    throw std::invalid_argument("rework: from, to and t_from must be finite");
+  if (!std::isfinite(req.budget) || req.budget <= 0.0) throw std::invalid_argument("rework: budget must be > 0");
+  if (!std::isfinite(req.horizon) || req.horizon < 0.0) throw std::invalid_argument("rework: horizon must be >= 0");
+  if (req.influential_joints < 1 || req.influential_joints > static_cast<int>(dof))
+    throw std::invalid_argument("rework: influential_joints must be between 1 and " + std::to_string(dof));
+
+  auto fail = [&](const std::string& why) {
+    result.success = false;
+    result.reason = why;
+    result.planning_time = elapsed();
+    return result;
+  };
+  if (!arm.withinLimits(req.from.data())) return fail("start configuration is outside the joint limits");
+  if (!arm.withinLimits(req.to.data())) return fail("goal configuration is outside the joint limits");
+  if (!checker.isValid(req.arm, req.from.data(), req.t_from)) return fail("start configuration is in collision at t_from");
+
+  // Long enough to wait for every committed motion to finish and then detour around what is left: a detour of
+  // two or three rest-to-rest moves takes two to three times the direct one.
+  const Eigen::VectorXd dq = req.to - req.from;
+  const double t_move = minimumDuration(dq.data(), arm.limits());
+  const double others_left = std::max(0.0, checker.latestEndTime() - req.t_from);
+  const double horizon = req.horizon > 0.0 ? req.horizon : others_left + 3.0 * t_move + 3.0;
+  if (horizon < t_move) return fail("horizon is shorter than the fastest move to the goal");
+  Problem problem{checker, req.arm, arm.limits(), req.from, req.to, req.t_from, req.t_from + horizon};
+
+  // RRT* warns that it wants symmetric motions; ours are directed on purpose and it checks both ways.
+  ompl::msg::setLogLevel(ompl::msg::LOG_ERROR);
+  auto space = std::make_shared<SpaceTimeSpace>(arm.limits(), req.t_from, problem.t_max);
+  const int influential = req.sampler == ReworkSampler::Uniform ? static_cast<int>(dof) : req.influential_joints;
+  space->setStateSamplerAllocator([&problem, influential](const ob::StateSpace* s) {
+    return std::make_shared<SpaceTimeSampler>(s, problem, influential);
+  });
+  auto si = std::make_shared<ob::SpaceInformation>(space);
+  si->setStateValidityChecker(std::make_shared<SpaceTimeValidity>(si, problem));
+  si->setMotionValidator(std::make_shared<SpaceTimeMotion>(si, problem));
+  si->setup();
+
+  ob::ScopedState<> start(space);
+  for (std::size_t j = 0; j < dof; ++j) SpaceTimeSpace::joints(start.get())[j] = req.from[j];
+  SpaceTimeSpace::time(start.get()) = req.t_from;
+
+  while (elapsed() < req.budget) {
+    ++result.attempts;
+    auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+    pdef->addStartState(start);
+    pdef->setGoal(std::make_shared<ConfigurationGoal>(si, problem));
+    // RRT* is anytime; any solution satisfies this objective, so it returns its first (rewired) one.
+    auto objective = std::make_shared<ob::PathLengthOptimizationObjective>(si);
+    objective->setCostThreshold(ob::Cost(std::numeric_limits<double>::infinity()));
+    pdef->setOptimizationObjective(objective);
+    ob::PlannerPtr planner = makePlanner(req.planner, si);
+    // Extend all the way to each sample: a partial step toward a reachable sample is often not reachable itself.
+    planner->params().setParam("range", std::to_string(space->getMaximumExtent()));
+    planner->setProblemDefinition(pdef);
+    planner->setup();
+    // Restarts with a doubling time slice: a space-time tree that grew late in time cannot reach earlier samples
+    // and stalls, while a fresh tree usually solves the problem in milliseconds.
+    const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(2.0, result.attempts - 1));
+    const ob::PlannerStatus status = planner->solve(ob::timedPlannerTerminationCondition(slice));
+    if (status != ob::PlannerStatus::EXACT_SOLUTION) {
+      if (status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION) continue;
+      return fail(std::string("planner: ") + status.asString());
+    }
+    og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
+    if (req.simplify && elapsed() < req.budget) {
+      og::PathSimplifier simplifier(si);
+      simplifier.reduceVertices(path);
+      if (elapsed() < req.budget) simplifier.shortcutPath(path);
+    }
+    Trajectory traj = toTrajectory(path, req.t_from);
+    // The final word is the dense in-time re-check of what will really be executed.
+    if (checker.isTrajectoryValid(req.arm, traj) && traj.checkLimits(arm.limits(), 1e-6).empty()) {
+      result.success = true;
+      result.trajectory = std::move(traj);
+      result.planning_time = elapsed();
+      return result;
+    }
+  }
+  return fail("no collision-free timed path found within the " + std::to_string(req.budget) + " s budget (" +
+              std::to_string(result.attempts) + " planner runs, horizon " + std::to_string(horizon) + " s)");
+}
+
+Trajectory spliceRework(const Trajectory& naive, std::size_t from_index, std::size_t to_index, const Trajectory& segment) {
+  if (from_index >= to_index || to_index >= naive.size()) throw std::invalid_argument("splice: bad indices");
+  auto at_rest = [&](std::size_t i) {
+    for (std::size_t j = 0; j < naive.dof(); ++j)
+      if (naive.velocity(i)[j] != 0.0 || naive.acceleration(i)[j] != 0.0) return false;
+    return true;
+  };
+  if (!at_rest(from_index) || !at_rest(to_index)) throw std::invalid_argument("splice: ends must be rest points");
+  if (segment.empty() || std::abs(segment.startTime() + segment.timeFromStart(0) - naive.time(from_index)) > 1e-9)
+    throw std::invalid_argument("splice: the segment must start where and when the naive trajectory is at from");
+  for (std::size_t j = 0; j < naive.dof(); ++j)
+    if (std::abs(segment.position(segment.size() - 1)[j] - naive.position(to_index)[j]) > 1e-9)
+      throw std::invalid_argument("splice: the segment must end at the naive trajectory's point to_index");
+  Trajectory out(naive.dof(), naive.startTime());
+  for (std::size_t i = 0; i <= from_index; ++i)
+    out.addPoint(naive.timeFromStart(i), naive.position(i), naive.velocity(i), naive.acceleration(i));
+  out.append(segment);
+  const double delta = segment.endTime() - naive.time(to_index);
+  for (std::size_t i = to_index + 1; i < naive.size(); ++i)
+    out.addPoint(naive.timeFromStart(i) + delta, naive.position(i), naive.velocity(i), naive.acceleration(i));
+  return out;
+}
+
+}  // namespace multi_arm_planner::core

@@ -1,0 +1,282 @@
+#include "multi_arm_planner/trajectory.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace multi_arm_planner::core {
+namespace {
+
+// Minimum-jerk profile s(u) = 10u^3 - 15u^4 + 6u^5: peak speed 1.875/T, peak acceleration (10/sqrt(3))/T^2.
+constexpr double kPeakSpeed = 1.875;
+constexpr double kPeakAccel = 5.773502691896258;
+
+double evalPoly(const double* c, int degree, double x) {
+  double v = c[degree];
+  for (int i = degree - 1; i >= 0; --i) v = v * x + c[i];
+  return v;
+}
+
+// Real roots in [lo, hi] of a polynomial (ascending coefficients): the roots of its derivative split the
+// interval into monotonic pieces, each bisected where it changes sign. Robust for the low degrees used here.
+void polyRoots(const double* c, int degree, double lo, double hi, std::vector<double>& out) {
+  while (degree > 0 && std::abs(c[degree]) < 1e-300) --degree;
+  if (degree <= 0) return;
+  if (degree == 1) {
+    const double x = -c[0] / c[1];
+    if (x >= lo && x <= hi) out.push_back(x);
+    return;
+  }
+  double d[5];
+  for (int i = 1; i <= degree; ++i) d[i - 1] = i * c[i];
+  std::vector<double> cuts{lo};
+  polyRoots(d, degree - 1, lo, hi, cuts);
+  cuts.push_back(hi);
+  std::sort(cuts.begin(), cuts.end());
+  for (std::size_t k = 0; k + 1 < cuts.size(); ++k) {
+    double a = cuts[k], b = cuts[k + 1];
+    double fa = evalPoly(c, degree, a), fb = evalPoly(c, degree, b);
+    if (fa == 0.0) {
+      out.push_back(a);
+      continue;
+    }
+    if ((fa < 0) == (fb < 0)) continue;
+    for (int it = 0; it < 80 && b - a > 1e-15 * (1.0 + std::abs(a)); ++it) {
+      const double m = 0.5 * (a + b), fm = evalPoly(c, degree, m);
+      if ((fm < 0) == (fa < 0)) {
+        a = m;
+        fa = fm;
+      } else {
+        b = m;
+      }
+    }
+    out.push_back(0.5 * (a + b));
+  }
+}
+
+// Max |p^(k)| over [0, T] for a quintic with ascending coefficients c: at the ends or where p^(k+1) vanishes.
+double maxAbsDerivative(const double* c, int k, double T) {
+  double d[6] = {0, 0, 0, 0, 0, 0};
+  for (int i = k; i <= 5; ++i) {
+    double f = 1.0;
+    for (int j = 0; j < k; ++j) f *= (i - j);
+    d[i - k] = f * c[i];
+  }
+  const int degree = 5 - k;
+  double dd[5] = {0, 0, 0, 0, 0};
+  for (int i = 1; i <= degree; ++i) dd[i - 1] = i * d[i];
+  std::vector<double> xs{0.0, T};
+  polyRoots(dd, degree - 1, 0.0, T, xs);
+  double best = 0.0;
+  for (double x : xs) best = std::max(best, std::abs(evalPoly(d, degree, x)));
+  return best;
+}
+
+}  // namespace
+
+void Trajectory::addPoint(double t, const double* q, const double* qd, const double* qdd) {
+  if (!std::isfinite(t)) throw std::invalid_argument("trajectory point time must be finite");
+  if (!times_.empty() && !(t > times_.back()))
+    throw std::invalid_argument("trajectory point times must increase strictly (" + std::to_string(t) + " after " +
+                                std::to_string(times_.back()) + ")");
+  for (std::size_t j = 0; j < dof_; ++j)
+    if (!std::isfinite(q[j]) || (qd && !std::isfinite(qd[j])) || (qdd && !std::isfinite(qdd[j])))
+      throw std::invalid_argument("trajectory point values must be finite");
+  times_.push_back(t);
+  for (std::size_t j = 0; j < dof_; ++j) {
+    positions_.push_back(q[j]);
+    velocities_.push_back(qd ? qd[j] : 0.0);
+    accelerations_.push_back(qdd ? qdd[j] : 0.0);
+  }
+  if (times_.size() > 1) buildSegment(times_.size() - 2);
+}
+
+// The quintic Hermite segment through both ends' position, velocity and acceleration.
+void Trajectory::buildSegment(std::size_t i) {
+  Segment s;
+  s.c.resize(6 * dof_);
+  s.vmax.resize(dof_);
+  const double T = times_[i + 1] - times_[i], T2 = T * T, T3 = T2 * T, T4 = T3 * T, T5 = T4 * T;
+  for (std::size_t j = 0; j < dof_; ++j) {
+    const double p0 = positions_[i * dof_ + j], p1 = positions_[(i + 1) * dof_ + j];
+    const double v0 = velocities_[i * dof_ + j], v1 = velocities_[(i + 1) * dof_ + j];
+    const double a0 = accelerations_[i * dof_ + j], a1 = accelerations_[(i + 1) * dof_ + j];
+    double* c = &s.c[6 * j];
+    c[0] = p0;
+    c[1] = v0;
+    c[2] = 0.5 * a0;
+    c[3] = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * T - (3.0 * a0 - a1) * T2) / (2.0 * T3);
+    c[4] = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * T + (3.0 * a0 - 2.0 * a1) * T2) / (2.0 * T4);
+    c[5] = (12.0 * (p1 - p0) - 6.0 * (v1 + v0) * T - (a0 - a1) * T2) / (2.0 * T5);
+    s.vmax[j] = maxAbsDerivative(c, 1, T);
+  }
+  if (segments_.size() <= i) segments_.resize(i + 1);
+  segments_[i] = std::move(s);
+}
+
+std::size_t Trajectory::segmentAt(double t) const {
+  const double local = t - start_time_;
+  auto it = std::upper_bound(times_.begin(), times_.end(), local);
+  std::size_t i = it == times_.begin() ? 0 : static_cast<std::size_t>(it - times_.begin()) - 1;
+  return std::min(i, times_.size() >= 2 ? times_.size() - 2 : 0);
+}
+
+void Trajectory::sample(double t, double* q, double* qd, double* qdd) const {
+  if (times_.empty()) throw std::logic_error("sampling an empty trajectory");
+  const double local = t - start_time_;
+  if (times_.size() == 1 || local <= times_.front() || local >= times_.back()) {
+    const std::size_t p = (times_.size() == 1 || local <= times_.front()) ? 0 : times_.size() - 1;
+    for (std::size_t j = 0; j < dof_; ++j) {
+      if (q) q[j] = positions_[p * dof_ + j];
+      if (qd) qd[j] = 0.0;
+      if (qdd) qdd[j] = 0.0;
+    }
+    // Inside the trajectory the end points' own velocities apply; outside it the arm holds still.
+    if (local == times_.front() || local == times_.back()) {
+      for (std::size_t j = 0; j < dof_; ++j) {
+        if (qd) qd[j] = velocities_[p * dof_ + j];
+        if (qdd) qdd[j] = accelerations_[p * dof_ + j];
+      }
+    }
+    return;
+  }
+  const std::size_t i = segmentAt(t);
+  const double x = local - times_[i];
+  const Segment& s = segments_[i];
+  for (std::size_t j = 0; j < dof_; ++j) {
+    const double* c = &s.c[6 * j];
+    if (q) q[j] = c[0] + x * (c[1] + x * (c[2] + x * (c[3] + x * (c[4] + x * c[5]))));
+    if (qd) qd[j] = c[1] + x * (2 * c[2] + x * (3 * c[3] + x * (4 * c[4] + x * 5 * c[5])));
+    if (qdd) qdd[j] = 2 * c[2] + x * (6 * c[3] + x * (12 * c[4] + x * 20 * c[5]));
+  }
+}
+
+void Trajectory::speedBound(double ta, double tb, double* out) const {
+  std::fill(out, out + dof_, 0.0);
+  if (times_.size() < 2 || tb <= start_time_ + times_.front() || ta >= endTime()) return;
+  for (std::size_t i = segmentAt(ta); i < segments_.size() && time(i) < tb; ++i)
+    for (std::size_t j = 0; j < dof_; ++j) out[j] = std::max(out[j], segments_[i].vmax[j]);
+}
+
+std::string Trajectory::checkLimits(const std::vector<JointLimits>& limits, double tol) const {
+  std::ostringstream err;
+  if (limits.size() != dof_) return "limits for " + std::to_string(limits.size()) + " joints, trajectory has " +
+                                    std::to_string(dof_);
+  for (std::size_t i = 0; i < size(); ++i)
+    for (std::size_t j = 0; j < dof_; ++j) {
+      const double q = positions_[i * dof_ + j];
+      if (q < limits[j].lower - tol || q > limits[j].upper + tol) {
+        err << "point " << i << ": joint " << j << " at " << q << " is outside [" << limits[j].lower << ", "
+            << limits[j].upper << "]";
+        return err.str();
+      }
+    }
+  for (std::size_t i = 0; i < segments_.size(); ++i) {
+    const double T = times_[i + 1] - times_[i];
+    for (std::size_t j = 0; j < dof_; ++j) {
+      const double* c = &segments_[i].c[6 * j];
+      const double v = segments_[i].vmax[j], a = maxAbsDerivative(c, 2, T);
+      if (v > limits[j].velocity * (1 + tol) + tol) {
+        err << "segment " << i << ": joint " << j << " reaches " << v << " rad/s, limit " << limits[j].velocity;
+        return err.str();
+      }
+      if (a > limits[j].acceleration * (1 + tol) + tol) {
+        err << "segment " << i << ": joint " << j << " reaches " << a << " rad/s^2, limit " << limits[j].acceleration;
+        return err.str();
+      }
+      // Between points the spline may swing past a position limit.
+      double d[6];
+      std::copy(c, c + 6, d);
+      std::vector<double> xs;
+      double dq[5];
+      for (int k = 1; k <= 5; ++k) dq[k - 1] = k * d[k];
+      polyRoots(dq, 4, 0.0, T, xs);
+      for (double x : xs) {
+        const double q = evalPoly(d, 5, x);
+        if (q < limits[j].lower - tol || q > limits[j].upper + tol) {
+          err << "segment " << i << ": joint " << j << " swings to " << q << ", outside its limits";
+          return err.str();
+        }
+      }
+    }
+  }
+  return {};
+}
+
+std::vector<std::size_t> Trajectory::restPoints() const {
+  std::vector<std::size_t> out;
+  for (std::size_t i = 0; i < size(); ++i) {
+    bool rest = true;
+    for (std::size_t j = 0; j < dof_ && rest; ++j) rest = velocity(i)[j] == 0.0 && acceleration(i)[j] == 0.0;
+    if (rest) out.push_back(i);
+  }
+  return out;
+}
+
+Trajectory Trajectory::shiftedAfter(std::size_t from, double delta) const {
+  Trajectory out(dof_, start_time_);
+  for (std::size_t i = 0; i < size(); ++i)
+    out.addPoint(times_[i] + (i > from ? delta : 0.0), position(i), velocity(i), acceleration(i));
+  return out;
+}
+
+void Trajectory::append(const Trajectory& other) {
+  if (other.dof_ != dof_) throw std::invalid_argument("appending a trajectory of another joint count");
+  for (std::size_t i = 0; i < other.size(); ++i) {
+    const double t = other.time(i) - start_time_;
+    if (!times_.empty() && std::abs(t - times_.back()) < 1e-9) {
+      bool same = true;
+      for (std::size_t j = 0; j < dof_; ++j) same &= std::abs(other.position(i)[j] - position(size() - 1)[j]) < 1e-9;
+      if (!same) throw std::invalid_argument("appended trajectory starts elsewhere than this one ends");
+      continue;
+    }
+    addPoint(t, other.position(i), other.velocity(i), other.acceleration(i));
+  }
+}
+
+double minimumDuration(const double* dq, const std::vector<JointLimits>& limits) {
+  double t = 0.0;
+  for (std::size_t j = 0; j < limits.size(); ++j) {
+    const double d = std::abs(dq[j]);
+    t = std::max({t, kPeakSpeed * d / limits[j].velocity, std::sqrt(kPeakAccel * d / limits[j].acceleration)});
+  }
+  return t;
+}
+
+void appendRestToRest(Trajectory& traj, const double* from, const double* to, double duration, double max_spacing) {
+  const std::size_t n = traj.dof();
+  if (traj.empty()) traj.addPoint(0.0, from);
+  const double t0 = traj.duration();
+  if (duration <= 0.0) return;
+  const int pieces = std::max(1, static_cast<int>(std::ceil(duration / max_spacing - 1e-9)));
+  std::vector<double> q(n), qd(n), qdd(n);
+  for (int k = 1; k <= pieces; ++k) {
+    const double u = static_cast<double>(k) / pieces;
+    const double s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
+    const double ds = u * u * (30.0 + u * (-60.0 + 30.0 * u)) / duration;
+    const double dds = u * (60.0 + u * (-180.0 + 120.0 * u)) / (duration * duration);
+    for (std::size_t j = 0; j < n; ++j) {
+      const double d = to[j] - from[j];
+      q[j] = k == pieces ? to[j] : from[j] + s * d;
+      qd[j] = k == pieces ? 0.0 : ds * d;
+      qdd[j] = k == pieces ? 0.0 : dds * d;
+    }
+    traj.addPoint(t0 + duration * u, q.data(), qd.data(), qdd.data());
+  }
+}
+
+Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const std::vector<JointLimits>& limits,
+                            double start_time, double max_spacing) {
+  if (waypoints.empty()) throw std::invalid_argument("a path needs at least one waypoint");
+  Trajectory traj(limits.size(), start_time);
+  traj.addPoint(0.0, waypoints.front().data());
+  for (std::size_t i = 1; i < waypoints.size(); ++i) {
+    const Eigen::VectorXd dq = waypoints[i] - waypoints[i - 1];
+    const double t = minimumDuration(dq.data(), limits);
+    if (t > 0.0) appendRestToRest(traj, waypoints[i - 1].data(), waypoints[i].data(), t, max_spacing);
+  }
+  return traj;
+}
+
+}  // namespace multi_arm_planner::core

@@ -1,0 +1,156 @@
+// Rework with each planner: around a moving arm, by waiting, and failing cleanly when nothing can work. Every
+// result is re-checked independently: sampled every millisecond and checked state by state (no certification
+// machinery involved).
+#include <gtest/gtest.h>
+
+#include "multi_arm_planner/rework/rework.h"
+#include "test_helpers.h"
+
+namespace multi_arm_planner::core {
+namespace {
+
+constexpr int kLeft = 0, kRight = 1;
+
+// Every millisecond of the result, with the other arms where the checker puts them.
+::testing::AssertionResult denseRecheck(const StateChecker& checker, const Trajectory& traj) {
+  const CellModel& m = checker.model();
+  const CollisionScene& scene = checker.scene();
+  Eigen::VectorXd full(m.numJoints());
+  for (double t = traj.startTime(); t <= traj.endTime() + 1e-9; t += 1e-3) {
+    for (int a = 0; a < static_cast<int>(m.arms().size()); ++a) {
+      if (a == kRight) traj.sample(t, full.data() + m.jointOffset(a));
+      else checker.armState(a, t, full.data() + m.jointOffset(a));
+    }
+    if (!scene.isValid(full.data())) return ::testing::AssertionFailure() << "collision at t = " << t;
+  }
+  return ::testing::AssertionSuccess();
+}
+
+class ReworkTest : public ::testing::TestWithParam<std::string> {
+ protected:
+  ReworkTest() : scene(test::defaultCell(), makeFclBackend()), checker(scene) {}
+  ReworkRequest request(double t_from, const Eigen::VectorXd& to) const {
+    ReworkRequest r;
+    r.arm = kRight;
+    r.from = test::armHome();
+    r.t_from = t_from;
+    r.to = to;
+    r.planner = parseReworkPlanner(GetParam());
+    r.budget = 2.0;
+    return r;
+  }
+  CollisionScene scene;
+  StateChecker checker;
+};
+
+// The left arm travels to its place in front while the right arm goes for the goal near it: the straight,
+// fastest move collides with the moving arm.
+TEST_P(ReworkTest, SolvesAroundAMovingArm) {
+  const auto limits = test::defaultCell()->arms()[0].limits();
+  checker.setTrajectory(kLeft, timeParameterize({test::armHome(), test::leftInFront()}, limits, 0.0));
+  const ReworkRequest req = request(0.3, test::rightNearLeft());
+  const Eigen::VectorXd dq = req.to - req.from;
+  ASSERT_FALSE(checker.isEdgeValid(kRight, req.from.data(), req.t_from, req.to.data(),
+                                   req.t_from + minimumDuration(dq.data(), limits)));
+  int solved = 0;
+  for (int run = 0; run < 5; ++run) {
+    const ReworkResult r = rework(checker, req);
+    if (!r.success) continue;
+    ++solved;
+    EXPECT_NEAR(r.trajectory.startTime(), req.t_from, 1e-12);
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_NEAR(r.trajectory.position(0)[j], req.from[j], 1e-12);
+      EXPECT_NEAR(r.trajectory.position(r.trajectory.size() - 1)[j], req.to[j], 1e-12);
+    }
+    EXPECT_TRUE(r.trajectory.checkLimits(limits, 1e-6).empty()) << r.trajectory.checkLimits(limits, 1e-6);
+    EXPECT_TRUE(denseRecheck(checker, r.trajectory));
+    EXPECT_TRUE(r.reason.empty());
+    EXPECT_LE(r.planning_time, req.budget + 0.05);
+  }
+  EXPECT_GE(solved, 4) << GetParam();
+}
+
+// The left arm stands where the right arm's goal is until t = 3, then goes home: the goal can only be reached
+// after it has left, so the arm must wait (or dawdle).
+TEST_P(ReworkTest, SolvesByWaiting) {
+  const auto limits = test::defaultCell()->arms()[0].limits();
+  Eigen::VectorXd block(6);
+  block << 0.809, -1.543, 1.529, 0.014, 0.809, -1.57;
+  Eigen::VectorXd full = test::defaultCell()->home();
+  full.head(6) = block;
+  full.tail(6) = test::rightNearLeft();
+  ASSERT_FALSE(scene.isValid(full.data())) << "the blocker must occupy the goal";
+  Trajectory left(6, 0.0);
+  left.addPoint(0.0, block.data());
+  appendRestToRest(left, block.data(), block.data(), 3.0, 1.0);
+  appendRestToRest(left, block.data(), test::armHome().data(), minimumDuration((test::armHome() - block).eval().data(), limits));
+  checker.setTrajectory(kLeft, left);
+  const ReworkRequest req = request(0.0, test::rightNearLeft());
+  ASSERT_TRUE(checker.isValid(kRight, req.from.data(), 0.0));
+  const ReworkResult r = rework(checker, req);
+  ASSERT_TRUE(r.success) << r.reason;
+  EXPECT_GT(r.trajectory.endTime(), 3.0);
+  EXPECT_TRUE(denseRecheck(checker, r.trajectory));
+}
+
+// A goal inside an obstacle can never be reached: the rework gives up within its budget and says why.
+TEST_P(ReworkTest, ImpossibleProblemFailsWithinItsBudget) {
+  Eigen::VectorXd full = test::defaultCell()->home();
+  full.tail(6) = test::rightNearLeft();
+  Eigen::Isometry3d at_tool = Eigen::Isometry3d::Identity();
+  at_tool.translation() = test::defaultCell()->arms()[1].toolPose(full.data() + 6).translation();
+  checker.scene().addObject({"melon", Shape::sphere(0.08), at_tool});
+  ReworkRequest req = request(0.0, test::rightNearLeft());
+  req.budget = 0.3;
+  const ReworkResult r = rework(checker, req);
+  EXPECT_FALSE(r.success);
+  EXPECT_FALSE(r.reason.empty());
+  EXPECT_LT(r.planning_time, 0.6);
+}
+
+INSTANTIATE_TEST_SUITE_P(Planners, ReworkTest, ::testing::Values("rrt", "rrt_star", "birrt", "birrt_star"));
+
+TEST(Rework, RejectsMalformedRequests) {
+  CollisionScene scene(test::defaultCell(), makeFclBackend());
+  StateChecker checker(scene);
+  ReworkRequest r;
+  r.arm = kRight;
+  r.from = test::armHome();
+  r.to = test::rightNearLeft();
+  EXPECT_THROW(parseReworkPlanner("prm"), std::invalid_argument);
+  EXPECT_THROW(parseReworkSampler("gaussian"), std::invalid_argument);
+  ReworkRequest bad = r;
+  bad.budget = -1.0;
+  EXPECT_THROW(rework(checker, bad), std::invalid_argument);
+  bad = r;
+  bad.to = Eigen::VectorXd::Zero(5);
+  EXPECT_THROW(rework(checker, bad), std::invalid_argument);
+  bad = r;
+  bad.from[0] = std::nan("");
+  EXPECT_THROW(rework(checker, bad), std::invalid_argument);
+  bad = r;
+  bad.arm = 7;
+  EXPECT_THROW(rework(checker, bad), std::invalid_argument);
+  bad = r;
+  bad.to[1] = 4.0;
+  EXPECT_FALSE(rework(checker, bad).success);  // outside the limits: a clean failure with a reason
+}
+
+// The paper's influential-joints sampler (first three joints sampled, wrists from the goal) also solves it.
+TEST(Rework, InfluentialJointsSampler) {
+  CollisionScene scene(test::defaultCell(), makeFclBackend());
+  StateChecker checker(scene);
+  checker.setParked(kLeft, test::leftInFront().data());
+  ReworkRequest r;
+  r.arm = kRight;
+  r.from = test::armHome();
+  r.to = test::rightNearLeft();
+  r.sampler = ReworkSampler::InfluentialJoints;
+  r.budget = 2.0;
+  const ReworkResult res = rework(checker, r);
+  ASSERT_TRUE(res.success) << res.reason;
+  EXPECT_TRUE(denseRecheck(checker, res.trajectory));
+}
+
+}  // namespace
+}  // namespace multi_arm_planner::core
