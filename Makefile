@@ -32,6 +32,7 @@ test: build
 
 bench: build
 	$(SOURCE) && $(PYTHON) bench/state_check_benchmark
+	$(SOURCE) && $(PYTHON) bench/rework_benchmark
 
 clean:
 	rm -rf $(WS)

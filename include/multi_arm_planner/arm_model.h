@@ -72,11 +72,14 @@ class ArmModel {
 
  private:
   struct Segment {             // pose(q) = pre * Rot(axis, q) * post, or pre * post for fixed joints
-    Eigen::Isometry3d pre;
+    Eigen::Isometry3d pre;     // a pure translation (the joint origin)
     Eigen::Isometry3d post;
     Eigen::Vector3d axis;
     int joint = -1;            // movable joint index, -1 for fixed
+    int unit_axis = -1;        // 0, 1, 2 when axis is +x, +y, +z: the rotation then touches two columns only
   };
+  /// f <- f * segment(q): the hot loop of every state check, written out to avoid generic transform products.
+  void advance(Eigen::Isometry3d& f, const Segment& s, const double* q) const;
   void detectUrKinematics();
   std::vector<Eigen::VectorXd> numericIk(const Eigen::Isometry3d& pose, const double* seed) const;
 

@@ -63,6 +63,8 @@ ArmModel::ArmModel(std::string name, const KDL::Chain& chain, std::vector<JointL
       s.pre = Eigen::Translation3d(origin) * Eigen::Isometry3d::Identity();
       s.post = Eigen::Translation3d(-origin) * tip;
       s.axis = Eigen::Vector3d(joint.JointAxis().x(), joint.JointAxis().y(), joint.JointAxis().z()).normalized();
+      for (int k = 0; k < 3; ++k)
+        if ((s.axis - Eigen::Vector3d::Unit(k)).norm() < 1e-15) s.unit_axis = k;
       s.joint = static_cast<int>(joint_names_.size());
       joint_names_.push_back(joint.getName());
     } else {
@@ -96,33 +98,36 @@ int ArmModel::linkIndex(const std::string& link) const {
   return it == link_names_.end() ? -1 : static_cast<int>(it - link_names_.begin());
 }
 
+void ArmModel::advance(Eigen::Isometry3d& f, const Segment& s, const double* q) const {
+  if (s.joint >= 0) {
+    f.translation() += f.linear() * s.pre.translation();
+    const double c = std::cos(q[s.joint]), sn = std::sin(q[s.joint]);
+    auto m = f.linear();  // a view into f
+    if (s.unit_axis >= 0) {
+      // Rotating about a frame axis mixes the other two columns.
+      const int a = (s.unit_axis + 1) % 3, b = (s.unit_axis + 2) % 3;
+      const Eigen::Vector3d ca = m.col(a), cb = m.col(b);
+      m.col(a) = c * ca + sn * cb;
+      m.col(b) = c * cb - sn * ca;
+    } else {
+      m = m * rotationAbout(s.axis, q[s.joint]);
+    }
+  }
+  f.translation() += f.linear() * s.post.translation();
+  f.linear() = f.linear() * s.post.linear();
+}
+
 void ArmModel::linkPoses(const double* q, Eigen::Isometry3d* out) const {
   Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
   for (std::size_t i = 0; i < segments_.size(); ++i) {
-    const Segment& s = segments_[i];
-    if (s.joint < 0) {
-      f = f * s.post;
-    } else {
-      Eigen::Isometry3d r = Eigen::Isometry3d::Identity();
-      r.linear() = rotationAbout(s.axis, q[s.joint]);
-      f = f * s.pre * r * s.post;
-    }
+    advance(f, segments_[i], q);
     out[i] = f;
   }
 }
 
 Eigen::Isometry3d ArmModel::relativeLinkPose(int from, int to, const double* q) const {
   Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
-  for (int i = from + 1; i <= to; ++i) {
-    const Segment& s = segments_[i];
-    if (s.joint < 0) {
-      f = f * s.post;
-    } else {
-      Eigen::Isometry3d r = Eigen::Isometry3d::Identity();
-      r.linear() = rotationAbout(s.axis, q[s.joint]);
-      f = f * s.pre * r * s.post;
-    }
-  }
+  for (int i = from + 1; i <= to; ++i) advance(f, segments_[i], q);
   return f;
 }
 

@@ -75,7 +75,9 @@ void CollisionScene::placeBodies(const double* q) const {
   for (std::size_t a = 0; a < arms.size(); ++a) arms[a].linkPoses(q + model_->jointOffset(a), link_pose_[a].data());
   const auto& bodies = model_->bodies();
   for (std::size_t i = 0; i < robot_count_; ++i) {
-    pose_[i] = link_pose_[bodies[i].arm][bodies[i].link_index] * bodies[i].local;
+    const Eigen::Isometry3d& link = link_pose_[bodies[i].arm][bodies[i].link_index];
+    pose_[i].linear() = link.linear() * bodies[i].local.linear();
+    pose_[i].translation() = link.translation() + link.linear() * bodies[i].local.translation();
     placeCapsule(i);
   }
 }

@@ -2,9 +2,18 @@
 
 ROS-free. Every method validates its input and raises ValueError saying what is wrong."""
 
+import collections
+
 import numpy as np
 
 from . import _core, cell_config, urdf_generator
+from .trajectory import Trajectory
+
+ReworkResult = collections.namedtuple("ReworkResult", "success trajectory planning_time reason attempts")
+ReworkResult.__doc__ = "The paper's Rework answer: a Trajectory (None on failure), seconds spent, why it failed."
+NaivePlan = collections.namedtuple("NaivePlan", "success error reason goal straight trajectory planning_time")
+NaivePlan.__doc__ = ("A GroupCommander's naive trajectory. error: '' or one of unreachable, outside_limits, "
+                     "goal_in_collision, start_invalid, no_path.")
 
 
 class Cell:
@@ -107,6 +116,47 @@ class Cell:
 
     def has_analytic_ik(self, arm):
         return self._scene.has_analytic_ik(arm)
+
+    # --- motion in time -----------------------------------------------------------------------------
+    def time_parameterize(self, arm, waypoints, start_time=0.0):
+        """The Trajectory resting at every waypoint (an (N, joints) array), each move as fast as the limits allow."""
+        core = _core.time_parameterize(self._scene, arm, np.asarray(waypoints, dtype=float), float(start_time))
+        return Trajectory.wrap(self.arm_joint_names(arm), core)
+
+    def check_limits(self, arm, trajectory):
+        """'' when `trajectory` stays within every joint's position, velocity and acceleration limit, else which."""
+        return _core.check_limits(self._scene, arm, trajectory._core)
+
+    def naive_plan(self, arm, start, goal_pose, start_time=0.0, budget=1.0):
+        """The GroupCommander's naive trajectory from `start` (the arm's joints) to a 4x4 tool pose in world,
+        ignoring the other arms: a NaivePlan."""
+        d = _core.naive_plan(self._scene, arm, np.asarray(start, dtype=float), np.asarray(goal_pose, dtype=float),
+                             float(start_time), float(budget))
+        trajectory = Trajectory.wrap(self.arm_joint_names(arm), d["trajectory"]) if d["success"] else None
+        return NaivePlan(d["success"], d["error"], d["reason"], d["goal"], d["straight"], trajectory,
+                         d["planning_time"])
+
+    def state_checker(self):
+        """A new StateChecker over this cell's world (every arm parked at home)."""
+        from .state_checker import StateChecker
+
+        return StateChecker(self)
+
+    def rework(self, arm, start, start_time, goal, others=None, parked=None, planner="birrt", budget=1.0,
+               sampler="uniform", horizon=0.0):
+        """The paper's Rework: a collision-free timed path for `arm` from `start` at absolute `start_time` to the
+        configuration `goal`, around the other arms moving along `others` ({arm: Trajectory}); arms in neither
+        `others` nor `parked` ({arm: joints}) stay at home. Returns a ReworkResult."""
+        checker = self.state_checker()
+        for name, trajectory in (others or {}).items():
+            if name == arm:
+                raise ValueError(f"others must not hold the planned arm {arm!r}")
+            checker.set_trajectory(name, trajectory)
+        for name, q in (parked or {}).items():
+            if name == arm or name in (others or {}):
+                raise ValueError(f"arm {name!r} is the planned arm or already has a trajectory")
+            checker.set_parked(name, q)
+        return checker.rework(arm, start, start_time, goal, planner, budget, sampler, horizon)
 
     # --- environment ------------------------------------------------------------------------------
     def add_object(self, name, shape_type, dimensions, pose=None):

@@ -4,6 +4,7 @@
 /// time), every edge moves forward in time no faster than the joints' limits allow (a rest-to-rest minimum-jerk
 /// move), and waiting in place is a legal edge — often the best fix is to let the other arm pass.
 
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,7 @@ struct ReworkRequest {
   double budget = 1.0;         ///< planning time budget (s)
   double horizon = 0.0;        ///< latest arrival, seconds after t_from; 0 = derived from the others' trajectories
   bool simplify = true;        ///< shortcut the path (only with budget left)
+  const std::atomic<bool>* stop = nullptr;  ///< optional: planning gives up as soon as this becomes true
 };
 
 /// \brief The answer: a time-parameterised segment starting at t_from, or a reason.

@@ -316,7 +316,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   for (std::size_t j = 0; j < dof; ++j) SpaceTimeSpace::joints(start.get())[j] = req.from[j];
   SpaceTimeSpace::time(start.get()) = req.t_from;
 
-  while (elapsed() < req.budget) {
+  while (elapsed() < req.budget && !(req.stop && req.stop->load())) {
     ++result.attempts;
     auto pdef = std::make_shared<ob::ProblemDefinition>(si);
     pdef->addStartState(start);
@@ -333,7 +333,10 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
     // Restarts with a doubling time slice: a space-time tree that grew late in time cannot reach earlier samples
     // and stalls, while a fresh tree usually solves the problem in milliseconds.
     const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(2.0, result.attempts - 1));
-    const ob::PlannerStatus status = planner->solve(ob::timedPlannerTerminationCondition(slice));
+    const std::atomic<bool>* stop = req.stop;
+    const ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
+        ob::timedPlannerTerminationCondition(slice),
+        ob::PlannerTerminationCondition([stop] { return stop && stop->load(); })));
     if (status != ob::PlannerStatus::EXACT_SOLUTION) {
       if (status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION) continue;
       return fail(std::string("planner: ") + status.asString());

@@ -1,0 +1,135 @@
+"""The system's one trajectory type, as Python sees it.
+
+Points carry positions, velocities and accelerations; between points the motion is the quintic spline through
+them (what ROS's joint_trajectory_controller does with such points). Times are relative to `start_time`, an
+absolute time on the cell's clock. ROS-free, except `to_msg` / `from_msg`, which import trajectory_msgs lazily."""
+
+import math
+
+import numpy as np
+
+from . import _core
+
+
+class Trajectory:
+    """Trajectory(joint_names, times, positions, start_time=0.0, velocities=None, accelerations=None).
+
+    `times` are seconds from `start_time` and must increase strictly; missing velocities and accelerations are
+    zero (the arm stops at every point)."""
+
+    def __init__(self, joint_names, times, positions, start_time=0.0, velocities=None, accelerations=None):
+        names = [str(n) for n in joint_names]
+        if not names or len(set(names)) != len(names):
+            raise ValueError("joint_names must be a non-empty list of distinct names")
+        times = np.asarray(times, dtype=float).ravel()
+        positions = np.asarray(positions, dtype=float)
+        if positions.ndim != 2 or positions.shape != (len(times), len(names)):
+            raise ValueError(f"positions must be a ({len(times)}, {len(names)}) array, got shape {positions.shape}")
+        if not times.size:
+            raise ValueError("a trajectory needs at least one point")
+        if not math.isfinite(float(start_time)):
+            raise ValueError("start_time must be finite")
+        extra = []
+        for label, values in (("velocities", velocities), ("accelerations", accelerations)):
+            if values is None:
+                extra.append([None] * len(times))
+                continue
+            values = np.asarray(values, dtype=float)
+            if values.shape != positions.shape:
+                raise ValueError(f"{label} must have the shape of positions {positions.shape}, got {values.shape}")
+            extra.append(list(values))
+        core = _core.Trajectory(len(names), float(start_time))
+        for t, q, qd, qdd in zip(times, positions, extra[0], extra[1]):
+            core.add_point(float(t), q, qd, qdd)  # raises ValueError on non-increasing times or non-finite values
+        self._init(names, core)
+
+    def _init(self, joint_names, core):
+        self.joint_names = list(joint_names)
+        self._core = core
+
+    @classmethod
+    def wrap(cls, joint_names, core):
+        """A Trajectory around a core trajectory returned by the bindings."""
+        t = cls.__new__(cls)
+        t._init(joint_names, core)
+        return t
+
+    def __len__(self):
+        return len(self._core)
+
+    @property
+    def start_time(self):
+        return self._core.start_time
+
+    @start_time.setter
+    def start_time(self, value):
+        self._core.start_time = float(value)
+
+    @property
+    def times(self):
+        return self._core.times
+
+    @property
+    def positions(self):
+        return self._core.positions
+
+    @property
+    def velocities(self):
+        return self._core.velocities
+
+    @property
+    def accelerations(self):
+        return self._core.accelerations
+
+    @property
+    def duration(self):
+        return self._core.duration
+
+    @property
+    def end_time(self):
+        return self._core.end_time
+
+    def sample(self, t):
+        """Positions at absolute time t (first point before the start, last after the end)."""
+        return self._core.sample(float(t))[0]
+
+    def state(self, t):
+        """(positions, velocities, accelerations) at absolute time t."""
+        return self._core.sample(float(t))
+
+    def rest_points(self):
+        """Indices of the points where the arm is at rest: the waypoints of its path."""
+        return list(self._core.rest_points())
+
+    def to_msg(self, stamp_from_time=None):
+        """trajectory_msgs/JointTrajectory; header.stamp is the absolute start time."""
+        import rospy
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+        msg = JointTrajectory()
+        msg.header.stamp = rospy.Time.from_sec(self.start_time) if stamp_from_time is None else stamp_from_time
+        msg.joint_names = list(self.joint_names)
+        for t, q, qd, qdd in zip(self.times, self.positions, self.velocities, self.accelerations):
+            msg.points.append(JointTrajectoryPoint(positions=list(q), velocities=list(qd), accelerations=list(qdd),
+                                                   time_from_start=rospy.Duration.from_sec(float(t))))
+        return msg
+
+    @classmethod
+    def from_msg(cls, msg):
+        """From a trajectory_msgs/JointTrajectory whose header.stamp is its absolute start time."""
+        n = len(msg.joint_names)
+        times = [p.time_from_start.to_sec() for p in msg.points]
+        positions = [list(p.positions) for p in msg.points]
+        if any(len(q) != n for q in positions):
+            raise ValueError(f"every point needs {n} positions")
+
+        def optional(field):
+            rows = [list(getattr(p, field)) for p in msg.points]
+            if all(not r for r in rows):
+                return None
+            if any(len(r) != n for r in rows):
+                raise ValueError(f"every point needs {n} {field} (or none at all)")
+            return rows
+
+        return cls(msg.joint_names, times, positions, msg.header.stamp.to_sec(),
+                   optional("velocities"), optional("accelerations"))
