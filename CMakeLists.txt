@@ -29,9 +29,11 @@ find_package(pybind11 CONFIG REQUIRED)
 catkin_python_setup()
 
 add_message_files(FILES
-  Contact.msg EnvironmentObject.msg GoalPose.msg GroupCommanderStatus.msg DualCommanderStatus.msg SafetyStatus.msg)
+  Contact.msg EnvironmentObject.msg GoalPose.msg GroupCommanderStatus.msg DualCommanderStatus.msg SafetyStatus.msg
+  Environment.msg)
 add_service_files(FILES
-  CheckStateValidity.srv CheckStates.srv ComputeFK.srv ComputeIK.srv EditEnvironment.srv)
+  CheckStateValidity.srv CheckStates.srv ComputeFK.srv ComputeIK.srv EditEnvironment.srv
+  Rework.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs)
 
 catkin_package(
@@ -73,9 +75,12 @@ include_directories(include ${catkin_INCLUDE_DIRS})
 add_executable(state_validity_server src/nodes/state_validity_server.cpp src/nodes/conversions.cpp)
 target_link_libraries(state_validity_server multi_arm_planner_core multi_arm_planner_collision ${catkin_LIBRARIES})
 add_dependencies(state_validity_server ${PROJECT_NAME}_generate_messages_cpp)
+add_executable(rework_server src/nodes/rework_server.cpp src/nodes/conversions.cpp)
+target_link_libraries(rework_server multi_arm_planner_core multi_arm_planner_collision ${catkin_LIBRARIES})
+add_dependencies(rework_server ${PROJECT_NAME}_generate_messages_cpp)
 
 # ---- Thin pybind11 module, private: multi_arm_planner._core ----
-pybind11_add_module(_core src/bindings/module.cpp src/bindings/cell_bindings.cpp)
+pybind11_add_module(_core src/bindings/module.cpp src/bindings/cell_bindings.cpp src/bindings/motion_bindings.cpp)
 target_link_libraries(_core PRIVATE multi_arm_planner_core multi_arm_planner_collision)
 set_target_properties(_core PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_PYTHON_DESTINATION}/${PROJECT_NAME})
@@ -83,9 +88,11 @@ set_target_properties(_core PROPERTIES
 # ---- Benchmark executable (run by `make bench`) ----
 add_executable(state_check_benchmark_cpp bench/state_check_benchmark.cpp)
 target_link_libraries(state_check_benchmark_cpp multi_arm_planner_core multi_arm_planner_collision)
+add_executable(rework_benchmark_cpp bench/rework_benchmark.cpp)
+target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_planner_collision pthread)
 
 catkin_install_python(PROGRAMS scripts/generate_urdf DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
-install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server
+install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -113,4 +120,5 @@ if(CATKIN_ENABLE_TESTING)
     DEPENDENCIES _core ${PROJECT_NAME}_generate_messages_py)
 
   add_rostest(test/ros/state_validity_server.test DEPENDENCIES state_validity_server)
+  add_rostest(test/ros/rework_server.test DEPENDENCIES rework_server state_validity_server)
 endif()

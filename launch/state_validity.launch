@@ -1,5 +1,6 @@
 <!-- The cell description and its state-validity services: robot_description (generated from the cell
-     configuration), cell_config (the configuration's YAML text) and state_validity_server, all in namespace ns. -->
+     configuration), cell_config (the configuration's YAML text), state_validity_server and rework_server, all in
+     namespace ns. -->
 <launch>
   <arg name="config" default="$(find multi_arm_planner)/config/two_arms.yaml"/>
   <arg name="ns" default="two_arms"/>
@@ -9,6 +10,11 @@
     <param name="cell_config" textfile="$(arg config)"/>
     <node pkg="multi_arm_planner" type="state_validity_server" name="state_validity_server" output="screen"
           required="true">
+      <param name="backend" value="$(arg backend)"/>
+    </node>
+    <!-- OMPL rework of one arm's move around the others' trajectories (service rework); mirrors the environment
+         from state_validity_server's latched topic environment. -->
+    <node pkg="multi_arm_planner" type="rework_server" name="rework_server" output="screen" required="true">
       <param name="backend" value="$(arg backend)"/>
     </node>
   </group>

@@ -69,6 +69,9 @@ class ArmModel {
   /// \brief Upper bound on how far any point of link `link` (within `extent` of the link frame's origin)
   /// moves per radian of joint j; 0 when joint j does not move the link. Independent of the configuration.
   double motionBound(int link, int joint, double extent) const;
+  /// \brief The axis of the last joint before link `link` (which turns the link rigidly), as a point and a unit
+  /// direction in the link's own frame. Points of the link move about it by |dq| times their distance from it.
+  std::pair<Eigen::Vector3d, Eigen::Vector3d> ownAxis(int link) const;
 
  private:
   struct Segment {             // pose(q) = pre * Rot(axis, q) * post, or pre * post for fixed joints

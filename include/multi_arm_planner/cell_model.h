@@ -22,6 +22,7 @@ struct RobotBody {
   Shape shape;
   Eigen::Isometry3d local = Eigen::Isometry3d::Identity();  ///< pose in the link frame.
   double extent = 0.0;   ///< |local translation| + bounding radius: every point lies this close to the link origin.
+  double own_axis_reach = 0.0;  ///< every point lies this close to the axis of the joint that turns the link.
 };
 
 /// \brief Cell kinematics and robot geometry. Full-cell states concatenate the arms' joints in config order.

@@ -161,6 +161,22 @@ double ArmModel::motionBound(int link, int joint, double extent) const {
   return joint_reach_[link * joint_names_.size() + joint] + extent;
 }
 
+std::pair<Eigen::Vector3d, Eigen::Vector3d> ArmModel::ownAxis(int link) const {
+  const int joint = last_joint_before_.at(link);
+  if (joint < 0) throw std::invalid_argument("link " + link_names_[link] + " is moved by no joint");
+  int s = link;
+  while (segments_[s].joint != joint) --s;
+  // In the joint's child frame the axis passes through post^-1 * 0 along post^T * axis; fixed segments after it
+  // carry it on into the link's frame.
+  Eigen::Vector3d point = segments_[s].post.inverse() * Eigen::Vector3d::Zero();
+  Eigen::Vector3d dir = segments_[s].post.linear().transpose() * segments_[s].axis;
+  for (int k = s + 1; k <= link; ++k) {
+    point = segments_[k].post.inverse() * point;
+    dir = segments_[k].post.linear().transpose() * dir;
+  }
+  return {point, dir.normalized()};
+}
+
 // The classic UR chain: world..base (fixed), pan, lift, elbow, wrist 1-3 (revolute), then fixed tool frames.
 // DH lengths are read off the joint offsets; the frames relating URDF and DH (base rotation, joint directions,
 // tool offset) are identified and then verified against the chain's own FK on random configurations.

@@ -122,6 +122,18 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
         if (!err.empty()) throw std::invalid_argument("link " + link->name + ": " + err);
         body.local = toEigen(c->origin);
         body.extent = body.local.translation().norm() + body.shape.boundingRadius();
+        body.own_axis_reach = body.extent;
+        if (arm.lastJointBefore(static_cast<int>(l)) >= 0) {
+          // Distance to the own joint's axis: the bounding capsule's end points (the distance to a line is
+          // convex along a segment) plus its radius; for boxes the bounding sphere.
+          const auto [point, dir] = arm.ownAxis(static_cast<int>(l));
+          auto from_axis = [&, point = point, dir = dir](const Eigen::Vector3d& p) { return (p - point).cross(dir).norm(); };
+          const BoundingCapsule cap = BoundingCapsule::of(body.shape);
+          const Eigen::Vector3d half = body.local.linear().col(2) * cap.half_length;
+          body.own_axis_reach = cap.has_capsule
+              ? std::max(from_axis(body.local.translation() - half), from_axis(body.local.translation() + half)) + cap.radius
+              : from_axis(body.local.translation()) + body.shape.boundingRadius();
+        }
         cell->bodies_.push_back(body);
       }
     }

@@ -27,7 +27,8 @@ CollisionScene::CollisionScene(std::shared_ptr<const CellModel> model, std::uniq
     const ArmModel& arm = model_->arms()[bodies[i].arm];
     std::vector<JointMotion> m;
     for (std::size_t j = 0; j < arm.numJoints(); ++j) {
-      double bound = arm.motionBound(bodies[i].link_index, static_cast<int>(j), bodies[i].extent);
+      const bool own = static_cast<int>(j) == arm.lastJointBefore(bodies[i].link_index);
+      double bound = own ? bodies[i].own_axis_reach : arm.motionBound(bodies[i].link_index, static_cast<int>(j), bodies[i].extent);
       if (bound > 0.0) m.push_back({static_cast<std::uint32_t>(model_->jointOffset(bodies[i].arm) + j), bound});
     }
     motion_.push_back(m);

@@ -1,6 +1,8 @@
 #include "conversions.h"
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <stdexcept>
 
 namespace multi_arm_planner {
@@ -101,6 +103,100 @@ Contact contactToMsg(const core::Contact& c) {
   msg.position.x = c.point.x();
   msg.position.y = c.point.y();
   msg.position.z = c.point.z();
+  return msg;
+}
+
+core::Trajectory trajectoryFromMsg(const trajectory_msgs::JointTrajectory& msg, const core::CellModel& model, int& arm) {
+  if (msg.joint_names.empty()) throw std::invalid_argument("trajectory has no joint names");
+  // The arm is the one owning the first name; every other name must be one of its joints, each exactly once.
+  auto arm_of = [&](const std::string& name) {
+    const int j = model.jointIndex(name);
+    if (j < 0) throw std::invalid_argument("trajectory: unknown joint name '" + name + "'");
+    for (std::size_t a = 0; a < model.arms().size(); ++a) {
+      const std::size_t off = model.jointOffset(static_cast<int>(a));
+      if (static_cast<std::size_t>(j) >= off && static_cast<std::size_t>(j) < off + model.arms()[a].numJoints())
+        return std::make_pair(static_cast<int>(a), static_cast<std::size_t>(j) - off);
+    }
+    throw std::invalid_argument("trajectory: joint '" + name + "' belongs to no arm");
+  };
+  const int a = arm_of(msg.joint_names[0]).first;
+  const core::ArmModel& model_arm = model.arms()[a];
+  const std::size_t dof = model_arm.numJoints();
+  std::vector<std::size_t> local(msg.joint_names.size());
+  std::vector<bool> seen(dof, false);
+  for (std::size_t i = 0; i < msg.joint_names.size(); ++i) {
+    const auto [ai, li] = arm_of(msg.joint_names[i]);
+    if (ai != a)
+      throw std::invalid_argument("trajectory mixes the joints of " + model_arm.name() + " and " +
+                                  model.arms()[ai].name() + ": one trajectory holds one arm");
+    if (seen[li]) throw std::invalid_argument("trajectory: joint '" + msg.joint_names[i] + "' appears twice");
+    seen[li] = true;
+    local[i] = li;
+  }
+  if (msg.joint_names.size() != dof)
+    throw std::invalid_argument("trajectory of " + model_arm.name() + " names " +
+                                std::to_string(msg.joint_names.size()) + " of its " + std::to_string(dof) + " joints");
+  if (msg.points.empty()) throw std::invalid_argument("trajectory of " + model_arm.name() + " has no points");
+
+  const double start = msg.header.stamp.toSec();
+  core::Trajectory traj(dof, start);
+  std::vector<double> q(dof), qd(dof), qdd(dof);
+  const auto& limits = model_arm.limits();
+  double last = 0.0;
+  for (std::size_t k = 0; k < msg.points.size(); ++k) {
+    const auto& p = msg.points[k];
+    const std::string where = "trajectory of " + model_arm.name() + ", point " + std::to_string(k) + ": ";
+    if (p.positions.size() != dof)
+      throw std::invalid_argument(where + std::to_string(p.positions.size()) + " positions for " +
+                                  std::to_string(dof) + " joints");
+    if (!p.velocities.empty() && p.velocities.size() != dof)
+      throw std::invalid_argument(where + std::to_string(p.velocities.size()) + " velocities for " +
+                                  std::to_string(dof) + " joints (empty means zeros)");
+    if (!p.accelerations.empty() && p.accelerations.size() != dof)
+      throw std::invalid_argument(where + std::to_string(p.accelerations.size()) + " accelerations for " +
+                                  std::to_string(dof) + " joints (empty means zeros)");
+    const double t = p.time_from_start.toSec();
+    if (t < 0.0) throw std::invalid_argument(where + "time_from_start is negative");
+    if (k > 0 && !(t > last))
+      throw std::invalid_argument(where + "time_from_start " + std::to_string(t) +
+                                  " s does not increase (previous point " + std::to_string(last) + " s)");
+    last = t;
+    for (std::size_t i = 0; i < dof; ++i) {
+      const std::size_t j = local[i];
+      q[j] = p.positions[i];
+      qd[j] = p.velocities.empty() ? 0.0 : p.velocities[i];
+      qdd[j] = p.accelerations.empty() ? 0.0 : p.accelerations[i];
+      if (!std::isfinite(q[j]) || !std::isfinite(qd[j]) || !std::isfinite(qdd[j]))
+        throw std::invalid_argument(where + "joint " + msg.joint_names[i] + " is not finite");
+      if (q[j] < limits[j].lower || q[j] > limits[j].upper)
+        throw std::invalid_argument(where + "joint " + msg.joint_names[i] + " = " + std::to_string(q[j]) +
+                                    " is outside its limits");
+    }
+    traj.addPoint(t, q.data(), qd.data(), qdd.data());
+  }
+  arm = a;
+  return traj;
+}
+
+trajectory_msgs::JointTrajectory trajectoryToMsg(const core::Trajectory& traj, const core::ArmModel& arm) {
+  if (traj.dof() != arm.numJoints())
+    throw std::invalid_argument("trajectory has " + std::to_string(traj.dof()) + " joints, arm " + arm.name() + " " +
+                                std::to_string(arm.numJoints()));
+  const double start = traj.startTime();
+  if (!(start >= 0.0) || start > static_cast<double>(std::numeric_limits<std::uint32_t>::max()))
+    throw std::invalid_argument("trajectory start time " + std::to_string(start) + " s is not a valid ros::Time");
+  trajectory_msgs::JointTrajectory msg;
+  msg.header.stamp = ros::Time(start);
+  msg.joint_names = arm.jointNames();
+  const std::size_t dof = traj.dof();
+  msg.points.resize(traj.size());
+  for (std::size_t k = 0; k < traj.size(); ++k) {
+    auto& p = msg.points[k];
+    p.positions.assign(traj.position(k), traj.position(k) + dof);
+    p.velocities.assign(traj.velocity(k), traj.velocity(k) + dof);
+    p.accelerations.assign(traj.acceleration(k), traj.acceleration(k) + dof);
+    p.time_from_start = ros::Duration(traj.timeFromStart(k));
+  }
   return msg;
 }
 

@@ -5,12 +5,14 @@
 #include <geometry_msgs/PoseStamped.h>
 #include <multi_arm_planner/Contact.h>
 #include <multi_arm_planner/EnvironmentObject.h>
+#include <trajectory_msgs/JointTrajectory.h>
 
 #include <string>
 #include <vector>
 
 #include "multi_arm_planner/cell_model.h"
 #include "multi_arm_planner/collision_scene.h"
+#include "multi_arm_planner/trajectory.h"
 
 namespace multi_arm_planner {
 
@@ -42,5 +44,15 @@ geometry_msgs::Pose poseToMsg(const Eigen::Isometry3d& pose);
 core::EnvironmentObject objectFromMsg(const EnvironmentObject& msg);
 EnvironmentObject objectToMsg(const core::EnvironmentObject& object);
 Contact contactToMsg(const core::Contact& contact);
+
+/// A JointTrajectory of exactly one arm of the cell (its joints once each, in any order) as a core trajectory in
+/// that arm's joint order; `arm` receives the arm's index. header.stamp is the absolute start time, velocities and
+/// accelerations may be empty (zeros). Throws on names that are not exactly one arm's joints, no points, wrong
+/// lengths, non-finite values, positions outside the joint limits or times that do not strictly increase.
+core::Trajectory trajectoryFromMsg(const trajectory_msgs::JointTrajectory& msg, const core::CellModel& model, int& arm);
+/// A core trajectory of `arm` as a JointTrajectory: header.stamp = its start time, the arm's joint names, every
+/// point with positions, velocities, accelerations and time_from_start. Throws when the start time cannot be a
+/// ros::Time (negative or beyond 2^32 s).
+trajectory_msgs::JointTrajectory trajectoryToMsg(const core::Trajectory& trajectory, const core::ArmModel& arm);
 
 }  // namespace multi_arm_planner

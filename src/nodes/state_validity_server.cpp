@@ -8,6 +8,7 @@
 #include <multi_arm_planner/ComputeFK.h>
 #include <multi_arm_planner/ComputeIK.h>
 #include <multi_arm_planner/EditEnvironment.h>
+#include <multi_arm_planner/Environment.h>
 
 #include <memory>
 
@@ -26,6 +27,9 @@ class StateValidityServer {
     services_.push_back(nh.advertiseService("compute_fk", &StateValidityServer::computeFk, this));
     services_.push_back(nh.advertiseService("compute_ik", &StateValidityServer::computeIk, this));
     services_.push_back(nh.advertiseService("edit_environment", &StateValidityServer::editEnvironment, this));
+    // Latched: a node that starts later (e.g. rework_server) gets the current environment at once.
+    environment_pub_ = nh.advertise<Environment>("environment", 1, true);
+    publishEnvironment();
   }
 
  private:
@@ -112,6 +116,7 @@ class StateValidityServer {
       }
       res.success = true;
       ROS_INFO_STREAM("environment: " << req.operation << " " << req.object.name);
+      publishEnvironment();
     } catch (const std::exception& e) {
       res.success = false;
       res.error = e.what();
@@ -120,11 +125,21 @@ class StateValidityServer {
     return true;
   }
 
+  void publishEnvironment() {
+    Environment msg;
+    msg.header.stamp = ros::Time::now();
+    msg.header.frame_id = model_->config().frame;
+    msg.version = scene_.version();
+    for (const auto& o : scene_.objects()) msg.objects.push_back(objectToMsg(o));
+    environment_pub_.publish(msg);
+  }
+
   std::shared_ptr<const core::CellModel> model_;
   core::CollisionScene scene_;
   JointOrder order_;
   std::vector<double> state_;
   std::vector<ros::ServiceServer> services_;
+  ros::Publisher environment_pub_;
 };
 
 }  // namespace multi_arm_planner

@@ -154,11 +154,19 @@ TEST(CellModel, MotionBoundHoldsForRandomMotions) {
     for (const auto& body : cell->bodies()) {
       if (body.arm != 0) continue;
       double bound = 0.0;
-      for (int j = 0; j < 6; ++j) bound += std::abs(q2[j] - q1[j]) * arm.motionBound(body.link_index, j, body.extent);
-      // A point at the far end of the body's bounding sphere.
-      const Eigen::Vector3d local = body.local.translation() + body.shape.boundingRadius() * Eigen::Vector3d::UnitX();
-      const double moved = (p2[body.link_index] * local - p1[body.link_index] * local).norm();
-      EXPECT_LE(moved, bound + 1e-12) << body.link;
+      for (int j = 0; j < 6; ++j)
+        bound += std::abs(q2[j] - q1[j]) * (j == arm.lastJointBefore(body.link_index)
+                                                ? body.own_axis_reach
+                                                : arm.motionBound(body.link_index, j, body.extent));
+      // Points on the body's surface: the ends of its capsule axis pushed out by its radius in random directions.
+      for (int k = 0; k < 8; ++k) {
+        Eigen::Vector3d dir = Eigen::Vector3d::Random().normalized();
+        const double along = (k % 2 ? 0.5 : -0.5) * body.shape.length;
+        const double r = body.shape.type == Shape::Type::Box ? 0.0 : body.shape.radius;
+        const Eigen::Vector3d local = body.local * (Eigen::Vector3d(0, 0, along) + r * dir);
+        const double moved = (p2[body.link_index] * local - p1[body.link_index] * local).norm();
+        EXPECT_LE(moved, bound + 1e-12) << body.link;
+      }
     }
   }
 }

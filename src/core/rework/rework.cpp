@@ -30,8 +30,10 @@ namespace og = ompl::geometric;
 
 namespace {
 
-// Seconds of the first planner run; each restart gets twice as long.
+// Seconds of the first planner run; each restart gets a quarter longer. Short slices win: a stalled space-time
+// tree rarely recovers, and a fresh one solves about half the time within the first slice.
 constexpr double kFirstSlice = 0.02;
+constexpr double kSliceGrowth = 1.25;
 
 // Joints first, time last; one second weighs as much as one radian in the metric.
 class SpaceTimeSpace : public ob::CompoundStateSpace {
@@ -221,6 +223,25 @@ ob::PlannerPtr makePlanner(ReworkPlanner kind, const ob::SpaceInformationPtr& si
   throw std::invalid_argument("unknown planner");
 }
 
+// Planned times include the random waiting of the time samples. Pull each waypoint to the earliest arrival its
+// edges allow when both stay valid: arrivals come much sooner.
+void compressTime(og::PathGeometric& path, const ob::SpaceInformation& si, const std::vector<JointLimits>& limits) {
+  for (std::size_t i = 1; i < path.getStateCount(); ++i) {
+    ob::State* prev = path.getState(i - 1);
+    ob::State* cur = path.getState(i);
+    ob::State* next = i + 1 < path.getStateCount() ? path.getState(i + 1) : nullptr;
+    const double planned = SpaceTimeSpace::time(cur);
+    const double* a = SpaceTimeSpace::joints(prev);
+    const double* b = SpaceTimeSpace::joints(cur);
+    std::vector<double> dq(si.getStateSpace()->as<SpaceTimeSpace>()->getSubspace(0)->getDimension());
+    for (std::size_t j = 0; j < dq.size(); ++j) dq[j] = b[j] - a[j];
+    const double earliest = SpaceTimeSpace::time(prev) + std::max(minimumDuration(dq.data(), limits), 1e-6);
+    if (!(earliest < planned)) continue;
+    SpaceTimeSpace::time(cur) = earliest;
+    if (!si.checkMotion(prev, cur) || (next && !si.checkMotion(cur, next))) SpaceTimeSpace::time(cur) = planned;
+  }
+}
+
 Trajectory toTrajectory(const og::PathGeometric& path, double t_from) {
   const std::size_t dof = path.getSpaceInformation()->getStateSpace()->as<SpaceTimeSpace>()->getSubspace(0)->getDimension();
   Trajectory traj(dof, t_from);
@@ -330,9 +351,9 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
     planner->params().setParam("range", std::to_string(space->getMaximumExtent()));
     planner->setProblemDefinition(pdef);
     planner->setup();
-    // Restarts with a doubling time slice: a space-time tree that grew late in time cannot reach earlier samples
-    // and stalls, while a fresh tree usually solves the problem in milliseconds.
-    const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(2.0, result.attempts - 1));
+    // Restarts with a slowly growing time slice: a space-time tree that grew late in time cannot reach earlier
+    // samples and stalls, while a fresh tree usually solves the problem in milliseconds.
+    const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
     const std::atomic<bool>* stop = req.stop;
     const ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
         ob::timedPlannerTerminationCondition(slice),
@@ -343,9 +364,11 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
     }
     og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
     if (req.simplify && elapsed() < req.budget) {
+      // Only whole-vertex shortcuts: OMPL's shortcutPath splits edges and leaves the remainders unchecked, and
+      // the remainder of a rest-to-rest edge is not feasible in its share of the time.
       og::PathSimplifier simplifier(si);
-      simplifier.reduceVertices(path);
-      if (elapsed() < req.budget) simplifier.shortcutPath(path);
+      simplifier.reduceVertices(path, 5, 3);  // a few tries: each is a full motion check
+      if (elapsed() < req.budget) compressTime(path, *si, problem.limits);
     }
     Trajectory traj = toTrajectory(path, req.t_from);
     // The final word is the dense in-time re-check of what will really be executed.

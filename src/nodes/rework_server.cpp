@@ -1,0 +1,217 @@
+// rework_server: the core's space-time Rework (OMPL) behind the service `rework`. Stateless about trajectories:
+// every request carries the other arms' committed trajectories (and where the idle arms are), so no caller is
+// answered against a stale view of the other arms. The environment is mirrored from state_validity_server's latched
+// `environment` topic; each answer says which environment version it was computed against. The callback converts
+// the request, calls the core, converts the answer; a malformed request gets an `error`, never a crash.
+#include <ros/ros.h>
+
+#include <multi_arm_planner/Environment.h>
+#include <multi_arm_planner/Rework.h>
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+
+#include "conversions.h"
+#include "multi_arm_planner/cell_model.h"
+#include "multi_arm_planner/collision_scene.h"
+#include "multi_arm_planner/rework/rework.h"
+#include "multi_arm_planner/state_checker.h"
+
+namespace multi_arm_planner {
+namespace {
+
+constexpr double kDefaultBudget = 1.0;
+
+Eigen::VectorXd armVector(const std::vector<double>& values, const core::ArmModel& arm, const char* what) {
+  if (values.size() != arm.numJoints())
+    throw std::invalid_argument(std::string(what) + " has " + std::to_string(values.size()) + " values, arm " +
+                                arm.name() + " has " + std::to_string(arm.numJoints()) + " joints");
+  for (std::size_t j = 0; j < values.size(); ++j)
+    if (!std::isfinite(values[j]))
+      throw std::invalid_argument(std::string(what) + ": joint " + arm.jointNames()[j] + " is not finite");
+  return Eigen::Map<const Eigen::VectorXd>(values.data(), values.size());
+}
+
+bool sameShape(const core::EnvironmentObject& a, const core::EnvironmentObject& b) {
+  return std::string(a.shape.typeName()) == b.shape.typeName() && a.shape.dimensions() == b.shape.dimensions();
+}
+
+}  // namespace
+
+class ReworkServer {
+ public:
+  ReworkServer(ros::NodeHandle& nh, std::shared_ptr<const core::CellModel> model, const std::string& backend)
+      : model_(model),
+        scene_(std::make_unique<core::CollisionScene>(model, core::makeBackend(backend))),
+        // Until the first message arrives the scene holds the configuration's environment, which is what
+        // state_validity_server starts with too (same configuration, same version).
+        environment_version_(scene_->version()) {
+    environment_sub_ = nh.subscribe("environment", 1, &ReworkServer::onEnvironment, this);
+    service_ = nh.advertiseService("rework", &ReworkServer::rework, this);
+  }
+
+ private:
+  // Replaces the scene's objects with the received list. Objects are diffed by name (kept, moved, replaced, added,
+  // removed) rather than rebuilt: the configuration's objects the arms stand on keep their "mounted" status, as
+  // they do in state_validity_server's scene. Applied to a copy, so a bad message leaves the mirror as it was.
+  void onEnvironment(const Environment::ConstPtr& msg) {
+    if (msg->version == environment_version_) return;
+    try {
+      std::vector<core::EnvironmentObject> wanted;
+      for (const auto& o : msg->objects) wanted.push_back(objectFromMsg(o));
+      auto next = scene_->clone();
+      for (const auto& have : next->objects()) {
+        bool keep = false;
+        for (const auto& w : wanted) keep = keep || (w.name == have.name && sameShape(w, have));
+        if (!keep) next->removeObject(have.name);
+      }
+      for (const auto& w : wanted) {
+        bool present = false;
+        for (const auto& have : next->objects()) {
+          if (have.name != w.name) continue;
+          present = true;
+          if (!have.pose.isApprox(w.pose, 1e-12)) next->moveObject(w.name, w.pose);
+        }
+        if (!present) next->addObject(w);
+      }
+      scene_ = std::move(next);
+      environment_version_ = msg->version;
+      ROS_INFO_STREAM("rework_server: environment version " << environment_version_ << ", " << msg->objects.size()
+                                                            << " objects");
+    } catch (const std::exception& e) {
+      ROS_ERROR_STREAM("rework_server: cannot mirror environment version " << msg->version << ": " << e.what());
+    }
+  }
+
+  bool rework(Rework::Request& req, Rework::Response& res) {
+    res.success = false;
+    res.environment_version = environment_version_;
+    core::ReworkRequest request;
+    std::unique_ptr<core::StateChecker> checker;
+    try {
+      request.arm = model_->requireArm(req.arm);
+      const core::ArmModel& arm = model_->arms()[request.arm];
+      request.from = armVector(req.start, arm, "start");
+      request.to = armVector(req.goal, arm, "goal");
+      if (!std::isfinite(req.start_time) || req.start_time < 0.0 ||
+          req.start_time > static_cast<double>(std::numeric_limits<std::uint32_t>::max()))
+        throw std::invalid_argument("start_time must be a finite, non-negative time in seconds (a ros::Time)");
+      request.t_from = req.start_time;
+      request.planner = req.planner.empty() ? core::ReworkPlanner::BiRrt : core::parseReworkPlanner(req.planner);
+      request.sampler = req.sampler.empty() ? core::ReworkSampler::Uniform : core::parseReworkSampler(req.sampler);
+      if (!std::isfinite(req.budget) || req.budget < 0.0)
+        throw std::invalid_argument("budget must be a finite number of seconds >= 0 (0 = " +
+                                    std::to_string(kDefaultBudget) + " s)");
+      request.budget = req.budget == 0.0 ? kDefaultBudget : req.budget;
+
+      checker = std::make_unique<core::StateChecker>(*scene_);
+      std::vector<bool> moving(model_->arms().size(), false);
+      for (std::size_t i = 0; i < req.others.size(); ++i) {
+        const std::string where = "others[" + std::to_string(i) + "]: ";
+        int other = -1;
+        core::Trajectory traj;
+        try {
+          traj = trajectoryFromMsg(req.others[i], *model_, other);
+        } catch (const std::exception& e) {
+          throw std::invalid_argument(where + e.what());
+        }
+        if (other == request.arm)
+          throw std::invalid_argument(where + "is a trajectory of " + arm.name() +
+                                      ", the arm being planned (others holds the other arms only)");
+        if (moving[other])
+          throw std::invalid_argument(where + "a second trajectory of " + model_->arms()[other].name());
+        moving[other] = true;
+        checker->setTrajectory(other, traj);
+      }
+      parkIdleArms(req.current, request.arm, moving, *checker);
+    } catch (const std::exception& e) {
+      res.error = e.what();
+      ROS_WARN_STREAM("rework_server: rejected request: " << res.error);
+      return true;
+    }
+
+    try {
+      const core::ReworkResult result = core::rework(*checker, request);
+      res.success = result.success;
+      res.planning_time = result.planning_time;
+      res.reason = result.reason;
+      if (result.success) res.trajectory = trajectoryToMsg(result.trajectory, model_->arms()[request.arm]);
+      ROS_INFO_STREAM("rework_server: " << req.arm << " with " << core::reworkPlannerName(request.planner) << ": "
+                                        << (result.success ? "solved" : "failed") << " in " << result.planning_time
+                                        << " s" << (result.success ? "" : " (" + result.reason + ")"));
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.trajectory = trajectory_msgs::JointTrajectory();
+      res.error = e.what();
+      ROS_WARN_STREAM("rework_server: rework failed: " << res.error);
+    }
+    return true;
+  }
+
+  // Arms without a trajectory in `others` stay where `current` puts them (all of an arm's joints, or none of
+  // them: then it stays at home). Entries for the planned arm and for moving arms are ignored, so a whole
+  // /joint_states message can be passed as it is.
+  void parkIdleArms(const sensor_msgs::JointState& current, int planned, const std::vector<bool>& moving,
+                    core::StateChecker& checker) const {
+    if (current.name.size() != current.position.size())
+      throw std::invalid_argument("current has " + std::to_string(current.name.size()) + " names but " +
+                                  std::to_string(current.position.size()) + " positions");
+    std::vector<double> q = std::vector<double>(model_->home().data(), model_->home().data() + model_->numJoints());
+    std::vector<bool> given(model_->numJoints(), false);
+    for (std::size_t i = 0; i < current.name.size(); ++i) {
+      const int j = model_->jointIndex(current.name[i]);
+      if (j < 0) throw std::invalid_argument("current: unknown joint name '" + current.name[i] + "'");
+      if (given[j]) throw std::invalid_argument("current: joint '" + current.name[i] + "' appears twice");
+      if (!std::isfinite(current.position[i]))
+        throw std::invalid_argument("current: joint " + current.name[i] + " is not finite");
+      given[j] = true;
+      q[j] = current.position[i];
+    }
+    for (std::size_t a = 0; a < model_->arms().size(); ++a) {
+      if (static_cast<int>(a) == planned || moving[a]) continue;
+      const core::ArmModel& arm = model_->arms()[a];
+      const std::size_t off = model_->jointOffset(static_cast<int>(a)), n = arm.numJoints();
+      std::size_t count = 0;
+      for (std::size_t j = 0; j < n; ++j) count += given[off + j] ? 1 : 0;
+      if (count == 0) continue;  // parked at home (the checker's default)
+      if (count != n)
+        throw std::invalid_argument("current gives " + std::to_string(count) + " of the " + std::to_string(n) +
+                                    " joints of " + arm.name() + ": give all of them or none");
+      if (!arm.withinLimits(q.data() + off))
+        throw std::invalid_argument("current: " + arm.name() + " is outside its joint limits");
+      checker.setParked(static_cast<int>(a), q.data() + off);
+    }
+  }
+
+  std::shared_ptr<const core::CellModel> model_;
+  std::unique_ptr<core::CollisionScene> scene_;  // the mirrored environment; each request checks against a copy
+  std::uint64_t environment_version_;
+  ros::Subscriber environment_sub_;
+  ros::ServiceServer service_;
+};
+
+}  // namespace multi_arm_planner
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "rework_server");
+  ros::NodeHandle nh;  // the service and the environment topic live in the node's namespace, e.g. /two_arms
+  ros::NodeHandle pnh("~");
+  std::string urdf, config, backend;
+  if (!nh.getParam("robot_description", urdf) || !nh.getParam("cell_config", config)) {
+    ROS_FATAL("rework_server needs the parameters robot_description and cell_config (the YAML text)");
+    return 1;
+  }
+  pnh.param<std::string>("backend", backend, "fcl");
+  try {
+    auto model = multi_arm_planner::core::CellModel::load(urdf, multi_arm_planner::core::parseCellConfig(config));
+    multi_arm_planner::ReworkServer server(nh, model, backend);
+    ROS_INFO_STREAM("rework_server ready: " << model->arms().size() << " arms, backend " << backend);
+    ros::spin();
+  } catch (const std::exception& e) {
+    ROS_FATAL_STREAM("rework_server: " << e.what());
+    return 1;
+  }
+  return 0;
+}
