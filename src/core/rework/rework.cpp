@@ -30,10 +30,10 @@ namespace og = ompl::geometric;
 
 namespace {
 
-// Seconds of the first planner run; each restart gets a quarter longer. Short slices win: a stalled space-time
+// Seconds of the first planner run; each restart gets a tenth longer. Short slices win: a stalled space-time
 // tree rarely recovers, and a fresh one solves about half the time within the first slice.
-constexpr double kFirstSlice = 0.02;
-constexpr double kSliceGrowth = 1.25;
+constexpr double kFirstSlice = 0.025;
+constexpr double kSliceGrowth = 1.1;
 
 // Joints first, time last; one second weighs as much as one radian in the metric.
 class SpaceTimeSpace : public ob::CompoundStateSpace {
