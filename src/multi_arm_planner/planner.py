@@ -1,0 +1,179 @@
+"""The paper's Planner (Fig. 1, Plan): a naive trajectory for one arm, checked in time against the other arms'
+committed trajectories, its colliding stretches reworked, with the planning time estimated beforehand.
+
+ROS-free: the clock, the cell and the committed trajectories are passed in. The parts carry the paper's names:
+CollisionChecker, NaivePlan, EstimateReworkTime, Executable, SetStartTime, FindCollisions, FirstValidPoint,
+Rework, ApplyPhysicalConstraints, UpdateEstimate."""
+
+import collections
+import time
+
+import numpy as np
+
+from .trajectory import Trajectory
+
+PlanResult = collections.namedtuple("PlanResult", "trajectory to_wait reason reworks estimate planning_time")
+PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its absolute start time, the seconds "
+                      "left to wait before it starts (negative: planning overran its estimate), why it failed, how "
+                      "many stretches were reworked, the estimate, and the time planning took.")
+
+
+class MovingAverage:
+    """The paper's history: an exponential moving average with alpha = 2 / (N + 1), N the items seen so far."""
+
+    def __init__(self, initial):
+        self.value = float(initial)
+        self.count = 0
+
+    def update(self, x):
+        self.count += 1
+        alpha = 2.0 / (self.count + 1)
+        self.value = alpha * float(x) + (1.0 - alpha) * self.value
+        return self.value
+
+
+class ReworkTimeEstimator:
+    """EstimateReworkTime and UpdateEstimate: t_hat = lambda * (t_path * (|T| - 1) + t_rework * N_avgCollisions)."""
+
+    def __init__(self, scale=2.0, t_path=0.002, t_rework=0.05, collisions=0.5, floor=0.02):
+        if scale <= 0 or t_path < 0 or t_rework < 0 or collisions < 0 or floor < 0:
+            raise ValueError("estimator parameters must be positive")
+        self.scale = float(scale)
+        self.floor = float(floor)  # never promise less than this: the commit and the controller need time too
+        self.t_path = MovingAverage(t_path)
+        self.t_rework = MovingAverage(t_rework)
+        self.collisions = MovingAverage(collisions)
+
+    def estimate(self, points):
+        t = self.scale * (self.t_path.value * max(points - 1, 0) + self.t_rework.value * self.collisions.value)
+        return max(t, self.floor)
+
+    def update(self, path_checks, path_check_time, reworks, rework_time):
+        if path_checks:
+            self.t_path.update(path_check_time / path_checks)
+        self.collisions.update(reworks)
+        if reworks:
+            self.t_rework.update(rework_time / reworks)
+
+
+def _piece(trajectory, i, j):
+    """Points i..j of a trajectory, as a trajectory starting at point i's absolute time."""
+    t0 = trajectory.times[i]
+    sl = slice(i, j + 1)
+    return Trajectory(trajectory.joint_names, trajectory.times[sl] - t0, trajectory.positions[sl],
+                      trajectory.start_time + t0, trajectory.velocities[sl], trajectory.accelerations[sl])
+
+
+def _concatenate(pieces):
+    """One trajectory from pieces that follow each other (each starts where and when the previous ends)."""
+    first = pieces[0]
+    times, q, qd, qdd = [first.times + first.start_time], [first.positions], [first.velocities], [first.accelerations]
+    for p in pieces[1:]:
+        times.append(p.times[1:] + p.start_time)
+        q.append(p.positions[1:])
+        qd.append(p.velocities[1:])
+        qdd.append(p.accelerations[1:])
+    times = np.concatenate(times)
+    return Trajectory(first.joint_names, times - first.start_time, np.vstack(q), first.start_time, np.vstack(qd),
+                      np.vstack(qdd))
+
+
+class Planner:
+    """Plan (Fig. 1). `committed` maps every other arm to its committed Trajectory or its parked joints."""
+
+    def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0):
+        if planner not in ("rrt", "rrt_star", "birrt", "birrt_star"):
+            raise ValueError(f"unknown planner {planner!r} (expected rrt, rrt_star, birrt or birrt_star)")
+        self.cell = cell
+        self.planner = planner
+        self.budget = float(budget)
+        self.naive_budget = float(naive_budget)
+        self.estimator = estimator or ReworkTimeEstimator()
+        self.clock = clock
+
+    def collision_checker(self, arm, committed):
+        """CollisionChecker: the cell as the other arms will move, for `arm`."""
+        checker = self.cell.state_checker()
+        for other, motion in committed.items():
+            if other == arm:
+                continue
+            if isinstance(motion, Trajectory):
+                checker.set_trajectory(other, motion)
+            else:
+                checker.set_parked(other, motion)
+        return checker
+
+    def plan(self, arm, start, pose, committed, now=None):
+        """A collision-free trajectory for `arm` from joints `start` to the 4x4 tool `pose`, or the reason not."""
+        timer = self.clock()
+        now = timer if now is None else float(now)
+        cc = self.collision_checker(arm, committed)                                  # CollisionChecker
+        naive = self.cell.naive_plan(arm, start, pose, 0.0, self.naive_budget)      # NaivePlan
+        if not naive.success:
+            return PlanResult(None, 0.0, f"naive plan: {naive.reason}", 0, 0.0, self.clock() - timer)
+        rest = naive.trajectory.rest_points()
+        est_time = self.estimator.estimate(len(rest))                                # EstimateReworkTime
+        naive.trajectory.start_time = now + est_time                                 # SetStartTime
+        reason = self.executable(cc, arm, naive.trajectory, committed)               # Executable
+        if reason:
+            return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer)
+        pieces, reworks, checks, check_time, rework_time = [], 0, 0, 0.0, 0.0
+        segments = [_piece(naive.trajectory, a, b) for a, b in zip(rest, rest[1:])]
+        k, clock_at = 0, naive.trajectory.start_time
+        while k < len(segments):
+            seg = segments[k]
+            seg.start_time = clock_at
+            t = self.clock()
+            collides = not cc.is_trajectory_valid(arm, seg)                           # FindCollisions
+            checks += 1
+            check_time += self.clock() - t
+            if not collides:
+                pieces.append(seg)
+                clock_at = seg.end_time
+                k += 1
+                continue
+            last = self.first_valid_point(cc, arm, segments, k, clock_at)            # FirstValidPoint
+            goal = segments[last].positions[-1]
+            t = self.clock()
+            left = self.budget - (t - timer)
+            if left <= 0:
+                return PlanResult(None, 0.0, "planning budget used up before a rework", reworks, est_time, t - timer)
+            r = cc.rework(arm, seg.positions[0], clock_at, goal, self.planner, left)   # Rework
+            rework_time += self.clock() - t
+            reworks += 1
+            if not r.success:
+                return PlanResult(None, 0.0, f"rework failed: {r.reason}", reworks, est_time, self.clock() - timer)
+            # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits
+            # (checked whole by the rework); nothing to adapt.
+            pieces.append(r.trajectory)                                               # Extend
+            clock_at = r.trajectory.end_time
+            k = last + 1
+        result = _concatenate(pieces) if pieces else naive.trajectory
+        elapsed = self.clock() - timer
+        self.estimator.update(checks, check_time, reworks, rework_time)               # UpdateEstimate
+        return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed)
+
+    def executable(self, cc, arm, naive, committed):
+        """Executable: the start is free when the trajectory starts, and the goal stays free once every arm has
+        finished (the arm will rest there). '' or why not."""
+        start, goal = naive.positions[0], naive.positions[-1]
+        if not cc.is_valid(arm, start, naive.start_time):
+            return "the start configuration collides with another arm when the trajectory would start"
+        settle = max([naive.end_time] + [m.end_time for m in committed.values() if isinstance(m, Trajectory)])
+        if not cc.is_valid(arm, goal, settle + 1.0):
+            blockers = [o for o, m in committed.items() if o != arm]
+            return f"the goal configuration collides with where {', '.join(blockers)} will rest"
+        return ""
+
+    def first_valid_point(self, cc, arm, segments, k, clock_at):
+        """FirstValidPoint: the last segment of the colliding run that starts at segment k. Later segments, shifted
+        to follow, are taken into the run while they collide too; the run ends at the goal at the latest."""
+        last, t = k, clock_at + segments[k].duration
+        while last + 1 < len(segments):
+            nxt = segments[last + 1]
+            nxt.start_time = t
+            if cc.is_valid(arm, nxt.positions[-1], nxt.end_time) and cc.is_trajectory_valid(arm, nxt):
+                break
+            last += 1
+            t = nxt.end_time
+        return last

@@ -1,0 +1,98 @@
+"""The paper's Plan (Fig. 1): the naive trajectory, checked in time against the other arm, reworked where it
+collides; the estimate and its moving-average history."""
+
+import numpy as np
+import pytest
+
+from multi_arm_planner import Cell
+from multi_arm_planner.planner import MovingAverage, Planner, ReworkTimeEstimator
+
+H = np.array([0.0, -np.pi / 2, 0.0, 0.0, 0.0, 0.0])
+L = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998,
+              1.2200879940265308, -1.5707963267948961])
+G = np.array([-0.654, -1.828, -1.761, 0.448, 0.654, 1.571])
+# A right-arm goal near the left arm's place in front, whose IK solution nearest home is itself, free once the
+# left arm is there, and whose straight, fastest move runs into the left arm on its way there.
+C = np.array([-0.688, -2.372, -1.386, -0.17, 0.48, 1.598])
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return Cell.load()
+
+
+def dense_free(cell, result, committed, arm="right_arm", other="left_arm", step=0.005):
+    """Every 5 ms of the result, with the other arm where its committed motion puts it."""
+    q = cell.home.copy()
+    motion = committed[other]
+    for t in np.arange(result.start_time, result.end_time + 1e-9, step):
+        q[cell.arm_slice(arm)] = result.sample(t)
+        q[cell.arm_slice(other)] = motion.sample(t) if hasattr(motion, "sample") else motion
+        if not cell.check(q):
+            return False
+    return True
+
+
+def test_moving_average_uses_the_papers_alpha():
+    avg = MovingAverage(10.0)
+    avg.update(0.0)          # alpha = 2 / 2 = 1: the first item replaces the initial guess
+    assert avg.value == 0.0
+    avg.update(3.0)          # alpha = 2 / 3
+    assert avg.value == pytest.approx(2.0)
+
+
+def test_estimate_follows_the_papers_formula():
+    est = ReworkTimeEstimator(scale=2.0, t_path=0.01, t_rework=0.1, collisions=0.5, floor=0.0)
+    assert est.estimate(5) == pytest.approx(2.0 * (0.01 * 4 + 0.1 * 0.5))
+    with pytest.raises(ValueError):
+        ReworkTimeEstimator(scale=0.0)
+
+
+def test_plan_without_conflict_keeps_the_naive_trajectory(cell):
+    planner = Planner(cell, planner="birrt")
+    pose = cell.fk("right_arm", np.array([0.3, -1.2, 1.0, -0.8, 1.2, 0.0]))
+    res = planner.plan("right_arm", H, pose, {"left_arm": H}, now=10.0)
+    assert res.reason == ""
+    assert res.reworks == 0
+    assert res.trajectory.start_time == pytest.approx(10.0 + res.estimate)
+    np.testing.assert_allclose(cell.fk("right_arm", res.trajectory.positions[-1]), pose, atol=1e-9)
+
+
+def test_plan_reworks_a_collision_with_the_moving_arm(cell):
+    left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
+    committed = {"left_arm": left}
+    planner = Planner(cell, planner="birrt", budget=2.0)
+    naive = cell.naive_plan("right_arm", H, cell.fk("right_arm", C))
+    naive.trajectory.start_time = 0.05
+    checker = planner.collision_checker("right_arm", committed)
+    assert not checker.is_trajectory_valid("right_arm", naive.trajectory), "the naive move must collide"
+    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=0.0)
+    assert res.reason == "", res.reason
+    assert res.reworks >= 1
+    assert dense_free(cell, res.trajectory, committed)
+    assert cell.check_limits("right_arm", res.trajectory) == ""
+    np.testing.assert_allclose(res.trajectory.positions[0], H, atol=1e-12)
+    # The history learned from this run.
+    assert planner.estimator.t_rework.count == 1
+
+
+def test_goal_where_the_other_arm_will_rest_is_not_executable(cell):
+    committed = {"left_arm": L}
+    # A right-arm goal inside the parked left arm's gripper.
+    pose = cell.fk("left_arm", L)
+    res = Planner(cell).plan("right_arm", H, pose, committed, now=0.0)
+    assert res.trajectory is None
+    assert res.reason
+
+
+def test_unreachable_goal_says_so(cell):
+    pose = np.eye(4)
+    pose[:3, 3] = [3.0, 0.0, 0.5]
+    res = Planner(cell).plan("right_arm", H, pose, {"left_arm": H}, now=0.0)
+    assert res.trajectory is None
+    assert "out of reach" in res.reason
+
+
+def test_unknown_planner_is_rejected(cell):
+    with pytest.raises(ValueError, match="unknown planner"):
+        Planner(cell, planner="prm")
