@@ -1,0 +1,136 @@
+"""The paper's Commander (II-C): Dispatch (Fig. 2) and SelectGroup over GroupCommanders, concurrently.
+
+ROS-free: groups are objects with `name`, `busy()`, `joints()`, `motion()` (the committed Trajectory, or the
+joints when the arm rests) and `execute(trajectory)` (blocking; returns (ok, reason)). One worker thread per arm
+takes goals from the shared queue, so both arms plan and move at once and a goal waiting for a busy arm never
+blocks goals the other arm could take.
+
+Concurrency rule: `_commit_lock` guards every arm's committed motion and `_version`. Planning runs outside it on a
+snapshot; the commit re-checks the plan if anything was committed meanwhile, so two plans are never both
+committed against a stale view of each other."""
+
+import random
+import threading
+
+from .planner import Planner
+
+
+class Commander:
+    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None):
+        self.cell = cell
+        self.groups = {g.name: g for g in groups}
+        self.planner = planner if isinstance(planner, Planner) else Planner(cell, planner)
+        self.queue = queue
+        self.clock = clock
+        self.log = log or (lambda level, msg: None)
+        self.rng = rng or random.Random()
+        self.on_outcome = on_outcome or (lambda goal: None)
+        self._commit_lock = threading.Lock()
+        self._version = 0
+        self._wake = threading.Condition()
+        self._stop = False
+        self._threads = []
+        self.current = {name: None for name in self.groups}  # goal each arm works on
+
+    # --- goals in -----------------------------------------------------------------------------------
+    def submit(self, pose, assign_to="", priority=0):
+        """Queues a goal (a 4x4 tool pose in the cell frame); returns it. A full queue rejects it with a reason."""
+        goal = self.queue.new_goal(pose, assign_to, priority, self.clock())
+        if assign_to and assign_to not in self.groups:
+            return self._finish(goal, "rejected", f"unknown arm {assign_to!r} (known: {', '.join(self.groups)})")
+        if not self.queue.put(goal):
+            return self._finish(goal, "rejected", f"queue full ({self.queue.capacity} goals waiting)")
+        self.log("info", f"queued {goal.describe()}")
+        self._notify()
+        return goal
+
+    def clear(self):
+        for goal in self.queue.clear():
+            self._finish(goal, "cleared", "queue cleared")
+
+    # --- workers ------------------------------------------------------------------------------------
+    def start(self):
+        for name in self.groups:
+            t = threading.Thread(target=self._work, args=(name,), name=f"commander-{name}", daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def stop(self):
+        self._stop = True
+        self._notify()
+        for t in self._threads:
+            t.join(timeout=5.0)
+
+    def _notify(self):
+        with self._wake:
+            self._wake.notify_all()
+
+    def select_group(self, goal, arm):
+        """SelectGroup seen from a free arm: an assigned goal only by its arm; an any-arm goal by this arm when it
+        is free — among several free arms one at random, so both do not race for it."""
+        if goal.assign_to:
+            return goal.assign_to == arm
+        free = [n for n, g in self.groups.items() if not g.busy() and self.current[n] is None]
+        return arm in free and (len(free) == 1 or self.rng.choice(free) == arm)
+
+    def _work(self, arm):
+        group = self.groups[arm]
+        while not self._stop:
+            goal = None
+            if not group.busy():
+                goal = self.queue.take(lambda g: self.select_group(g, arm))
+            if goal is None:
+                with self._wake:
+                    self._wake.wait(timeout=0.05)
+                continue
+            self.current[arm] = goal
+            try:
+                self.dispatch(goal, arm)
+            except Exception as e:  # a bug must not kill the arm's worker: the goal fails with the reason
+                self.log("error", f"{arm}: dispatch of goal {goal.id} raised {e!r}")
+                self._retry(goal, f"internal error: {e}")
+            finally:
+                self.current[arm] = None
+                self._notify()
+
+    # --- Dispatch (Fig. 2) --------------------------------------------------------------------------
+    def dispatch(self, goal, arm):
+        group = self.groups[arm]
+        goal.arm, goal.attempts = arm, goal.attempts + 1
+        with self._commit_lock:
+            snapshot = {n: g.motion() for n, g in self.groups.items() if n != arm}
+            version = self._version
+        result = self.planner.plan(arm, group.joints(), goal.pose, snapshot, now=self.clock())
+        if result.trajectory is None:
+            return self._retry(goal, result.reason)
+        if result.to_wait < 0:
+            return self._retry(goal, f"planning took {-result.to_wait:.3f} s longer than estimated")
+        with self._commit_lock:
+            if self._version != version:
+                checker = self.planner.collision_checker(arm, {n: g.motion() for n, g in self.groups.items()})
+                if not checker.is_trajectory_valid(arm, result.trajectory):
+                    return self._retry(goal, "another arm committed a conflicting motion meanwhile")
+            if self.clock() > result.trajectory.start_time:
+                return self._retry(goal, "the plan's start time passed before it could be committed")
+            group.commit(result.trajectory)
+            self._version += 1
+        self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
+                         f"{result.reworks} rework(s), starts in {result.trajectory.start_time - self.clock():.3f} s")
+        ok, reason = group.execute(result.trajectory)
+        if ok:
+            return self._finish(goal, "reached", "")
+        return self._retry(goal, f"execution failed: {reason}")
+
+    def _retry(self, goal, reason):
+        self.log("warn", f"goal {goal.id}: {reason}")
+        if self.queue.retry(goal, reason):
+            self._notify()
+        else:
+            self._finish(goal, goal.outcome or "discarded", goal.reason)
+
+    def _finish(self, goal, outcome, reason):
+        goal.outcome, goal.reason = outcome, reason
+        self.log("info" if outcome == "reached" else "warn", f"{goal.describe()}: {outcome}"
+                 + (f" ({reason})" if reason else ""))
+        self.on_outcome(goal)
+        return goal

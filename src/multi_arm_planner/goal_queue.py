@@ -1,0 +1,108 @@
+"""The Commander's waiting queue (paper II-C): poses ordered by priority (higher first, first come first among
+equals), each with retries; when a pose's retries run out it is discarded at priority 0, otherwise its priority
+drops by one and its retries reset. Thread safe. ROS-free: a goal is any object; the queue keeps its bookkeeping."""
+
+import itertools
+import threading
+
+
+class Goal:
+    """One received goal and its fate. `outcome` is set once: reached, rejected, discarded, cleared or expired."""
+
+    _ids = itertools.count(1)
+
+    def __init__(self, pose, assign_to, priority, retries, received):
+        self.id = next(Goal._ids)
+        self.pose = pose
+        self.assign_to = assign_to
+        self.priority = int(priority)
+        self.retries = int(retries)
+        self.received = float(received)
+        self.outcome = ""
+        self.reason = ""
+        self.arm = ""          # the arm that took it (last attempt)
+        self.attempts = 0
+
+    def describe(self):
+        p = self.pose[:3, 3] if hasattr(self.pose, "shape") else self.pose
+        return f"goal {self.id} (priority {self.priority}, {self.assign_to or 'any arm'}) at {list(p)}"
+
+
+class GoalQueue:
+    def __init__(self, retries=5, capacity=1000):
+        if retries < 1 or capacity < 1:
+            raise ValueError("retries and capacity must be at least 1")
+        self.default_retries = int(retries)
+        self.capacity = int(capacity)
+        self._items = []  # (priority, sequence, goal), kept sorted: higher priority first, then older first
+        self._seq = itertools.count()
+        self._lock = threading.Lock()
+
+    def __len__(self):
+        with self._lock:
+            return len(self._items)
+
+    def new_goal(self, pose, assign_to, priority, now):
+        return Goal(pose, assign_to, priority, self.default_retries, now)
+
+    def put(self, goal):
+        """Queues a goal; False (and the goal untouched) when the queue is full."""
+        with self._lock:
+            if len(self._items) >= self.capacity:
+                return False
+            self._items.append((goal.priority, next(self._seq), goal))
+            self._items.sort(key=lambda e: (-e[0], e[1]))
+            return True
+
+    def take(self, accept):
+        """Removes and returns the first goal (in priority order) for which accept(goal) is true, or None. A goal
+        waiting for a busy arm is skipped, not blocking goals another arm could take."""
+        with self._lock:
+            for i, (_, _, goal) in enumerate(self._items):
+                if accept(goal):
+                    del self._items[i]
+                    return goal
+        return None
+
+    def retry(self, goal, reason):
+        """A failed attempt: requeued with one retry less, or with lower priority and fresh retries, or discarded
+        (returns False) when its retries are spent at priority 0."""
+        goal.retries -= 1
+        goal.reason = reason
+        if goal.retries <= 0:
+            if goal.priority <= 0:
+                goal.outcome = "discarded"
+                return False
+            goal.priority -= 1
+            goal.retries = self.default_retries
+        if not self.put(goal):
+            goal.outcome = "rejected"
+            goal.reason = "queue full on retry"
+            return False
+        return True
+
+    def clear(self):
+        """Empties the queue; returns the cleared goals (outcome 'cleared')."""
+        with self._lock:
+            goals = [g for _, _, g in self._items]
+            self._items.clear()
+        for g in goals:
+            g.outcome = "cleared"
+        return goals
+
+    def expire(self, now, timeout):
+        """Removes goals that waited longer than `timeout` seconds since received; returns them ('expired')."""
+        if timeout <= 0:
+            return []
+        with self._lock:
+            old = [e for e in self._items if now - e[2].received > timeout]
+            self._items = [e for e in self._items if now - e[2].received <= timeout]
+        for _, _, g in old:
+            g.outcome = "expired"
+            g.reason = f"waited more than {timeout:g} s in the queue"
+        return [g for _, _, g in old]
+
+    def snapshot(self):
+        """The waiting goals in priority order."""
+        with self._lock:
+            return [g for _, _, g in self._items]

@@ -1,0 +1,101 @@
+"""Dispatch and SelectGroup with simulated GroupCommanders (no ROS): concurrency, priority, retries, outcomes."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from multi_arm_planner import Cell
+from multi_arm_planner.commander import Commander
+from multi_arm_planner.goal_queue import GoalQueue
+
+
+class FakeGroup:
+    """Executes instantly in simulated time: the arm ends where its trajectory ends."""
+
+    def __init__(self, cell, name, clock):
+        self.name, self.cell, self.clock = name, cell, clock
+        self.q = cell.home[cell.arm_slice(name)].copy()
+        self.trajectory = None
+        self.executed = []
+        self._busy = threading.Event()
+
+    def busy(self):
+        return self._busy.is_set()
+
+    def joints(self):
+        return self.q.copy()
+
+    def motion(self):
+        if self.trajectory is not None and self.trajectory.end_time > self.clock():
+            return self.trajectory
+        return self.q.copy()
+
+    def commit(self, trajectory):
+        self.trajectory = trajectory
+
+    def execute(self, trajectory):
+        self._busy.set()
+        time.sleep(0.01)
+        self.q = trajectory.positions[-1].copy()
+        self.executed.append(trajectory)
+        self._busy.clear()
+        return True, ""
+
+
+@pytest.fixture
+def setup():
+    cell = Cell.load()
+    clock = time.monotonic
+    groups = [FakeGroup(cell, a, clock) for a in cell.arms]
+    outcomes = []
+    cmd = Commander(cell, groups, "birrt", GoalQueue(retries=2), clock, on_outcome=outcomes.append)
+    yield cell, cmd, outcomes
+    cmd.stop()
+
+
+def wait_for(outcomes, n, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while len(outcomes) < n and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return len(outcomes) >= n
+
+
+def reachable(cell, arm, q):
+    return cell.fk(arm, np.asarray(q, dtype=float))
+
+
+def front_centre():
+    """A fruit both arms can pick: in front of the base, between the arms, the tool pointing forward (+y)."""
+    pose = np.eye(4)
+    pose[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # tool x = world x, tool z = world +y
+    pose[:3, 3] = [0.0, 0.45, 0.55]
+    return pose
+
+
+def test_every_goal_ends_in_one_outcome(setup):
+    cell, cmd, outcomes = setup
+    cmd.start()
+    poses = [("left_arm", [0.3, -1.2, 1.0, -0.8, 1.2, 0.0]), ("right_arm", [-0.3, -1.2, 1.0, -0.8, 1.2, 0.0])]
+    goals = [cmd.submit(reachable(cell, arm, q), arm, 1) for arm, q in poses]
+    goals.append(cmd.submit(front_centre(), "", 1))
+    unreachable = np.eye(4)
+    unreachable[:3, 3] = [3, 0, 0.5]
+    goals.append(cmd.submit(unreachable, "", 0))
+    goals.append(cmd.submit(np.eye(4), "middle_arm", 0))
+    assert wait_for(outcomes, len(goals))
+    assert sorted(g.id for g in outcomes) == sorted(g.id for g in goals)
+    by_id = {g.id: g for g in outcomes}
+    assert [by_id[g.id].outcome for g in goals[:3]] == ["reached"] * 3, [by_id[g.id].reason for g in goals[:3]]
+    assert by_id[goals[3].id].outcome == "discarded" and "out of reach" in by_id[goals[3].id].reason
+    assert by_id[goals[4].id].outcome == "rejected" and "unknown arm" in by_id[goals[4].id].reason
+
+
+def test_clear_empties_the_queue(setup):
+    cell, cmd, outcomes = setup
+    for _ in range(3):
+        cmd.submit(reachable(cell, "left_arm", [0.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 1)
+    cmd.clear()
+    assert [g.outcome for g in outcomes] == ["cleared"] * 3
+    assert len(cmd.queue) == 0
