@@ -77,7 +77,8 @@ def front_centre():
 def test_every_goal_ends_in_one_outcome(setup):
     cell, cmd, outcomes = setup
     cmd.start()
-    poses = [("left_arm", [0.3, -1.2, 1.0, -0.8, 1.2, 0.0]), ("right_arm", [-0.3, -1.2, 1.0, -0.8, 1.2, 0.0])]
+    # The assigned goals lie to the outer sides (pan 0 points at the other arm), so the fruit between them is free.
+    poses = [("left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), ("right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0])]
     goals = [cmd.submit(reachable(cell, arm, q), arm, 1) for arm, q in poses]
     goals.append(cmd.submit(front_centre(), "", 1))
     unreachable = np.eye(4)
