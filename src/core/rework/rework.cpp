@@ -19,6 +19,7 @@
 #include <ompl/util/RandomNumbers.h>
 
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <stdexcept>
 
@@ -209,6 +210,30 @@ class SpaceTimeSampler : public ob::StateSampler {
   int influential_;
 };
 
+// A straight joint-space move among parked arms: its timing does not matter, any duration certifies it.
+class ParkedWorldMotion : public ob::MotionValidator {
+ public:
+  ParkedWorldMotion(const ob::SpaceInformationPtr& si, const StateChecker& checker, int arm, double t)
+      : ob::MotionValidator(si), checker_(checker), arm_(arm), t_(t) {}
+  bool checkMotion(const ob::State* a, const ob::State* b) const override {
+    return checker_.isEdgeValid(arm_, a->as<ob::RealVectorStateSpace::StateType>()->values, t_,
+                                b->as<ob::RealVectorStateSpace::StateType>()->values, t_ + 1.0);
+  }
+  bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
+    const bool ok = checkMotion(a, b);
+    if (!ok) {
+      if (last.first) si_->copyState(last.first, a);
+      last.second = 0.0;
+    }
+    return ok;
+  }
+
+ private:
+  const StateChecker& checker_;
+  int arm_;
+  double t_;
+};
+
 ob::PlannerPtr makePlanner(ReworkPlanner kind, const ob::SpaceInformationPtr& si) {
   switch (kind) {
     case ReworkPlanner::Rrt:
@@ -252,6 +277,53 @@ Trajectory toTrajectory(const og::PathGeometric& path, double t_from) {
                      t - traj.duration());
   }
   return traj;
+}
+
+// When no other arm moves any more, time does not matter: the same planner searches joint space alone, against
+// the parked arms, and the path is time-parameterised afterwards (every motion still certified).
+template <typename Solve>
+ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequest& req, Solve& solve) {
+  const ArmModel& arm = checker.model().arms()[req.arm];
+  const std::size_t dof = arm.numJoints();
+  auto space = std::make_shared<ob::RealVectorStateSpace>(dof);
+  ob::RealVectorBounds bounds(dof);
+  for (std::size_t j = 0; j < dof; ++j) {
+    bounds.setLow(j, arm.limits()[j].lower);
+    bounds.setHigh(j, arm.limits()[j].upper);
+  }
+  space->setBounds(bounds);
+  auto si = std::make_shared<ob::SpaceInformation>(space);
+  const double t = req.t_from;
+  si->setStateValidityChecker([&checker, &req, t](const ob::State* s) {
+    return checker.isValid(req.arm, s->as<ob::RealVectorStateSpace::StateType>()->values, t);
+  });
+  si->setMotionValidator(std::make_shared<ParkedWorldMotion>(si, checker, req.arm, t));
+  si->setup();
+  ob::ScopedState<> start(space), goal(space);
+  for (std::size_t j = 0; j < dof; ++j) {
+    start[j] = req.from[j];
+    goal[j] = req.to[j];
+  }
+  return solve(
+      si,
+      [&] {
+        auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+        pdef->setStartAndGoalStates(start, goal);
+        return pdef;
+      },
+      0.0,
+      [&](og::PathGeometric& path) {
+        if (req.simplify) {  // straight joint-space segments: shortcuts that split them are safe here
+          og::PathSimplifier simplifier(si);
+          simplifier.reduceVertices(path);
+          simplifier.shortcutPath(path);
+        }
+        std::vector<Eigen::VectorXd> waypoints;
+        for (std::size_t i = 0; i < path.getStateCount(); ++i)
+          waypoints.emplace_back(
+              Eigen::Map<const Eigen::VectorXd>(path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values, dof));
+        return timeParameterize(waypoints, arm.limits(), req.t_from);
+      });
 }
 
 }  // namespace
@@ -323,6 +395,47 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
 
   // RRT* warns that it wants symmetric motions; ours are directed on purpose and it checks both ways.
   ompl::msg::setLogLevel(ompl::msg::LOG_ERROR);
+  // One planner run after another, each in a slowly growing time slice: a space-time tree that grew late in time
+  // cannot reach earlier samples and stalls, while a fresh tree usually solves the problem in milliseconds. Each
+  // solution is turned into the trajectory that will be executed and re-checked whole, in time, before it counts.
+  auto solve = [&](const ob::SpaceInformationPtr& si, const std::function<ob::ProblemDefinitionPtr()>& problem_def,
+                   double range, const std::function<Trajectory(og::PathGeometric&)>& to_trajectory) {
+    while (elapsed() < req.budget && !(req.stop && req.stop->load())) {
+      ++result.attempts;
+      ob::ProblemDefinitionPtr pdef = problem_def();
+      // RRT* is anytime; any solution satisfies this objective, so it returns its first (rewired) one.
+      auto objective = std::make_shared<ob::PathLengthOptimizationObjective>(si);
+      objective->setCostThreshold(ob::Cost(std::numeric_limits<double>::infinity()));
+      pdef->setOptimizationObjective(objective);
+      ob::PlannerPtr planner = makePlanner(req.planner, si);
+      if (range > 0.0) planner->params().setParam("range", std::to_string(range));
+      // The unidirectional planners head for the goal a fifth of the time (OMPL's default is a twentieth): the
+      // goal region is one configuration, and most cells leave a direct approach open.
+      if (planner->params().hasParam("goal_bias")) planner->params().setParam("goal_bias", "0.2");
+      planner->setProblemDefinition(pdef);
+      planner->setup();
+      const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
+      const std::atomic<bool>* stop = req.stop;
+      const ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
+          ob::timedPlannerTerminationCondition(slice),
+          ob::PlannerTerminationCondition([stop] { return stop && stop->load(); })));
+      if (status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION) continue;
+      if (status != ob::PlannerStatus::EXACT_SOLUTION) return fail(std::string("planner: ") + status.asString());
+      og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
+      Trajectory traj = to_trajectory(path);
+      if (checker.isTrajectoryValid(req.arm, traj) && traj.checkLimits(arm.limits(), 1e-6).empty()) {
+        result.success = true;
+        result.trajectory = std::move(traj);
+        result.planning_time = elapsed();
+        return result;
+      }
+    }
+    return fail("no collision-free timed path found within the " + std::to_string(req.budget) + " s budget (" +
+                std::to_string(result.attempts) + " planner runs, horizon " + std::to_string(horizon) + " s)");
+  };
+
+  if (checker.latestEndTime() <= req.t_from) return reworkAmongParkedArms(checker, req, solve);
+
   auto space = std::make_shared<SpaceTimeSpace>(arm.limits(), req.t_from, problem.t_max);
   const int influential = req.sampler == ReworkSampler::Uniform ? static_cast<int>(dof) : req.influential_joints;
   space->setStateSamplerAllocator([&problem, influential](const ob::StateSpace* s) {
@@ -332,55 +445,29 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   si->setStateValidityChecker(std::make_shared<SpaceTimeValidity>(si, problem));
   si->setMotionValidator(std::make_shared<SpaceTimeMotion>(si, problem));
   si->setup();
-
   ob::ScopedState<> start(space);
   for (std::size_t j = 0; j < dof; ++j) SpaceTimeSpace::joints(start.get())[j] = req.from[j];
   SpaceTimeSpace::time(start.get()) = req.t_from;
-
-  while (elapsed() < req.budget && !(req.stop && req.stop->load())) {
-    ++result.attempts;
-    auto pdef = std::make_shared<ob::ProblemDefinition>(si);
-    pdef->addStartState(start);
-    pdef->setGoal(std::make_shared<ConfigurationGoal>(si, problem));
-    // RRT* is anytime; any solution satisfies this objective, so it returns its first (rewired) one.
-    auto objective = std::make_shared<ob::PathLengthOptimizationObjective>(si);
-    objective->setCostThreshold(ob::Cost(std::numeric_limits<double>::infinity()));
-    pdef->setOptimizationObjective(objective);
-    ob::PlannerPtr planner = makePlanner(req.planner, si);
-    // Extend all the way to each sample: a partial step toward a reachable sample is often not reachable itself.
-    planner->params().setParam("range", std::to_string(space->getMaximumExtent()));
-    planner->setProblemDefinition(pdef);
-    planner->setup();
-    // Restarts with a slowly growing time slice: a space-time tree that grew late in time cannot reach earlier
-    // samples and stalls, while a fresh tree usually solves the problem in milliseconds.
-    const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
-    const std::atomic<bool>* stop = req.stop;
-    const ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
-        ob::timedPlannerTerminationCondition(slice),
-        ob::PlannerTerminationCondition([stop] { return stop && stop->load(); })));
-    if (status != ob::PlannerStatus::EXACT_SOLUTION) {
-      if (status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION) continue;
-      return fail(std::string("planner: ") + status.asString());
-    }
-    og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
-    if (req.simplify && elapsed() < req.budget) {
-      // Only whole-vertex shortcuts: OMPL's shortcutPath splits edges and leaves the remainders unchecked, and
-      // the remainder of a rest-to-rest edge is not feasible in its share of the time.
-      og::PathSimplifier simplifier(si);
-      simplifier.reduceVertices(path, 5, 3);  // a few tries: each is a full motion check
-      if (elapsed() < req.budget) compressTime(path, *si, problem.limits);
-    }
-    Trajectory traj = toTrajectory(path, req.t_from);
-    // The final word is the dense in-time re-check of what will really be executed.
-    if (checker.isTrajectoryValid(req.arm, traj) && traj.checkLimits(arm.limits(), 1e-6).empty()) {
-      result.success = true;
-      result.trajectory = std::move(traj);
-      result.planning_time = elapsed();
-      return result;
-    }
-  }
-  return fail("no collision-free timed path found within the " + std::to_string(req.budget) + " s budget (" +
-              std::to_string(result.attempts) + " planner runs, horizon " + std::to_string(horizon) + " s)");
+  return solve(
+      si,
+      [&] {
+        auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+        pdef->addStartState(start);
+        pdef->setGoal(std::make_shared<ConfigurationGoal>(si, problem));
+        return pdef;
+      },
+      // Extend all the way to each sample: a partial step toward a reachable sample is often not reachable itself.
+      space->getMaximumExtent(),
+      [&](og::PathGeometric& path) {
+        if (req.simplify && elapsed() < req.budget) {
+          // Only whole-vertex shortcuts: OMPL's shortcutPath splits edges and leaves the remainders unchecked,
+          // and the remainder of a rest-to-rest edge is not feasible in its share of the time.
+          og::PathSimplifier simplifier(si);
+          simplifier.reduceVertices(path, 5, 3);  // a few tries: each is a full motion check
+          if (elapsed() < req.budget) compressTime(path, *si, problem.limits);
+        }
+        return toTrajectory(path, req.t_from);
+      });
 }
 
 Trajectory spliceRework(const Trajectory& naive, std::size_t from_index, std::size_t to_index, const Trajectory& segment) {
