@@ -9,7 +9,7 @@ JOBS ?= 2
 CATKIN := catkin_make -C $(WS) -DPYTHON_EXECUTABLE=$(PYTHON) -DCMAKE_BUILD_TYPE=Release -j$(JOBS)
 SOURCE := source $(WS)/devel/setup.bash
 
-.PHONY: deps build test bench clean
+.PHONY: deps build test bench bench-baseline clean
 
 deps:
 	@bash tools/install_deps.sh
@@ -30,9 +30,20 @@ test: build
 	  $(PYTHON) tools/test_summary.py $(WS)/build/test_results || status=1; \
 	  exit $$status
 
-bench: build
+bench: build bench-baseline
 	$(SOURCE) && $(PYTHON) bench/state_check_benchmark
 	$(SOURCE) && $(PYTHON) bench/rework_benchmark
+
+# OMPL's own Python bindings with python-fcl, for the rework benchmark's comparison: pinned PyPI wheels in a venv
+# that sees Debian's ROS and numpy (--no-deps: nothing replaces Debian's numpy).
+BASELINE_VENV := $(WS)/venv-baseline
+$(BASELINE_VENV)/.installed: bench/requirements-baseline.txt
+	$(PYTHON) -m venv --system-site-packages $(BASELINE_VENV)
+	$(BASELINE_VENV)/bin/pip install --no-deps --require-hashes -r bench/requirements-baseline.txt
+	touch $@
+
+bench-baseline: build $(BASELINE_VENV)/.installed
+	$(SOURCE) && $(BASELINE_VENV)/bin/python bench/ompl_python_baseline
 
 clean:
 	rm -rf $(WS)
