@@ -14,14 +14,6 @@ using namespace multi_arm_planner::core;
 
 namespace {
 
-std::string readFile(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot read " + path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 Eigen::VectorXd vec(std::initializer_list<double> v) {
   Eigen::VectorXd q(v.size());
   int i = 0;
@@ -38,7 +30,7 @@ int main(int argc, char** argv) {
   }
   const int runs = std::atoi(argv[3]);
   const double budget = argc > 4 ? std::atof(argv[4]) : 1.0;
-  auto model = CellModel::load(readFile(argv[1]), parseCellConfig(readFile(argv[2])));
+  auto model = CellModel::loadFiles(argv[1], argv[2]);
   CollisionScene scene(model, makeFclBackend());
   const Eigen::VectorXd home = vec({0, -M_PI / 2, 0, 0, 0, 0});
   const Eigen::VectorXd left_in_front = vec({1.2200879940265312, -1.7896381958558527, 1.6986844222984625,

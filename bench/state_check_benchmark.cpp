@@ -13,14 +13,6 @@
 
 namespace {
 
-std::string readFile(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot read " + path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 std::vector<double> readStates(const std::string& path, std::size_t dof) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error("cannot read " + path);
@@ -49,7 +41,7 @@ int main(int argc, char** argv) {
   }
   try {
     using namespace multi_arm_planner::core;
-    auto model = CellModel::load(readFile(argv[1]), parseCellConfig(readFile(argv[2])));
+    auto model = CellModel::loadFiles(argv[1], argv[2]);
     const std::vector<double> states = readStates(argv[3], model->numJoints());
     const std::size_t count = states.size() / model->numJoints();
     std::vector<std::string> backends;

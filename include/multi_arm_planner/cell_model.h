@@ -31,6 +31,8 @@ class CellModel {
   /// \brief Parses the URDF (urdfdom + kdl_parser) and builds one chain per configured arm. Collision elements
   /// named "capsule..." holding a cylinder are capsules (URDF has no capsule type). Throws std::invalid_argument.
   static std::shared_ptr<const CellModel> load(const std::string& urdf_xml, const CellConfig& config);
+  /// \brief load() from a URDF file and a cell configuration file; throws std::invalid_argument if unreadable.
+  static std::shared_ptr<const CellModel> loadFiles(const std::string& urdf_path, const std::string& config_path);
 
   const CellConfig& config() const { return config_; }
   const std::vector<ArmModel>& arms() const { return arms_; }

@@ -135,6 +135,8 @@ class CollisionScene {
   bool fixedTouching(std::size_t a, std::size_t b) const;
   void setBodyGeometry(std::size_t id, const Shape& shape);
   void placeCapsule(std::size_t id) const;
+  /// True when the pair, at the placed poses, is closer than its padding (touching counts when the padding is 0).
+  bool tooClose(const Pair& p) const;
   /// Conservative lower bound on the distance of a pair at the placed poses (bounding capsules or boxes).
   double lowerBound(const Pair& p) const;
   Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;

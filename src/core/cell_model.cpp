@@ -7,6 +7,7 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <algorithm>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -227,6 +228,17 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
 bool CellModel::neverTouch(std::size_t a, std::size_t b) const {
   if (a > b) std::swap(a, b);
   return std::binary_search(never_touch_.begin(), never_touch_.end(), std::make_pair(a, b));
+}
+
+std::shared_ptr<const CellModel> CellModel::loadFiles(const std::string& urdf_path, const std::string& config_path) {
+  auto read = [](const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw std::invalid_argument("cannot read " + path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  return load(read(urdf_path), parseCellConfig(read(config_path)));
 }
 
 int CellModel::armIndex(const std::string& name) const {

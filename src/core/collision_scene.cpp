@@ -289,16 +289,19 @@ void CollisionScene::setMotionClearance(double clearance) {
 bool CollisionScene::isValid(const double* q) const {
   if (!model_->withinLimits(q)) return false;
   placeBodies(q);
-  for (const Pair& p : pairs_) {
-    const double pad = padFor(p);
-    const double reach = p.reach + pad;
-    if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
-    if (lowerBound(p) > pad) continue;
-    const bool hit = pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
-                               : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
-    if (hit) return false;
-  }
+  for (const Pair& p : pairs_)
+    if (tooClose(p)) return false;
   return true;
+}
+
+// Spheres, then capsule or box bounds, then the backend: only pairs the bounds cannot separate reach it.
+bool CollisionScene::tooClose(const Pair& p) const {
+  const double pad = padFor(p);
+  const double reach = p.reach + pad;
+  if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) return false;
+  if (lowerBound(p) > pad) return false;
+  return pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
+                   : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
 }
 
 StateCheck CollisionScene::check(const double* q, std::size_t max_contacts) const {
@@ -307,18 +310,11 @@ StateCheck CollisionScene::check(const double* q, std::size_t max_contacts) cons
   out.valid = out.within_limits;
   placeBodies(q);
   for (const Pair& p : pairs_) {
-    const double pad = padFor(p);
-    const double reach = p.reach + pad;
-    if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) continue;
-    if (lowerBound(p) > pad) continue;
-    // The cheap boolean test first: contact data only for pairs that really are too close.
-    const bool hit = pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
-                               : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
-    if (!hit) continue;
+    if (!tooClose(p)) continue;  // the cheap test first: contact data only for pairs that really are too close
     out.valid = false;
     if (out.contacts.size() >= max_contacts) continue;
     const PairContact c = backend_->contact(p.a, pose_[p.a], p.b, pose_[p.b]);
-    out.contacts.push_back({bodyName(p.a), bodyName(p.b), pad - c.distance, c.point});
+    out.contacts.push_back({bodyName(p.a), bodyName(p.b), padFor(p) - c.distance, c.point});
   }
   return out;
 }

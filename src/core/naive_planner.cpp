@@ -1,4 +1,5 @@
 #include "multi_arm_planner/naive_planner.h"
+#include "multi_arm_planner/whole_motion_validator.h"
 
 #include <ompl/base/MotionValidator.h>
 #include <ompl/base/ProblemDefinition.h>
@@ -36,20 +37,12 @@ struct ArmSpace {
   }
 };
 
-class ArmMotionValidator : public ob::MotionValidator {
+class ArmMotionValidator : public WholeMotionValidator {
  public:
-  ArmMotionValidator(const ob::SpaceInformationPtr& si, const ArmSpace& arm) : ob::MotionValidator(si), arm_(arm) {}
+  ArmMotionValidator(const ob::SpaceInformationPtr& si, const ArmSpace& arm) : WholeMotionValidator(si), arm_(arm) {}
   bool checkMotion(const ob::State* a, const ob::State* b) const override {
     return arm_.motion(a->as<ob::RealVectorStateSpace::StateType>()->values,
                        b->as<ob::RealVectorStateSpace::StateType>()->values);
-  }
-  bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
-    const bool ok = checkMotion(a, b);
-    if (!ok) {
-      if (last.first) si_->copyState(last.first, a);
-      last.second = 0.0;
-    }
-    return ok;
   }
 
  private:

@@ -44,6 +44,14 @@ void JointOrder::toCellOrder(const std::vector<std::string>& names, const std::v
   }
 }
 
+std::shared_ptr<const core::CellModel> loadModelFromParams(const ros::NodeHandle& nh) {
+  std::string urdf, config;
+  if (!nh.getParam("robot_description", urdf) || !nh.getParam("cell_config", config))
+    throw std::invalid_argument("the parameters " + nh.resolveName("robot_description") + " and " +
+                                nh.resolveName("cell_config") + " (the cell configuration's YAML text) are needed");
+  return core::CellModel::load(urdf, core::parseCellConfig(config));
+}
+
 Eigen::Isometry3d poseFromMsg(const geometry_msgs::Pose& p) {
   const Eigen::Vector3d t(p.position.x, p.position.y, p.position.z);
   Eigen::Quaterniond q(p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z);

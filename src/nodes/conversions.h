@@ -1,6 +1,7 @@
 #pragma once
 // Message <-> core conversions for the thin roscpp nodes. Every function validates what it reads and throws
 // std::invalid_argument with a message a caller can act on.
+#include <ros/node_handle.h>
 #include <geometry_msgs/Pose.h>
 #include <geometry_msgs/PoseStamped.h>
 #include <multi_arm_planner/Contact.h>
@@ -34,6 +35,10 @@ class JointOrder {
   std::vector<std::string> names_;
   std::vector<int> indices_;
 };
+
+/// The cell model from the parameters robot_description and cell_config (the YAML text) in nh's namespace.
+/// Throws std::invalid_argument saying what is missing or wrong.
+std::shared_ptr<const core::CellModel> loadModelFromParams(const ros::NodeHandle& nh);
 
 /// A pose message in the cell frame; a zero or non-finite quaternion or position is rejected, a near-unit
 /// quaternion normalised. frame_id must be empty or the cell frame (with or without a leading '/').

@@ -148,14 +148,10 @@ int main(int argc, char** argv) {
   ros::init(argc, argv, "state_validity_server");
   ros::NodeHandle nh;  // services live in the node's namespace, e.g. /two_arms
   ros::NodeHandle pnh("~");
-  std::string urdf, config, backend;
-  if (!nh.getParam("robot_description", urdf) || !nh.getParam("cell_config", config)) {
-    ROS_FATAL("state_validity_server needs the parameters robot_description and cell_config (the YAML text)");
-    return 1;
-  }
+  std::string backend;
   pnh.param<std::string>("backend", backend, "fcl");
   try {
-    auto model = multi_arm_planner::core::CellModel::load(urdf, multi_arm_planner::core::parseCellConfig(config));
+    auto model = multi_arm_planner::loadModelFromParams(nh);
     multi_arm_planner::StateValidityServer server(nh, model, backend);
     ROS_INFO_STREAM("state_validity_server ready: " << model->arms().size() << " arms, " << model->numJoints()
                                                     << " joints, backend " << backend);

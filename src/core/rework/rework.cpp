@@ -24,6 +24,7 @@
 #include <stdexcept>
 
 #include "multi_arm_planner/rework/birrt_star.h"
+#include "multi_arm_planner/whole_motion_validator.h"
 
 namespace multi_arm_planner::core {
 namespace ob = ompl::base;
@@ -116,9 +117,9 @@ class SpaceTimeValidity : public ob::StateValidityChecker {
 
 // An edge is feasible when it moves forward in time, slowly enough for a rest-to-rest move within the velocity
 // and acceleration limits, and that move is certified free against the other arms at the times it happens.
-class SpaceTimeMotion : public ob::MotionValidator {
+class SpaceTimeMotion : public WholeMotionValidator {
  public:
-  SpaceTimeMotion(const ob::SpaceInformationPtr& si, const Problem& p) : ob::MotionValidator(si), p_(p) {}
+  SpaceTimeMotion(const ob::SpaceInformationPtr& si, const Problem& p) : WholeMotionValidator(si), p_(p) {}
 
   bool feasible(const ob::State* a, const ob::State* b) const {
     const double ta = SpaceTimeSpace::time(a), tb = SpaceTimeSpace::time(b);
@@ -140,15 +141,6 @@ class SpaceTimeMotion : public ob::MotionValidator {
     return ok;
   }
 
-  // No planner used here asks for the last valid state; answer conservatively (only the start is known valid).
-  bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last_valid) const override {
-    const bool ok = checkMotion(a, b);
-    if (!ok) {
-      if (last_valid.first) si_->copyState(last_valid.first, a);
-      last_valid.second = 0.0;
-    }
-    return ok;
-  }
 
  private:
   const Problem& p_;
@@ -211,21 +203,13 @@ class SpaceTimeSampler : public ob::StateSampler {
 };
 
 // A straight joint-space move among parked arms: its timing does not matter, any duration certifies it.
-class ParkedWorldMotion : public ob::MotionValidator {
+class ParkedWorldMotion : public WholeMotionValidator {
  public:
   ParkedWorldMotion(const ob::SpaceInformationPtr& si, const StateChecker& checker, int arm, double t)
-      : ob::MotionValidator(si), checker_(checker), arm_(arm), t_(t) {}
+      : WholeMotionValidator(si), checker_(checker), arm_(arm), t_(t) {}
   bool checkMotion(const ob::State* a, const ob::State* b) const override {
     return checker_.isEdgeValid(arm_, a->as<ob::RealVectorStateSpace::StateType>()->values, t_,
                                 b->as<ob::RealVectorStateSpace::StateType>()->values, t_ + 1.0);
-  }
-  bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
-    const bool ok = checkMotion(a, b);
-    if (!ok) {
-      if (last.first) si_->copyState(last.first, a);
-      last.second = 0.0;
-    }
-    return ok;
   }
 
  private:
