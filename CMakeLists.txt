@@ -9,7 +9,8 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 find_package(catkin REQUIRED COMPONENTS
-  roscpp rospy message_generation std_msgs geometry_msgs sensor_msgs trajectory_msgs)
+  roscpp rospy message_generation std_msgs geometry_msgs sensor_msgs trajectory_msgs
+  actionlib_msgs)
 find_package(Eigen3 REQUIRED)
 find_package(orocos_kdl REQUIRED)
 find_package(kdl_parser REQUIRED)
@@ -30,16 +31,21 @@ catkin_python_setup()
 
 add_message_files(FILES
   Contact.msg EnvironmentObject.msg GoalPose.msg GroupCommanderStatus.msg DualCommanderStatus.msg SafetyStatus.msg
-  Environment.msg)
+  Environment.msg
+  JointTolerance.msg)
 add_service_files(FILES
   CheckStateValidity.srv CheckStates.srv ComputeFK.srv ComputeIK.srv EditEnvironment.srv
   Rework.srv)
-generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs)
+# The fields of control_msgs/FollowJointTrajectory (not packaged by Debian): the simulated arm controllers.
+add_action_files(FILES FollowJointTrajectory.action)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs
+  actionlib_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES multi_arm_planner_core multi_arm_planner_collision
-  CATKIN_DEPENDS message_runtime roscpp rospy std_msgs geometry_msgs sensor_msgs trajectory_msgs)
+  CATKIN_DEPENDS message_runtime roscpp rospy std_msgs geometry_msgs sensor_msgs trajectory_msgs
+  actionlib_msgs)
 
 # ---- ROS-free core: kinematics, cell model, collision scene (knows the backend interface only) ----
 add_library(multi_arm_planner_core
@@ -91,7 +97,7 @@ target_link_libraries(state_check_benchmark_cpp multi_arm_planner_core multi_arm
 add_executable(rework_benchmark_cpp bench/rework_benchmark.cpp)
 target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_planner_collision pthread)
 
-catkin_install_python(PROGRAMS scripts/generate_urdf DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+catkin_install_python(PROGRAMS scripts/generate_urdf scripts/sim_controller DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -121,4 +127,5 @@ if(CATKIN_ENABLE_TESTING)
 
   add_rostest(test/ros/state_validity_server.test DEPENDENCIES state_validity_server)
   add_rostest(test/ros/rework_server.test DEPENDENCIES rework_server state_validity_server)
+  add_rostest(test/ros/sim_controller.test DEPENDENCIES _core ${PROJECT_NAME}_generate_messages_py)
 endif()

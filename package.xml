@@ -25,6 +25,7 @@
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>actionlib_msgs</depend>
+  <exec_depend>actionlib</exec_depend>
   <depend>orocos_kdl</depend>
   <depend>kdl_parser</depend>
   <depend>urdfdom</depend>

@@ -8,7 +8,7 @@ export DEBIAN_FRONTEND=noninteractive
 
 PACKAGES=(
   build-essential cmake catkin ros-core-dev rosbash python3-rospy python3-rostest
-  python3-actionlib libactionlib-dev ros-actionlib-msgs
+  python3-actionlib libactionlib-dev ros-actionlib-msgs python3-actionlib-msgs libactionlib-msgs-dev
   ros-message-generation ros-message-runtime
   ros-std-msgs python3-std-msgs libstd-msgs-dev
   ros-geometry-msgs python3-geometry-msgs libgeometry-msgs-dev

@@ -1,0 +1,552 @@
+"""Simulated arm controllers: one arm's FollowJointTrajectory action server, tracking perfectly.
+
+`SimController` is the controller's logic, ROS-light (it reads goal messages by attribute and needs neither a
+master nor rospy): it validates goals, builds the trajectory to execute and advances the simulated arm along it.
+`SimControllerNode` wires it to ROS: an `actionlib.ActionServer` on `<arm>_controller/follow_joint_trajectory` and
+`sensor_msgs/JointState` on `joint_states`, both relative to the node's namespace (`/two_arms` in the default cell),
+published at the control rate. One node per arm (launch/sim_controllers.launch), so several arms move at once.
+
+Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
+
+* Time. `trajectory.header.stamp` is the absolute start (0 = the moment the goal arrives); `time_from_start` is
+  relative to it; `~start_latency` seconds are added to every goal's start. Until the start the arm holds where it
+  is. A goal whose end (stamp + last time_from_start) is already past is rejected (OLD_HEADER_TIMESTAMP).
+* Splicing from the current state, as JTC does:
+  - the start is in the future (or now) and the first point has time_from_start > 0: the motion runs from the
+    current state (at rest) at the start to the first point, then on through the goal's points;
+  - the start is in the future (or now) and the first point has time_from_start = 0: it must match the current
+    positions within the start tolerance (each joint's `path_tolerance` position when given, else
+    `start_tolerance`, 1e-3 rad by default), and the goal runs exactly as sent (a jump of at most that tolerance);
+    beyond it the goal is rejected (INVALID_GOAL): there is no time to get there. (JTC would jump.)
+  - the start is in the past but the end is not: points at or before now are dropped and the motion runs from the
+    current state now to the first later point (JTC's "bridge" segment).
+* Interpolation: the executed trajectory is a `multi_arm_planner.Trajectory` (the system's one trajectory type),
+  built by `Trajectory.from_msg` from the goal (reordered to the arm's joint order, spliced as above) and sampled
+  with `Trajectory.state` at every control cycle. With speed scaling 1 the published positions are
+  `Trajectory.from_msg(goal).sample(stamp)` exactly at each JointState's stamp.
+* Validation, before anything moves (a rejected goal leaves a running goal running): joint names empty,
+  duplicated, unknown or missing -> INVALID_JOINTS (any order of the arm's joints is fine); no points, wrong vector
+  lengths, NaN/inf, negative or non-increasing time_from_start -> INVALID_GOAL; positions outside
+  [lower, upper] or speeds above the velocity limit (Cell.joint_limits) at any point or anywhere on the spline,
+  checked with `Trajectory.state` every `check_step` (2 ms), bridge segment included -> INVALID_GOAL.
+  Accelerations are not limited (JTC does not limit them either). Tolerance entries naming joints outside the arm
+  -> INVALID_JOINTS; non-finite tolerances or a negative goal_time_tolerance -> INVALID_GOAL.
+* Success: once the trajectory's end is reached the actual state must be within `goal_tolerance` (position;
+  default 1e-3 rad; velocity only when given > 0; a negative value disables the check, 0 means the default)
+  within `goal_time_tolerance` (0 means the default 0.5 s), else the goal aborts with GOAL_TOLERANCE_VIOLATED.
+  The simulated arm tracks perfectly, so it succeeds on the cycle that reaches the end; for the same reason
+  `path_tolerance` (validated) can never be violated. Afterwards the arm holds the final positions.
+* Cancel and preemption: a new valid goal preempts the running one (set_canceled, status PREEMPTED); cancel
+  stops the arm too. Either way the arm stops *instantly* where it is: positions hold, velocity jumps to zero.
+  (A real JTC decelerates along a short stop trajectory; the sim does not.)
+* Speed scaling (`~speed_scaling`, like UR's): the arm runs the trajectory's time axis at this rate (0 pauses it).
+  It is re-read every control cycle from rospy's parameter cache (`rospy.get_param_cached`: the master pushes
+  changes, so `rosparam set` works at run time without polling the master); a change takes effect from the
+  moment it is seen, the trajectory time integrated piecewise. Published velocities are the trajectory's times
+  the scaling (the arm's real speed). Goals are limit-checked unscaled; a scaling above 1 can exceed the limits.
+  `~start_latency` is read from the same cache when a goal arrives.
+* Publishing: the control loop runs on a fixed 1/rate grid; cycles the OS delayed (up to 0.25 s) are run late,
+  each stamped with and sampled at its own grid time, so joint_states average the full rate (see `spin`).
+* Parameters (private): `~rate` (control and publish rate, default 125 Hz), `~speed_scaling` (1.0),
+  `~start_latency` (0 s), `~start_tolerance` (1e-3 rad), `~initial_positions` (default the arm's home from the
+  cell configuration), `~arm`, `~config` (read by scripts/sim_controller).
+"""
+
+import collections
+import math
+import os
+
+import numpy as np
+
+from .trajectory import Trajectory
+
+SUCCESSFUL = 0
+INVALID_GOAL = -1
+INVALID_JOINTS = -2
+OLD_HEADER_TIMESTAMP = -3
+PATH_TOLERANCE_VIOLATED = -4
+GOAL_TOLERANCE_VIOLATED = -5
+
+# One control cycle's report: `desired` and `actual` are (positions, velocities, accelerations) in wall time,
+# `time_from_start` the trajectory time reached (s).
+Feedback = collections.namedtuple("Feedback", "handle joint_names time_from_start desired actual")
+# A goal that ended on its own: status "succeeded" or "aborted".
+Outcome = collections.namedtuple("Outcome", "handle status error_code error_string")
+
+
+class GoalRejected(Exception):
+    """A goal that cannot be executed: `code` is the FollowJointTrajectory error code, `message` says why."""
+
+    def __init__(self, code, message):
+        super().__init__(message)
+        self.code = code
+        self.message = message
+
+
+class _TrajectoryClock:
+    """Trajectory time as a function of wall time under a speed scaling that changes now and then: piecewise
+    linear from (start, start). With scaling 1 the result is bit-for-bit the wall time (start + (t - start) is
+    exact when t and start are close), so the arm samples the trajectory exactly at its published stamps."""
+
+    def __init__(self, start, scale):
+        self.t0 = start
+        self.tau0 = start
+        self.scale = scale
+
+    def __call__(self, t):
+        return self.tau0 + self.scale * (t - self.t0) if t > self.t0 else self.tau0
+
+    def set_scale(self, t, scale):
+        if t > self.t0:
+            self.tau0, self.t0 = self(t), t
+        self.scale = scale
+
+
+class _Goal:
+    def __init__(self, trajectory, goal_position_tolerance, goal_velocity_tolerance, goal_time_tolerance, scale):
+        self.handle = None
+        self.trajectory = trajectory
+        self.start = trajectory.start_time
+        self.clock = _TrajectoryClock(self.start, scale)
+        self.goal_position_tolerance = goal_position_tolerance
+        self.goal_velocity_tolerance = goal_velocity_tolerance
+        self.goal_time_tolerance = goal_time_tolerance
+        self.end_reached_at = None  # wall time when the trajectory time first reached the end
+
+
+def _finite(values):
+    return all(math.isfinite(float(v)) for v in values)
+
+
+class SimController:
+    """One simulated arm and its trajectory controller. Not thread safe: serialise every call (the node does,
+    with the action server's lock). Times are seconds on the cell's clock (ROS time)."""
+
+    def __init__(self, cell, arm, initial_positions=None, speed_scaling=1.0, start_latency=0.0,
+                 start_tolerance=1e-3, goal_tolerance=1e-3, goal_time_tolerance=0.5, check_step=0.002):
+        if arm not in cell.arms:
+            raise ValueError(f"unknown arm {arm!r}: the cell has {cell.arms}")
+        self.arm = arm
+        self.joint_names = cell.arm_joint_names(arm)
+        limits = np.asarray(cell.joint_limits(arm), dtype=float)
+        self.lower, self.upper, self.max_velocity, self.max_acceleration = limits.T.copy()
+        n = len(self.joint_names)
+        if initial_positions is None:
+            q0 = np.asarray(cell.home, dtype=float)[cell.arm_slice(arm)]
+        else:
+            try:
+                q0 = np.asarray(initial_positions, dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise ValueError(f"initial_positions must be {n} numbers, got {initial_positions!r}") from None
+            if q0.shape != (n,) or not _finite(q0):
+                raise ValueError(f"initial_positions must be {n} finite numbers, got {initial_positions!r}")
+            bad = [j for j in range(n) if not self.lower[j] <= q0[j] <= self.upper[j]]
+            if bad:
+                j = bad[0]
+                raise ValueError(f"initial position {q0[j]} of {self.joint_names[j]} is outside its limits "
+                                 f"[{self.lower[j]}, {self.upper[j]}]")
+        for label, value in (("start_tolerance", start_tolerance), ("goal_tolerance", goal_tolerance),
+                             ("goal_time_tolerance", goal_time_tolerance), ("check_step", check_step)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{label} must be a positive number, got {value!r}")
+        self.position = q0.copy()
+        self.velocity = np.zeros(n)
+        self.acceleration = np.zeros(n)
+        self.speed_scaling = 1.0
+        self.start_latency = 0.0
+        self.set_speed_scaling(speed_scaling)
+        self.set_start_latency(start_latency)
+        self.start_tolerance = float(start_tolerance)
+        self.goal_tolerance = float(goal_tolerance)
+        self.goal_time_tolerance = float(goal_time_tolerance)
+        self.check_step = float(check_step)
+        self._goal = None
+
+    # --- settings -------------------------------------------------------------------------------------------
+    def set_speed_scaling(self, scale, now=None):
+        """The rate at which the arm runs trajectory time (1 = as planned, 0 = paused), from wall time `now` on
+        (`now` is needed while a goal is active)."""
+        scale = float(scale)
+        if not (math.isfinite(scale) and scale >= 0):
+            raise ValueError(f"speed_scaling must be a finite number >= 0, got {scale!r}")
+        if scale == self.speed_scaling:
+            return
+        if self._goal is not None:
+            if now is None:
+                raise ValueError("set_speed_scaling needs the time `now` while a goal is active")
+            self._goal.clock.set_scale(float(now), scale)
+        self.speed_scaling = scale
+
+    def set_start_latency(self, latency):
+        """Seconds added to the start of every goal accepted from now on."""
+        latency = float(latency)
+        if not (math.isfinite(latency) and latency >= 0):
+            raise ValueError(f"start_latency must be a finite number >= 0, got {latency!r}")
+        self.start_latency = latency
+
+    @property
+    def active_handle(self):
+        """The handle of the goal being executed (or waiting for its start), else None."""
+        return None if self._goal is None else self._goal.handle
+
+    @property
+    def trajectory(self):
+        """The Trajectory being executed (or waiting for its start), else None."""
+        return None if self._goal is None else self._goal.trajectory
+
+    # --- goals ----------------------------------------------------------------------------------------------
+    def accept(self, handle, goal, now):
+        """Validates a FollowJointTrajectory goal received at `now` and makes it the active one. Raises
+        GoalRejected (the running goal, if any, goes on); else stops the running goal where it is and returns
+        its handle (to be reported preempted), or None."""
+        planned = self.plan(goal, now)
+        previous = self._stop()
+        planned.handle = handle
+        self._goal = planned
+        return previous
+
+    def cancel(self, handle):
+        """Stops the arm where it is if `handle` is the active goal; True when it was."""
+        if self._goal is None or not (self._goal.handle == handle):
+            return False
+        self._stop()
+        return True
+
+    def stop(self):
+        """Stops whatever runs; returns the handle of the goal that was active, or None."""
+        return self._stop()
+
+    def _stop(self):
+        previous = None if self._goal is None else self._goal.handle
+        self._goal = None
+        self.velocity = np.zeros(len(self.joint_names))
+        self.acceleration = np.zeros(len(self.joint_names))
+        return previous
+
+    def plan(self, goal, now):
+        """The _Goal (trajectory spliced from the current state, tolerances) for a goal received at `now`;
+        raises GoalRejected with the matching error code."""
+        msg = goal.trajectory
+        names = [str(name) for name in msg.joint_names]
+        self._check_joint_names(names)
+        n = len(names)
+        points = list(msg.points)
+        if not points:
+            raise GoalRejected(INVALID_GOAL, "the trajectory has no points")
+        previous_time = None
+        for i, p in enumerate(points):
+            if len(p.positions) != n:
+                raise GoalRejected(INVALID_GOAL, f"point {i} has {len(p.positions)} positions, expected {n} "
+                                                 f"(one per joint name)")
+            for field in ("velocities", "accelerations"):
+                if len(getattr(p, field)) not in (0, n):
+                    raise GoalRejected(INVALID_GOAL, f"point {i} has {len(getattr(p, field))} {field}, "
+                                                     f"expected {n} or none")
+            if not _finite(list(p.positions) + list(p.velocities) + list(p.accelerations)):
+                raise GoalRejected(INVALID_GOAL, f"point {i} holds a NaN or infinite value")
+            t = p.time_from_start.to_sec()
+            if t < 0:
+                raise GoalRejected(INVALID_GOAL, f"point {i} has a negative time_from_start ({t:.9g} s)")
+            if previous_time is not None and t <= previous_time:
+                raise GoalRejected(INVALID_GOAL, f"time_from_start must increase strictly: point {i} at {t:.9g} s "
+                                                 f"follows point {i - 1} at {previous_time:.9g} s")
+            previous_time = t
+        path_pos, _ = self._tolerances(goal.path_tolerance, "path_tolerance", self.start_tolerance)
+        goal_pos, goal_vel = self._tolerances(goal.goal_tolerance, "goal_tolerance", self.goal_tolerance)
+        goal_time = goal.goal_time_tolerance.to_sec()
+        if not (math.isfinite(goal_time) and goal_time >= 0):
+            raise GoalRejected(INVALID_GOAL, f"goal_time_tolerance must be >= 0, got {goal_time:.9g} s")
+        goal_time = goal_time or self.goal_time_tolerance
+        try:
+            parsed = Trajectory.from_msg(msg)
+        except ValueError as e:
+            raise GoalRejected(INVALID_GOAL, f"malformed trajectory: {e}") from None
+
+        stamp = msg.header.stamp.to_sec() or now  # stamp 0: start now
+        times = np.array(parsed.times, dtype=float)
+        late = now - stamp
+        if late > 0 and times[-1] <= late:
+            raise GoalRejected(OLD_HEADER_TIMESTAMP,
+                               f"the trajectory ended {late - times[-1]:.3f} s ago (header.stamp {stamp:.3f} + last "
+                               f"time_from_start {times[-1]:.3f} s is before now, {now:.3f})")
+        order = [names.index(j) for j in self.joint_names]
+        positions = np.array(parsed.positions, dtype=float)[:, order]
+        velocities = np.array(parsed.velocities, dtype=float)[:, order]
+        accelerations = np.array(parsed.accelerations, dtype=float)[:, order]
+
+        start = stamp + self.start_latency
+        splice = now - start  # the trajectory time it is now: the current state joins the goal here
+        current = self.position.copy()
+        if splice <= 0 and times[0] == 0:
+            deviation = np.abs(positions[0] - current)
+            bad = np.flatnonzero(deviation > path_pos)
+            if bad.size:
+                j = bad[0]
+                raise GoalRejected(INVALID_GOAL,
+                                   f"the first point has time_from_start 0 but {self.joint_names[j]} is "
+                                   f"{deviation[j]:.6g} rad away from it (tolerance {path_pos[j]:.6g}): give it a "
+                                   f"time_from_start > 0 to move there from the current state")
+        else:
+            # JTC's splice: the current state (at rest) at trajectory time max(splice, 0), then every later point.
+            at = max(splice, 0.0)
+            keep = times > at
+            zeros = np.zeros((1, len(current)))
+            times = np.concatenate([[at], times[keep]])
+            positions = np.vstack([current[None, :], positions[keep]])
+            velocities = np.vstack([zeros, velocities[keep]])
+            accelerations = np.vstack([zeros, accelerations[keep]])
+        trajectory = Trajectory(self.joint_names, times, positions, start, velocities, accelerations)
+        self._check_limits(trajectory)
+        return _Goal(trajectory, goal_pos, goal_vel, goal_time, self.speed_scaling)
+
+    def _check_joint_names(self, names):
+        if not names:
+            raise GoalRejected(INVALID_JOINTS, f"the trajectory has no joint_names; {self.arm} needs "
+                                               f"{self.joint_names}")
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise GoalRejected(INVALID_JOINTS, f"joint names repeated: {duplicates}")
+        unknown = [n for n in names if n not in self.joint_names]
+        if unknown:
+            raise GoalRejected(INVALID_JOINTS, f"joints {unknown} are not joints of {self.arm} "
+                                               f"({self.joint_names})")
+        missing = [n for n in self.joint_names if n not in names]
+        if missing:
+            raise GoalRejected(INVALID_JOINTS, f"the trajectory lacks joints {missing} of {self.arm}")
+
+    def _tolerances(self, entries, field, default_position):
+        """Per-joint (position, velocity) tolerances in the arm's joint order: entry > 0 is used, 0 means the
+        default (position) or unchecked (velocity), < 0 means unchecked (inf)."""
+        n = len(self.joint_names)
+        position = np.full(n, default_position)
+        velocity = np.full(n, math.inf)
+        for entry in entries:
+            if entry.name not in self.joint_names:
+                raise GoalRejected(INVALID_JOINTS, f"{field} names {entry.name!r}, not a joint of {self.arm}")
+            if not _finite([entry.position, entry.velocity, entry.acceleration]):
+                raise GoalRejected(INVALID_GOAL, f"{field} of {entry.name} holds a NaN or infinite value")
+            j = self.joint_names.index(entry.name)
+            if entry.position != 0:
+                position[j] = entry.position if entry.position > 0 else math.inf
+            if entry.velocity > 0:
+                velocity[j] = entry.velocity
+        return position, velocity
+
+    def _check_limits(self, trajectory, eps=1e-9):
+        """Positions within [lower, upper] and speeds within the velocity limit at every point and on the spline
+        every check_step; raises GoalRejected(INVALID_GOAL) naming the first violation."""
+        start = trajectory.start_time
+        points = np.asarray(trajectory.times, dtype=float)
+        grid = np.arange(points[0], points[-1], self.check_step)
+        for k, rel in enumerate(np.concatenate([points, grid])):
+            q, qd, _ = trajectory.state(start + rel)
+            where = f"point {k}" if k < len(points) else f"t = {rel:.3f} s"
+            for j in np.flatnonzero((q < self.lower - eps) | (q > self.upper + eps)):
+                raise GoalRejected(INVALID_GOAL, f"{self.joint_names[j]} at {q[j]:.6g} rad ({where} of the executed "
+                                                 f"trajectory) is outside its limits [{self.lower[j]:.6g}, "
+                                                 f"{self.upper[j]:.6g}]")
+            for j in np.flatnonzero(np.abs(qd) > self.max_velocity * (1 + eps)):
+                raise GoalRejected(INVALID_GOAL, f"{self.joint_names[j]} moves at {qd[j]:.6g} rad/s ({where} of the "
+                                                 f"executed trajectory), beyond its velocity limit "
+                                                 f"{self.max_velocity[j]:.6g} rad/s")
+
+    # --- the control cycle ----------------------------------------------------------------------------------
+    def step(self, now):
+        """Advances the arm to wall time `now`. Returns (Feedback or None, Outcome or None); the arm's state is
+        then in position / velocity / acceleration."""
+        g = self._goal
+        if g is None:
+            return None, None
+        if now < g.start:  # waiting for the start: hold
+            held = (self.position.copy(), self.velocity.copy(), self.acceleration.copy())
+            return Feedback(g.handle, self.joint_names, 0.0, held, held), None
+        tau = g.clock(now)
+        q, qd, qdd = g.trajectory.state(tau)
+        s = g.clock.scale
+        self.position = np.array(q, dtype=float)
+        self.velocity = np.array(qd, dtype=float) * s
+        self.acceleration = np.array(qdd, dtype=float) * s * s
+        state = (self.position.copy(), self.velocity.copy(), self.acceleration.copy())
+        feedback = Feedback(g.handle, self.joint_names, tau - g.start, state, state)
+        if tau < g.trajectory.end_time:
+            return feedback, None
+        # At the end: the sim tracks perfectly, so the actual state is the final point.
+        if g.end_reached_at is None:
+            g.end_reached_at = now
+        final = np.asarray(g.trajectory.positions[-1], dtype=float)
+        position_error = np.abs(self.position - final)
+        ok = bool(np.all(position_error <= g.goal_position_tolerance)
+                  and np.all(np.abs(self.velocity) <= g.goal_velocity_tolerance))
+        if ok:
+            handle = g.handle
+            self.position = final.copy()
+            self._stop()
+            return feedback, Outcome(handle, "succeeded", SUCCESSFUL, "")
+        if now - g.end_reached_at > g.goal_time_tolerance:
+            handle = g.handle
+            self._stop()
+            j = int(np.argmax(position_error - g.goal_position_tolerance))
+            return feedback, Outcome(handle, "aborted", GOAL_TOLERANCE_VIOLATED,
+                                     f"{self.joint_names[j]} is {position_error[j]:.6g} rad from its goal "
+                                     f"{g.goal_time_tolerance:.3f} s after the trajectory's end")
+        return feedback, None
+
+
+class SimControllerNode:
+    """The ROS face of one SimController (call after rospy.init_node): the action server
+    `<arm>_controller/follow_joint_trajectory` and `joint_states`, relative to the node's namespace."""
+
+    def __init__(self, cell, arm):
+        import actionlib
+        import rospy
+        from sensor_msgs.msg import JointState
+
+        from multi_arm_planner.msg import FollowJointTrajectoryAction
+
+        self._rospy = rospy
+        self._JointState = JointState
+        self.rate = float(rospy.get_param("~rate", 125.0))
+        if not (math.isfinite(self.rate) and self.rate > 0):
+            raise ValueError(f"~rate must be a positive number, got {self.rate!r}")
+        self.controller = SimController(
+            cell, arm, initial_positions=rospy.get_param("~initial_positions", None),
+            speed_scaling=rospy.get_param("~speed_scaling", 1.0), start_latency=rospy.get_param("~start_latency", 0.0),
+            start_tolerance=float(rospy.get_param("~start_tolerance", 1e-3)))
+        # Written back so the parameter cache (re-read every cycle) sees them, and changes, from the start.
+        rospy.set_param("~speed_scaling", self.controller.speed_scaling)
+        rospy.set_param("~start_latency", self.controller.start_latency)
+        self._bad_params = set()
+        self._publisher = rospy.Publisher("joint_states", JointState, queue_size=50)
+        self._server = actionlib.ActionServer(f"{arm}_controller/follow_joint_trajectory", FollowJointTrajectoryAction,
+                                              self._on_goal, self._on_cancel, auto_start=False)
+        self._lock = self._server.lock  # actionlib calls our callbacks holding it; the control cycle takes it too
+        self._server.start()
+        rospy.loginfo("sim_controller %s: %s at %.0f Hz, joints %s", arm, self._server.ns, self.rate,
+                      self.controller.joint_names)
+
+    # Cycles the OS delayed by less than this are made up at once (stamped at their own grid times); a longer
+    # stall is skipped.
+    MAX_CATCH_UP = 0.25
+
+    def spin(self):
+        """The control loop, on a fixed grid of 1/rate s (integer nanoseconds, so it never drifts). Like a real
+        arm's controller, which keeps its clock while the PC that receives its states stalls, cycles that the
+        OS delayed (this machine's VM pauses for up to ~0.1 s now and then) are run late, each stamped with and
+        sampled at its own grid time, so the published rate averages ~rate and every message's stamp is the
+        time its state belongs to (never in the future)."""
+        rospy = self._rospy
+        period = int(round(1e9 / self.rate))
+        tick = rospy.Time.now().to_nsec()
+        while not rospy.is_shutdown():
+            now = rospy.Time.now().to_nsec()
+            if now < tick - 2 * period or now - tick > self.MAX_CATCH_UP * 1e9:
+                tick = now  # the clock jumped (backwards, or a long stall): restart the grid
+            while tick <= now:
+                self.cycle(rospy.Time(0, tick))
+                tick += period
+            try:
+                rospy.sleep(rospy.Duration(0, tick - rospy.Time.now().to_nsec()))
+            except rospy.ROSInterruptException:
+                break
+            except rospy.ROSTimeMovedBackwardsException:
+                tick = rospy.Time.now().to_nsec()
+
+    def cycle(self, stamp=None):
+        """One control cycle at `stamp` (rospy.Time; default now): step, publish joint_states and feedback."""
+        rospy = self._rospy
+        stamp = rospy.Time.now() if stamp is None else stamp
+        now = stamp.to_sec()
+        with self._lock:
+            self._read_params(now)
+            feedback, outcome = self.controller.step(now)
+            c = self.controller
+            js = self._JointState()
+            js.header.stamp = stamp
+            js.name = list(c.joint_names)
+            js.position = c.position.tolist()
+            js.velocity = c.velocity.tolist()
+            self._publisher.publish(js)
+            if feedback is not None:
+                feedback.handle.publish_feedback(self._feedback_msg(stamp, feedback))
+            if outcome is not None:
+                self._finish(outcome)
+
+    def _read_params(self, now, names=("speed_scaling", "start_latency")):
+        setters = {"speed_scaling": lambda v: self.controller.set_speed_scaling(v, now),
+                   "start_latency": self.controller.set_start_latency}
+        for name in names:
+            setter = setters[name]
+            value = self._rospy.get_param_cached("~" + name, None)
+            try:
+                setter(value)
+                self._bad_params.discard(name)
+            except (TypeError, ValueError) as e:
+                if name not in self._bad_params:  # say it once, keep the last good value
+                    self._bad_params.add(name)
+                    self._rospy.logwarn("sim_controller %s: ignoring ~%s: %s", self.controller.arm, name, e)
+
+    def _feedback_msg(self, stamp, feedback):
+        from trajectory_msgs.msg import JointTrajectoryPoint
+
+        from multi_arm_planner.msg import FollowJointTrajectoryFeedback
+
+        def point(state):
+            return JointTrajectoryPoint(positions=state[0].tolist(), velocities=state[1].tolist(),
+                                        accelerations=state[2].tolist(),
+                                        time_from_start=self._rospy.Duration.from_sec(feedback.time_from_start))
+
+        msg = FollowJointTrajectoryFeedback()
+        msg.header.stamp = stamp
+        msg.joint_names = list(feedback.joint_names)
+        msg.desired = point(feedback.desired)
+        msg.actual = point(feedback.actual)
+        msg.error = point(tuple(d - a for d, a in zip(feedback.desired, feedback.actual)))
+        return msg
+
+    @staticmethod
+    def _result(code, text):
+        from multi_arm_planner.msg import FollowJointTrajectoryResult
+
+        return FollowJointTrajectoryResult(error_code=code, error_string=text)
+
+    def _finish(self, outcome):
+        result = self._result(outcome.error_code, outcome.error_string)
+        if outcome.status == "succeeded":
+            outcome.handle.set_succeeded(result, "trajectory executed")
+        else:
+            self._rospy.logwarn("sim_controller %s: goal aborted: %s", self.controller.arm, outcome.error_string)
+            outcome.handle.set_aborted(result, outcome.error_string)
+
+    def _on_goal(self, handle):
+        now = self._rospy.Time.now().to_sec()
+        with self._lock:
+            self._read_params(now, ["start_latency"])  # speed scaling changes on the control cycle's clock only
+            try:
+                previous = self.controller.accept(handle, handle.get_goal(), now)
+            except Exception as e:  # noqa: BLE001 -- a goal we cannot read must still get an answer
+                if not isinstance(e, GoalRejected):
+                    e = GoalRejected(INVALID_GOAL, f"cannot execute the goal: {type(e).__name__}: {e}")
+                self._rospy.logwarn("sim_controller %s: goal rejected: %s", self.controller.arm, e.message)
+                handle.set_rejected(self._result(e.code, e.message), e.message)
+                return
+            if previous is not None:
+                text = "preempted by a newer goal: the arm stopped where it was"
+                previous.set_canceled(self._result(SUCCESSFUL, text), text)
+            handle.set_accepted("")
+
+    def _on_cancel(self, handle):
+        with self._lock:
+            if self.controller.cancel(handle):
+                text = "canceled: the arm stopped where it was"
+                handle.set_canceled(self._result(SUCCESSFUL, text), text)
+
+
+def load_cell(config=None):
+    """The Cell of a configuration file (default: the package's config/two_arms.yaml); says which file is missing."""
+    from .cell import Cell
+    from .cell_config import DEFAULT_CONFIG
+
+    path = config or DEFAULT_CONFIG
+    if not os.path.isfile(path):
+        raise SystemExit(f"sim_controller: cell configuration {path!r} does not exist")
+    return Cell.load(path)
