@@ -137,8 +137,9 @@ class CollisionScene {
   void placeCapsule(std::size_t id) const;
   /// True when the pair, at the placed poses, is closer than its padding (touching counts when the padding is 0).
   bool tooClose(const Pair& p) const;
-  /// Conservative lower bound on the distance of a pair at the placed poses (bounding capsules or boxes).
-  double lowerBound(const Pair& p) const;
+  /// Conservative lower bound on the distance of a pair at the placed poses (bounding capsules or boxes); the
+  /// costlier refinements are skipped once the bound reaches `enough`.
+  double lowerBound(const Pair& p, double enough) const;
   Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;
   const std::string& bodyName(std::uint32_t id) const;
   double padFor(const Pair& p) const { return p.kind == PairKind::Self ? 0.0 : padding_; }

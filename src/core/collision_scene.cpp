@@ -102,7 +102,7 @@ void CollisionScene::setBodyGeometry(std::size_t id, const Shape& shape) {
   box_half_[id] = 0.5 * shape.box_size;
 }
 
-double CollisionScene::lowerBound(const Pair& p) const {
+double CollisionScene::lowerBound(const Pair& p, double enough) const {
   const BoundingCapsule &ca = capsule_[p.a], &cb = capsule_[p.b];
   if (ca.has_capsule && cb.has_capsule)
     return segmentDistance(seg0_[p.a], seg1_[p.a], seg0_[p.b], seg1_[p.b]) - ca.radius - cb.radius;
@@ -111,9 +111,9 @@ double CollisionScene::lowerBound(const Pair& p) const {
   const bool a_is_box = !ca.has_capsule;
   const std::uint32_t box = a_is_box ? p.a : p.b, other = a_is_box ? p.b : p.a;
   const Eigen::Isometry3d to_box = pose_[box].inverse();
-  if (capsule_[other].has_capsule)
-    return segmentBoxDistance(to_box * seg0_[other], to_box * seg1_[other], box_half_[box]) - capsule_[other].radius;
-  return pointBoxDistance(to_box * pose_[other].translation(), box_half_[box]) - body_radius_[other];
+  const double coarse = pointBoxDistance(to_box * pose_[other].translation(), box_half_[box]) - body_radius_[other];
+  if (coarse >= enough || !capsule_[other].has_capsule) return coarse;  // the exact segment only when it matters
+  return segmentBoxDistance(to_box * seg0_[other], to_box * seg1_[other], box_half_[box]) - capsule_[other].radius;
 }
 
 // Two bodies whose relative pose no joint changes either always touch or never do: decide once.
@@ -299,7 +299,7 @@ bool CollisionScene::tooClose(const Pair& p) const {
   const double pad = padFor(p);
   const double reach = p.reach + pad;
   if ((pose_[p.a].translation() - pose_[p.b].translation()).squaredNorm() > reach * reach) return false;
-  if (lowerBound(p) > pad) return false;
+  if (lowerBound(p, pad) > pad) return false;
   return pad > 0.0 ? backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]) < pad
                    : backend_->collide(p.a, pose_[p.a], p.b, pose_[p.b]);
 }
@@ -326,7 +326,8 @@ Clearance CollisionScene::clearance(const double* q) const {
     double& best = p.kind == PairKind::ArmArm ? out.arm_arm : p.kind == PairKind::Environment ? out.arm_environment
                                                                                               : out.self;
     // The spheres, then the capsules, may already prove this pair farther than the best so far.
-    if ((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach >= best || lowerBound(p) >= best) continue;
+    if ((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach >= best || lowerBound(p, best) >= best)
+      continue;
     best = std::min(best, backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]));
   }
   return out;
@@ -369,7 +370,8 @@ double CollisionScene::firstContact(const Motion& at, const double* rate, double
       }
       const Pair& p = pairs_[i];
       const double pad = padFor(p), r = pair_rate_[i];
-      double d = std::max((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach, lowerBound(p));
+      double d = std::max((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach,
+                          lowerBound(p, std::numeric_limits<double>::infinity()));  // tight bounds, long steps
       if (d - pad < motion_clearance_ + kExactBelow) d = backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]);
       // Within the clearance of a contact the steps would shrink without end: rejected, not certified.
       if (d - pad <= motion_clearance_) return s;
