@@ -97,7 +97,7 @@ target_link_libraries(state_check_benchmark_cpp multi_arm_planner_core multi_arm
 add_executable(rework_benchmark_cpp bench/rework_benchmark.cpp)
 target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_planner_collision pthread)
 
-catkin_install_python(PROGRAMS scripts/generate_urdf scripts/sim_controller DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+catkin_install_python(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/dual_commander DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}

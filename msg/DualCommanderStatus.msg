@@ -10,3 +10,4 @@ uint32 rejected
 uint32 discarded
 uint32 cleared
 uint32 expired
+uint32 reworks                          # stretches reworked by the Planner so far

@@ -31,22 +31,23 @@ class Commander:
         self._stop = False
         self._threads = []
         self.current = {name: None for name in self.groups}  # goal each arm works on
+        self.reworks = 0
 
     # --- goals in -----------------------------------------------------------------------------------
     def submit(self, pose, assign_to="", priority=0):
         """Queues a goal (a 4x4 tool pose in the cell frame); returns it. A full queue rejects it with a reason."""
         goal = self.queue.new_goal(pose, assign_to, priority, self.clock())
         if assign_to and assign_to not in self.groups:
-            return self._finish(goal, "rejected", f"unknown arm {assign_to!r} (known: {', '.join(self.groups)})")
+            return self.finish(goal, "rejected", f"unknown arm {assign_to!r} (known: {', '.join(self.groups)})")
         if not self.queue.put(goal):
-            return self._finish(goal, "rejected", f"queue full ({self.queue.capacity} goals waiting)")
+            return self.finish(goal, "rejected", f"queue full ({self.queue.capacity} goals waiting)")
         self.log("info", f"queued {goal.describe()}")
         self._notify()
         return goal
 
     def clear(self):
         for goal in self.queue.clear():
-            self._finish(goal, "cleared", "queue cleared")
+            self.finish(goal, "cleared", "queue cleared")
 
     # --- workers ------------------------------------------------------------------------------------
     def start(self):
@@ -114,11 +115,12 @@ class Commander:
                 return self._retry(goal, "the plan's start time passed before it could be committed")
             group.commit(result.trajectory)
             self._version += 1
+            self.reworks += result.reworks
         self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
                          f"{result.reworks} rework(s), starts in {result.trajectory.start_time - self.clock():.3f} s")
         ok, reason = group.execute(result.trajectory)
         if ok:
-            return self._finish(goal, "reached", "")
+            return self.finish(goal, "reached", "")
         return self._retry(goal, f"execution failed: {reason}")
 
     def _retry(self, goal, reason):
@@ -126,9 +128,10 @@ class Commander:
         if self.queue.retry(goal, reason):
             self._notify()
         else:
-            self._finish(goal, goal.outcome or "discarded", goal.reason)
+            self.finish(goal, goal.outcome or "discarded", goal.reason)
 
-    def _finish(self, goal, outcome, reason):
+    def finish(self, goal, outcome, reason):
+        """Gives a goal its one outcome (reached, rejected, discarded, cleared, expired), logs and reports it."""
         goal.outcome, goal.reason = outcome, reason
         self.log("info" if outcome == "reached" else "warn", f"{goal.describe()}: {outcome}"
                  + (f" ({reason})" if reason else ""))

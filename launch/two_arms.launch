@@ -1,0 +1,28 @@
+<!-- The whole cell: robot_description and cell_config, robot_state_publisher (tf), the simulated controllers
+     (sim:=false leaves them out, for real arms), state_validity_server, rework_server, dual_commander and
+     safety_monitor, all in namespace two_arms. -->
+<launch>
+  <arg name="config" default="$(find multi_arm_planner)/config/two_arms.yaml"/>
+  <arg name="planner" default="birrt"/>   <!-- rrt, rrt_star, birrt, birrt_star -->
+  <arg name="backend" default="fcl"/>     <!-- fcl or bullet -->
+  <arg name="sim" default="true"/>
+  <arg name="budget" default="1.0"/>      <!-- planning budget per goal (s) -->
+  <arg name="goal_timeout" default="0.0"/> <!-- seconds a goal may wait in the queue (0: forever) -->
+
+  <include file="$(find multi_arm_planner)/launch/state_validity.launch">
+    <arg name="config" value="$(arg config)"/>
+    <arg name="backend" value="$(arg backend)"/>
+  </include>
+  <include if="$(arg sim)" file="$(find multi_arm_planner)/launch/sim_controllers.launch">
+    <arg name="config" value="$(arg config)"/>
+  </include>
+  <group ns="two_arms">
+    <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"/>
+    <node pkg="multi_arm_planner" type="dual_commander" name="dual_commander" output="screen" required="true">
+      <param name="config" value="$(arg config)"/>
+      <param name="planner" value="$(arg planner)"/>
+      <param name="budget" value="$(arg budget)"/>
+      <param name="goal_timeout" value="$(arg goal_timeout)"/>
+    </node>
+  </group>
+</launch>

@@ -1,0 +1,93 @@
+"""The DualCommander node (paper IV-A/B): the Commander behind ROS topics.
+
+Subscribes ~goal_pose (GoalPose) and ~clear_queue (std_msgs/Bool), publishes ~status (DualCommanderStatus) at
+10 Hz; one GroupCommander per arm of the cell; every received goal ends in exactly one outcome (reached,
+rejected, discarded, cleared, expired), visible in the counters, the log and the status."""
+
+import os
+
+import rospy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+
+from .commander import Commander
+from .goal_input import pose_from_goal
+from .goal_queue import GoalQueue
+from .group_commander import GroupCommander
+from .module_log import ModuleLog
+from .msg import DualCommanderStatus, GoalPose
+from .planner import Planner, ReworkTimeEstimator
+
+OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")
+
+
+class DualCommander:
+    def __init__(self, cell, planner="birrt", budget=1.0, retries=5, capacity=1000, goal_timeout=0.0,
+                 estimate_scale=2.0, log_dir=None):
+        self.cell = cell
+        self.frame = cell.config.get("frame", "world")
+        self.goal_timeout = float(goal_timeout)
+        log_dir = log_dir or os.path.join(os.environ.get("ROS_HOME", os.path.expanduser("~/.ros")), "multi_arm_planner")
+        self.log = ModuleLog(log_dir)
+        self._log = self.log.for_module("dual_commander")
+        self.counters = dict.fromkeys(("received",) + OUTCOMES, 0)
+        self.groups = [GroupCommander(cell, arm, f"{arm}_controller/follow_joint_trajectory",
+                                      self.log.for_module(f"group_commander.{arm}")) for arm in cell.arms]
+        self.planner = Planner(cell, planner, budget, ReworkTimeEstimator(scale=estimate_scale), clock=rospy.get_time)
+        self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
+                                   log=self.log.for_module("commander"), on_outcome=self._outcome)
+        self._joint_states = rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=50)
+        self._status = rospy.Publisher("~status", DualCommanderStatus, queue_size=10)
+        self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=1000)
+        self._clear = rospy.Subscriber("~clear_queue", Bool, self._on_clear, queue_size=10)
+        self._timer = rospy.Timer(rospy.Duration(0.1), self._publish_status)
+        self._log("info", f"ready: arms {', '.join(cell.arms)}, planner {planner}, log file {self.log.path}")
+
+    def start(self):
+        self.commander.start()
+
+    def stop(self):
+        self.commander.stop()
+
+    def _on_joint_state(self, msg):
+        for g in self.groups:
+            g.on_joint_state(msg)
+
+    def _on_goal(self, msg):
+        self.counters["received"] += 1
+        pose, reason = pose_from_goal(msg, self.frame, self.cell.arms)
+        if pose is None:
+            goal = self.commander.queue.new_goal(None, msg.assign_to, msg.priority, rospy.get_time())
+            goal.msg = msg
+            self.commander.finish(goal, "rejected", reason)
+            return
+        self.commander.submit(pose, msg.assign_to, msg.priority).msg = msg
+
+    def _on_clear(self, msg):
+        if msg.data:
+            self.commander.clear()
+
+    def _outcome(self, goal):
+        self.counters[goal.outcome] = self.counters.get(goal.outcome, 0) + 1
+        for g in self.groups:
+            if g.name == goal.arm:
+                g.goals_list.append(f"{goal.id}: {goal.outcome}" + (f" ({goal.reason})" if goal.reason else ""))
+
+    def _publish_status(self, _event=None):
+        for goal in self.commander.queue.expire(rospy.get_time(), self.goal_timeout):
+            self.commander.finish(goal, "expired", goal.reason)
+        msg = DualCommanderStatus()
+        msg.header.stamp = rospy.Time.now()
+        for g in self.groups:
+            current = self.commander.current.get(g.name)
+            s = g.status_msg(current.describe() if current else "")
+            msg.arms.append(s)
+            if g.name == "left_arm":
+                msg.left_arm = s
+            elif g.name == "right_arm":
+                msg.right_arm = s
+        msg.queue = [getattr(goal, "msg", None) or GoalPose() for goal in self.commander.queue.snapshot()]
+        for key, value in self.counters.items():
+            setattr(msg, key, value)
+        msg.reworks = self.commander.reworks
+        self._status.publish(msg)
