@@ -97,7 +97,9 @@ target_link_libraries(state_check_benchmark_cpp multi_arm_planner_core multi_arm
 add_executable(rework_benchmark_cpp bench/rework_benchmark.cpp)
 target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_planner_collision pthread)
 
-catkin_install_python(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/dual_commander DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Plain install(): catkin_install_python would also put relays into devel/lib, and since the workspace lives
+# inside the package, rosrun would then find every script twice.
+install(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/safety_monitor scripts/dual_commander DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -128,4 +130,6 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/state_validity_server.test DEPENDENCIES state_validity_server)
   add_rostest(test/ros/rework_server.test DEPENDENCIES rework_server state_validity_server)
   add_rostest(test/ros/sim_controller.test DEPENDENCIES _core ${PROJECT_NAME}_generate_messages_py)
+  add_rostest(test/ros/safety_monitor.test)
+  add_rostest(test/ros/two_arms.test)
 endif()

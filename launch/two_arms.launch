@@ -16,6 +16,9 @@
   <include if="$(arg sim)" file="$(find multi_arm_planner)/launch/sim_controllers.launch">
     <arg name="config" value="$(arg config)"/>
   </include>
+  <include file="$(find multi_arm_planner)/launch/safety_monitor.launch">
+    <arg name="config" value="$(arg config)"/>
+  </include>
   <group ns="two_arms">
     <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"/>
     <node pkg="multi_arm_planner" type="dual_commander" name="dual_commander" output="screen" required="true">

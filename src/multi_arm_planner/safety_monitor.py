@@ -1,0 +1,469 @@
+"""The independent safety monitor: a witness of the executed motion that knows nothing of the planner.
+
+`SafetyMonitor` is the logic, ROS-free: feed it joint states and the trajectories the controllers were sent, each
+with an explicit time (seconds on the cell's clock), and it counts collision events with the cell's one collision
+model (`Cell.check_contacts`, `Cell.clearance`). `SafetyMonitorNode` wires it to ROS, relative to the node's
+namespace (`/two_arms` in the default cell):
+
+* `joint_states` (sensor_msgs/JointState; each message may carry any subset of the cell's joints, e.g. one arm's):
+  the latest position of every cell joint is kept. Until every joint has been seen the monitor waits (and says so
+  once). From then on EVERY message is checked: the full-cell state of the latest positions goes through
+  `Cell.check_contacts` and `Cell.clearance`. A collision (contacts, or invalid while within the limits) is an
+  event of type "joint-state": logged as an ERROR with the bodies, depth and time, counted, and remembered as
+  `last_collision` ("body_a / body_b at t", the deepest contact). Events, not messages, are counted: a collision
+  that persists over consecutive messages is one event until a collision-free state clears it. A state merely
+  outside the joint limits is not a collision (a warning, once per episode).
+* `<arm>_controller/follow_joint_trajectory/goal` (FollowJointTrajectoryActionGoal) for every arm of the cell:
+  the trajectories being executed, read with `Trajectory.from_msg` (header.stamp = the absolute start, 0 = when
+  received) and spliced from the arm's latest joint state as the controllers do (joint_trajectory_controller:
+  a first point after time 0, or a start in the past, is reached from the current state at rest). A new goal for an
+  arm replaces the old one from the moment it arrives (the arm holds until the new start); `.../cancel`
+  (actionlib_msgs/GoalID, actionlib's matching rules) ends it; `.../status` reporting the goal REJECTED or
+  RECALLED removes it as if it had never been sent (a rejected goal leaves the running one running).
+* Every CHECK_PERIOD (50 ms) the full-cell state is sampled every `dense_step` s (on a fixed grid of multiples of
+  dense_step, so successive windows neither overlap nor leave gaps) over the window since the previous check:
+  arms on a trajectory at that instant at `Trajectory.sample(t)` (the system's one interpolation routine), the
+  others at their latest joint state. Instants when no arm is on a trajectory are skipped (the joint-state checks
+  cover resting arms). A collision there is an event of type "planned-motion" -- a witness of what the controllers
+  were told to do, between the joint_states samples -- logged and counted the same way (same counter, its own
+  debouncing), so one physical collision typically shows up once per type.
+* `safety` (multi_arm_planner/SafetyStatus) at `~rate` Hz and after each event: the current minimum arm-arm and
+  arm-environment distances of the latest joint state (+inf arm-arm with one arm; NaN while still waiting for
+  every joint), the minimum arm-arm distance over every checked joint state, the events so far, last_collision.
+
+Parameters (private): `~config` (the cell configuration, default the package's config/two_arms.yaml), `~dense_step`
+(s, default 0.005), `~rate` (Hz, default 10).
+
+Concurrency: `SafetyMonitor` (and the Cell it holds) is not thread safe; the node serialises every callback with
+one lock (`SafetyMonitorNode._lock`), and publishes while holding it so status messages leave in order.
+"""
+
+import collections
+import logging
+import math
+import os
+
+import numpy as np
+
+from .trajectory import Trajectory
+
+CHECK_PERIOD = 0.05  # s between dense checks of the planned motion (the node's timer)
+MAX_WINDOW = 10.0  # s: a longer gap between dense checks (a stalled process) only checks its last MAX_WINDOW s
+PRUNE_MARGIN = 1.0  # s a finished trajectory is kept past the checked window (a late REJECTED status can revive
+#                     the goal it had replaced)
+MAX_EVENTS = 1000  # events kept in SafetyMonitor.events (all are counted)
+_REJECTED, _RECALLED = 5, 8  # actionlib_msgs/GoalStatus
+
+Event = collections.namedtuple("Event", "number kind time body_a body_b depth contacts")
+Event.__doc__ = ("One collision event: its number (1, 2, ...), kind ('joint-state' or 'planned-motion'), time (s), "
+                 "the deepest contact's bodies and depth (m), and every contact as (body_a, body_b, depth).")
+Status = collections.namedtuple(
+    "Status", "min_arm_arm_distance min_arm_environment_distance min_arm_arm_distance_ever collisions last_collision")
+Status.__doc__ = "The fields of multi_arm_planner/SafetyStatus (without the header)."
+
+
+class _Plan:
+    """One goal an arm's controller was sent: its (spliced) trajectory, in the cell's joint order for the arm."""
+
+    def __init__(self, trajectory, received, goal_id, goal_stamp):
+        self.trajectory = trajectory
+        self.received = received
+        self.goal_id = goal_id
+        self.goal_stamp = goal_stamp
+        self.canceled = math.inf
+
+
+class _Debounce:
+    """Whether one kind of check is inside a collision episode (an event is counted when one begins)."""
+
+    def __init__(self):
+        self.colliding = False
+
+
+class SafetyMonitor:
+    """The monitor's logic over one Cell. Not thread safe: serialise every call.
+
+    `log` has `error`, `warning` and `info` methods taking one string (default: Python logging)."""
+
+    def __init__(self, cell, dense_step=0.005, log=None):
+        dense_step = _positive(dense_step, "dense_step")
+        if dense_step > CHECK_PERIOD:
+            raise ValueError(f"dense_step must be at most the check period {CHECK_PERIOD} s, got {dense_step!r}")
+        self.cell = cell
+        self.dense_step = dense_step
+        self.log = log or logging.getLogger(__name__)
+        self.joint_names = list(cell.joint_names)
+        self._index = {name: i for i, name in enumerate(self.joint_names)}
+        self._arm_names = {arm: cell.arm_joint_names(arm) for arm in cell.arms}
+        self._slices = {arm: cell.arm_slice(arm) for arm in cell.arms}
+        self._q = np.full(len(self.joint_names), np.nan)
+        self._seen = np.zeros(len(self.joint_names), dtype=bool)
+        self._said_waiting = False
+        self._unknown_names = set()
+        self._bad_messages = set()
+        self._plans = {arm: [] for arm in cell.arms}  # in order of reception
+        self._checked_until = None  # the dense grid is checked up to here
+        self._joint_episode = _Debounce()
+        self._planned_episode = _Debounce()
+        self._outside_limits = False
+        self.collisions = 0
+        self.events = collections.deque(maxlen=MAX_EVENTS)  # the latest events
+        self.min_arm_arm = math.nan
+        self.min_arm_environment = math.nan
+        self.min_arm_arm_ever = math.inf
+        self.last_collision = ""
+
+    # --- state ----------------------------------------------------------------------------------------------
+    @property
+    def ready(self):
+        """True once every joint of the cell has been seen."""
+        return bool(self._seen.all())
+
+    def missing_joints(self):
+        return [n for n, seen in zip(self.joint_names, self._seen) if not seen]
+
+    def latest(self):
+        """The full-cell state of the latest joint positions (NaN where a joint was never seen)."""
+        return self._q.copy()
+
+    def status(self):
+        return Status(self.min_arm_arm, self.min_arm_environment, self.min_arm_arm_ever, self.collisions,
+                      self.last_collision)
+
+    def say_waiting(self):
+        """Logs, once, that the monitor waits for joints it has not seen yet."""
+        if not self.ready and not self._said_waiting:
+            self._said_waiting = True
+            self.log.info(f"safety_monitor: waiting for joint_states of every cell joint; missing "
+                          f"{self.missing_joints()}")
+
+    # --- joint states ---------------------------------------------------------------------------------------
+    def on_joint_state(self, names, positions, t):
+        """One joint_states message at time t: stores its positions and, once every joint has been seen, checks the
+        full-cell state. Returns the new Event, or None."""
+        names = [str(n) for n in names]
+        if len(names) != len(positions):
+            self._warn_once("length", f"safety_monitor: ignoring a joint_states message with {len(names)} names "
+                                      f"and {len(positions)} positions")
+            return None
+        values = np.asarray(positions, dtype=float)
+        if not np.all(np.isfinite(values)):
+            self._warn_once("finite", "safety_monitor: ignoring a joint_states message holding NaN or inf")
+            return None
+        unknown = [n for n in names if n not in self._index and n not in self._unknown_names]
+        if unknown:
+            self._unknown_names.update(unknown)
+            self.log.warning(f"safety_monitor: ignoring joints {unknown}, not joints of the cell")
+        was_ready = self.ready
+        for name, value in zip(names, values):
+            i = self._index.get(name)
+            if i is not None:
+                self._q[i] = value
+                self._seen[i] = True
+        if not self.ready:
+            self.say_waiting()
+            return None
+        if not was_ready:
+            self.log.info(f"safety_monitor: every joint seen; monitoring {len(self.joint_names)} joints")
+            if self._checked_until is None:
+                self._checked_until = float(t)
+        return self._check_joint_state(float(t))
+
+    def _check_joint_state(self, t):
+        q = self._q
+        result = self.cell.check_contacts(q)
+        clearance = self.cell.clearance(q)
+        self.min_arm_arm = float(clearance["arm_arm"])
+        self.min_arm_environment = float(clearance["arm_environment"])
+        self.min_arm_arm_ever = min(self.min_arm_arm_ever, self.min_arm_arm)
+        if not result["within_limits"] and not result["contacts"]:
+            if not self._outside_limits:
+                self.log.warning(f"safety_monitor: the joint state at t = {t:.3f} is outside the joint limits")
+            self._outside_limits = True
+        else:
+            self._outside_limits = False
+        return self._judge(self._joint_episode, "joint-state", t, result)
+
+    # --- trajectories sent to the controllers --------------------------------------------------------------
+    def on_goal(self, arm, trajectory, t, goal_id="", goal_stamp=0.0):
+        """The controller of `arm` was sent `trajectory` (a Trajectory, start_time absolute) at time t; it replaces
+        the arm's previous goal from t on. `goal_id`, `goal_stamp`: actionlib's GoalID, for cancel and status.
+        Returns the spliced trajectory the monitor will sample, or None when the goal cannot be executed (a
+        warning says why)."""
+        try:
+            spliced = self._splice(arm, trajectory, float(t))
+        except ValueError as e:
+            self.log.warning(f"safety_monitor: ignoring a goal for {arm}: {e}")
+            return None
+        self._plans[arm].append(_Plan(spliced, float(t), str(goal_id), float(goal_stamp)))
+        return spliced
+
+    def _splice(self, arm, trajectory, t):
+        if arm not in self._plans:
+            raise ValueError(f"unknown arm {arm!r}: the cell has {list(self._plans)}")
+        wanted = self._arm_names[arm]
+        names = list(trajectory.joint_names)
+        if sorted(names) != sorted(wanted):
+            raise ValueError(f"its joints {names} are not the joints of {arm} {wanted}")
+        order = [names.index(j) for j in wanted]
+        times = np.asarray(trajectory.times, dtype=float)
+        positions = np.asarray(trajectory.positions, dtype=float)[:, order]
+        velocities = np.asarray(trajectory.velocities, dtype=float)[:, order]
+        accelerations = np.asarray(trajectory.accelerations, dtype=float)[:, order]
+        start = float(trajectory.start_time)
+        at = t - start  # trajectory time when the goal arrives
+        if at >= times[-1]:
+            raise ValueError(f"it ended {at - times[-1]:.3f} s before it arrived")
+        current = self._q[self._slices[arm]]
+        if (at > 0 or times[0] > 0) and np.all(np.isfinite(current)):
+            # The current state at rest at trajectory time max(at, 0), then every later point.
+            at = max(at, 0.0)
+            keep = times > at
+            zeros = np.zeros((1, len(wanted)))
+            times = np.concatenate([[at], times[keep]])
+            positions = np.vstack([current[None, :], positions[keep]])
+            velocities = np.vstack([zeros, velocities[keep]])
+            accelerations = np.vstack([zeros, accelerations[keep]])
+        return Trajectory(wanted, times, positions, start, velocities, accelerations)
+
+    def on_cancel(self, arm, t, goal_id="", goal_stamp=0.0):
+        """A cancel request (actionlib GoalID) for `arm`'s controller at time t: with an empty id and a zero stamp it
+        cancels every goal, else the goal with that id and every goal stamped at or before goal_stamp (when
+        non-zero). The arm stops where it is: from t on it is at its latest joint state."""
+        plans = self._plans.get(arm)
+        if not plans:
+            return
+        current = plans[-1]
+        everything = not goal_id and not goal_stamp
+        if everything or (goal_id and goal_id == current.goal_id) or (goal_stamp and current.goal_stamp <= goal_stamp):
+            current.canceled = min(current.canceled, float(t))
+
+    def on_rejected(self, arm, goal_id):
+        """`arm`'s controller rejected (or recalled) the goal `goal_id`: it never ran and replaced nothing."""
+        plans = self._plans.get(arm)
+        if plans and goal_id:
+            self._plans[arm] = [p for p in plans if p.goal_id != goal_id]
+
+    def trajectory(self, arm, t):
+        """The trajectory `arm` is on at time t, or None (waiting for a start, stopped, finished, no goal)."""
+        plans = self._plans[arm]
+        for k in range(len(plans) - 1, -1, -1):
+            plan = plans[k]
+            if plan.received > t:
+                continue
+            until = plan.canceled if k + 1 == len(plans) else min(plan.canceled, plans[k + 1].received)
+            traj = plan.trajectory
+            if t < until and traj.start_time <= t <= traj.end_time:
+                return traj
+            return None
+        return None
+
+    def planned_state(self, t):
+        """(full-cell state at time t, whether any arm is on a trajectory then)."""
+        q = self._q.copy()
+        moving = False
+        for arm, sl in self._slices.items():
+            traj = self.trajectory(arm, t)
+            if traj is not None:
+                q[sl] = traj.sample(t)
+                moving = True
+        return q, moving
+
+    def check_planned(self, t_end):
+        """Checks the planned motion every dense_step s from the previous check to t_end (the first window starts
+        when every joint has been seen). Returns the new Events."""
+        if not self.ready:
+            self.say_waiting()
+            return []
+        t_end = float(t_end)
+        begin = self._checked_until
+        if t_end < begin - MAX_WINDOW:  # the clock went backwards: start afresh
+            begin = t_end
+        if t_end - begin > MAX_WINDOW:
+            self.log.warning(f"safety_monitor: {t_end - begin:.1f} s since the last dense check; checking only the "
+                             f"last {MAX_WINDOW:.0f} s")
+            begin = t_end - MAX_WINDOW
+        events = []
+        step = self.dense_step
+        k = math.floor(begin / step) + 1
+        while k * step <= t_end:
+            t = k * step
+            k += 1
+            q, moving = self.planned_state(t)
+            if not moving:
+                continue
+            if self.cell.check(q):
+                self._planned_episode.colliding = False
+                continue
+            event = self._judge(self._planned_episode, "planned-motion", t, self.cell.check_contacts(q))
+            if event is not None:
+                events.append(event)
+        self._checked_until = max(begin, t_end)
+        self._prune(self._checked_until - PRUNE_MARGIN)
+        return events
+
+    def _prune(self, before):
+        """Forgets the goals that ended before `before` (their ends increase along each arm's list)."""
+        for arm, plans in self._plans.items():
+            while plans:
+                until = plans[0].canceled if len(plans) == 1 else min(plans[0].canceled, plans[1].received)
+                if min(until, plans[0].trajectory.end_time) >= before:
+                    break
+                plans.pop(0)
+
+    # --- events ---------------------------------------------------------------------------------------------
+    def _judge(self, episode, kind, t, result):
+        contacts = [(str(c["body_a"]), str(c["body_b"]), float(c["depth"])) for c in result["contacts"]]
+        colliding = bool(contacts) or (not result["valid"] and result["within_limits"])
+        if not colliding:
+            episode.colliding = False
+            return None
+        if episode.colliding:
+            return None
+        episode.colliding = True
+        body_a, body_b, depth = max(contacts, key=lambda c: c[2]) if contacts else ("?", "?", math.nan)
+        self.collisions += 1
+        event = Event(self.collisions, kind, t, body_a, body_b, depth, contacts)
+        self.events.append(event)
+        self.last_collision = f"{body_a} / {body_b} at {t:.3f}"
+        what = ("in the trajectories sent to the controllers" if kind == "planned-motion"
+                else "in the published joint states")
+        others = "; ".join(f"{a} / {b} {d:.4f} m" for a, b, d in contacts) or "none reported"
+        self.log.error(f"safety_monitor: COLLISION #{event.number} ({kind}, {what}) at t = {t:.3f}: {body_a} / "
+                       f"{body_b}, depth {depth:.4f} m (contacts: {others})")
+        return event
+
+    def _warn_once(self, key, text):
+        if key not in self._bad_messages:
+            self._bad_messages.add(key)
+            self.log.warning(text)
+
+
+def _positive(value, label):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{label} must be a positive number, got {value!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{label} must be a positive number, got {value!r}")
+    return value
+
+
+def load_cell(config=None):
+    """The Cell of a configuration file (default: the package's config/two_arms.yaml); SystemExit saying which file
+    is missing or malformed."""
+    from .cell import Cell
+    from .cell_config import DEFAULT_CONFIG
+
+    path = config or DEFAULT_CONFIG
+    if not isinstance(path, str) or not os.path.isfile(path):
+        raise SystemExit(f"safety_monitor: cell configuration {path!r} does not exist")
+    try:
+        return Cell.load(path)
+    except ValueError as e:
+        raise SystemExit(f"safety_monitor: cell configuration {path!r}: {e}") from None
+
+
+class _RospyLog:
+    def __init__(self, rospy):
+        self.error, self.warning, self.info = rospy.logerr, rospy.logwarn, rospy.loginfo
+
+
+class SafetyMonitorNode:
+    """The ROS face of one SafetyMonitor (call after rospy.init_node); topics relative to the node's namespace."""
+
+    def __init__(self, cell, dense_step=0.005, rate=10.0):
+        import threading
+
+        import rospy
+        from actionlib_msgs.msg import GoalID, GoalStatusArray
+        from sensor_msgs.msg import JointState
+
+        from multi_arm_planner.msg import FollowJointTrajectoryActionGoal, SafetyStatus
+
+        self._rospy = rospy
+        self._SafetyStatus = SafetyStatus
+        self._frame = str(cell.config.get("frame", "")) if isinstance(cell.config, dict) else ""
+        rate = _positive(rate, "~rate")
+        self._lock = threading.Lock()
+        self.monitor = SafetyMonitor(cell, dense_step, _RospyLog(rospy))
+        rospy.loginfo("safety_monitor: watching %s on %s, dense step %.3f s, publishing %s at %.1f Hz", cell.arms,
+                      rospy.resolve_name("joint_states"), self.monitor.dense_step, rospy.resolve_name("safety"), rate)
+        self._publisher = rospy.Publisher("safety", SafetyStatus, queue_size=20)
+        self._subscribers = [rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=1000)]
+        for arm in cell.arms:
+            action = f"{arm}_controller/follow_joint_trajectory/"
+            self._subscribers += [
+                rospy.Subscriber(action + "goal", FollowJointTrajectoryActionGoal, self._on_goal, arm, queue_size=50),
+                rospy.Subscriber(action + "cancel", GoalID, self._on_cancel, arm, queue_size=50),
+                rospy.Subscriber(action + "status", GoalStatusArray, self._on_status, arm, queue_size=10)]
+        with self._lock:
+            self.monitor.say_waiting()
+        self._timers = [rospy.Timer(rospy.Duration.from_sec(CHECK_PERIOD), self._on_check),
+                        rospy.Timer(rospy.Duration.from_sec(1.0 / rate), self._on_publish)]
+
+    @classmethod
+    def from_params(cls):
+        """The node configured from ~config, ~dense_step and ~rate; SystemExit on a bad value."""
+        import rospy
+
+        cell = load_cell(rospy.get_param("~config", "") or None)
+        try:
+            return cls(cell, rospy.get_param("~dense_step", 0.005), rospy.get_param("~rate", 10.0))
+        except ValueError as e:
+            raise SystemExit(f"safety_monitor: {e}") from None
+
+    def spin(self):
+        self._rospy.spin()
+
+    def _now(self):
+        return self._rospy.Time.now().to_sec()
+
+    def _on_joint_state(self, msg):
+        t = msg.header.stamp.to_sec() or self._now()
+        with self._lock:
+            if self.monitor.on_joint_state(msg.name, msg.position, t) is not None:
+                self._publish()
+
+    def _on_goal(self, msg, arm):
+        t = self._now()
+        with self._lock:
+            try:
+                trajectory = Trajectory.from_msg(msg.goal.trajectory)
+            except ValueError as e:
+                self._rospy.logwarn("safety_monitor: ignoring a malformed goal for %s: %s", arm, e)
+                return
+            if msg.goal.trajectory.header.stamp.is_zero():
+                trajectory.start_time = t  # stamp 0: start when received
+            self.monitor.on_goal(arm, trajectory, t, msg.goal_id.id, msg.goal_id.stamp.to_sec())
+
+    def _on_cancel(self, msg, arm):
+        t = self._now()
+        with self._lock:
+            self.monitor.on_cancel(arm, t, msg.id, msg.stamp.to_sec())
+
+    def _on_status(self, msg, arm):
+        with self._lock:
+            for s in msg.status_list:
+                if s.status in (_REJECTED, _RECALLED):
+                    self.monitor.on_rejected(arm, s.goal_id.id)
+
+    def _on_check(self, event):
+        t = self._now()
+        with self._lock:
+            if self.monitor.check_planned(t):
+                self._publish()
+
+    def _on_publish(self, event):
+        with self._lock:
+            self._publish()
+
+    def _publish(self):
+        s = self.monitor.status()
+        msg = self._SafetyStatus(min_arm_arm_distance=s.min_arm_arm_distance,
+                                 min_arm_environment_distance=s.min_arm_environment_distance,
+                                 min_arm_arm_distance_ever=s.min_arm_arm_distance_ever, collisions=s.collisions,
+                                 last_collision=s.last_collision)
+        msg.header.stamp = self._rospy.Time.now()
+        msg.header.frame_id = self._frame
+        self._publisher.publish(msg)

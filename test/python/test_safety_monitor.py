@@ -1,0 +1,332 @@
+"""Tests of the safety monitor's logic (multi_arm_planner.safety_monitor.SafetyMonitor), ROS-free: joint states and
+the controllers' trajectories are fed with explicit times.
+
+The crossing state comes from the brief: the left arm at (0, -0.2, 0, 0, 0, 0) reaches over into the upright right
+arm."""
+
+import math
+
+import numpy as np
+import pytest
+
+from multi_arm_planner import Cell, Trajectory
+from multi_arm_planner.safety_monitor import SafetyMonitor, load_cell
+
+CROSSING_LEFT = np.array([0.0, -0.2, 0.0, 0.0, 0.0, 0.0])
+
+
+class Log:
+    def __init__(self):
+        self.lines = []
+
+    def error(self, text):
+        self.lines.append(("error", text))
+
+    def warning(self, text):
+        self.lines.append(("warning", text))
+
+    def info(self, text):
+        self.lines.append(("info", text))
+
+    def of(self, level, word=""):
+        return [t for lv, t in self.lines if lv == level and word in t]
+
+
+@pytest.fixture
+def log():
+    return Log()
+
+
+@pytest.fixture
+def monitor(cell, log):
+    return SafetyMonitor(cell, log=log)
+
+
+def arm_q(cell, arm, q):
+    return np.asarray(q, dtype=float)[cell.arm_slice(arm)]
+
+
+def feed(monitor, q, t):
+    """One joint_states message per arm (as the simulated controllers publish them); returns the events."""
+    cell = monitor.cell
+    events = [monitor.on_joint_state(cell.arm_joint_names(arm), arm_q(cell, arm, q), t) for arm in cell.arms]
+    return [e for e in events if e is not None]
+
+
+def crossing(cell):
+    q = cell.home.copy()
+    q[cell.arm_slice("left_arm")] = CROSSING_LEFT
+    return q
+
+
+def left_goal(cell, waypoints, start):
+    return cell.time_parameterize("left_arm", waypoints, start_time=start)
+
+
+def home_left(cell):
+    return arm_q(cell, "left_arm", cell.home)
+
+
+def grid_collisions(cell, traj, step, t1):
+    """Independently: the grid times (multiples of step up to t1) at which the left arm on traj, the right arm at home,
+    collide, and how many separate collision episodes they form."""
+    right = arm_q(cell, "right_arm", cell.home)
+    times = [k * step for k in range(1, int(math.floor(t1 / step)) + 1)]
+    bad = [not cell.check(np.concatenate([traj.sample(t), right])) for t in times]
+    episodes = sum(1 for k, b in enumerate(bad) if b and (k == 0 or not bad[k - 1]))
+    return [t for t, b in zip(times, bad) if b], episodes
+
+
+def test_home_is_no_event(monitor, cell):
+    assert feed(monitor, cell.home, 1.0) == []
+    s = monitor.status()
+    assert s.collisions == 0 and s.last_collision == ""
+    assert 0 < s.min_arm_arm_distance < math.inf
+    assert 0 < s.min_arm_environment_distance < math.inf
+    assert s.min_arm_arm_distance_ever == s.min_arm_arm_distance
+
+
+def test_crossing_is_one_event(monitor, cell, log):
+    feed(monitor, cell.home, 1.0)
+    events = feed(monitor, crossing(cell), 1.1)
+    assert len(events) == 1
+    e = events[0]
+    assert e.kind == "joint-state" and e.time == 1.1 and e.depth > 0
+    assert sorted(b.split("_")[0] for b in (e.body_a, e.body_b)) == ["left", "right"]
+    s = monitor.status()
+    assert s.collisions == 1
+    assert s.last_collision == f"{e.body_a} / {e.body_b} at 1.100"
+    assert s.min_arm_arm_distance == 0.0
+    errors = log.of("error")
+    assert len(errors) == 1 and e.body_a in errors[0] and "depth" in errors[0] and "1.100" in errors[0]
+    assert "joint-state" in errors[0]
+
+
+def test_persisting_contact_is_one_event(monitor, cell):
+    feed(monitor, cell.home, 1.0)
+    for k in range(3):
+        feed(monitor, crossing(cell), 1.1 + 0.01 * k)
+    assert monitor.status().collisions == 1
+
+
+def test_home_then_crossing_again_is_two_events(monitor, cell):
+    feed(monitor, cell.home, 1.0)
+    feed(monitor, crossing(cell), 1.1)
+    feed(monitor, cell.home, 1.2)
+    assert monitor.status().collisions == 1
+    feed(monitor, crossing(cell), 1.3)
+    s = monitor.status()
+    assert s.collisions == 2
+    assert s.last_collision.endswith("at 1.300")
+    assert [e.number for e in monitor.events] == [1, 2]
+
+
+def test_waits_until_every_joint_seen_and_says_so_once(monitor, cell, log):
+    left = cell.arm_joint_names("left_arm")
+    for t in (0.1, 0.2, 0.3):
+        assert monitor.on_joint_state(left, CROSSING_LEFT, t) is None
+    assert monitor.check_planned(0.4) == []
+    assert not monitor.ready
+    assert len(log.of("info", "waiting")) == 1
+    assert "right_shoulder_pan_joint" in log.of("info", "waiting")[0]
+    s = monitor.status()
+    assert math.isnan(s.min_arm_arm_distance) and s.collisions == 0
+    # The first complete state is checked at once: the left arm's crossing against the right arm's home.
+    event = monitor.on_joint_state(cell.arm_joint_names("right_arm"), arm_q(cell, "right_arm", cell.home), 0.5)
+    assert monitor.ready and event is not None and event.time == 0.5
+
+
+def test_min_distance_ever_decreases_monotonically(monitor, cell):
+    ever, now = [], []
+    for k, s in enumerate(np.concatenate([np.linspace(0, 1, 15), np.linspace(1, 0, 15)])):
+        q = cell.home.copy()
+        q[cell.arm_slice("left_arm")] = (1 - s) * home_left(cell) + s * CROSSING_LEFT
+        feed(monitor, q, 1.0 + 0.01 * k)
+        status = monitor.status()
+        ever.append(status.min_arm_arm_distance_ever)
+        now.append(status.min_arm_arm_distance)
+    assert all(b <= a for a, b in zip(ever, ever[1:]))
+    assert ever[0] > ever[-1] == 0.0
+    np.testing.assert_allclose(ever, np.minimum.accumulate(now))
+    assert now[-1] > 0.3  # back at home
+
+
+def test_unknown_and_malformed_joint_states(monitor, cell, log):
+    feed(monitor, cell.home, 1.0)
+    assert monitor.on_joint_state(["gripper_joint"], [0.5], 1.1) is None
+    assert monitor.on_joint_state(["left_shoulder_lift_joint"], [], 1.2) is None
+    assert monitor.on_joint_state(["left_shoulder_lift_joint"], [math.nan], 1.3) is None
+    np.testing.assert_array_equal(monitor.latest(), cell.home)
+    assert len(log.of("warning")) == 3
+    # A message with some of an arm's joints moves only those.
+    event = monitor.on_joint_state(["left_shoulder_lift_joint", "gripper_joint"], [-0.2, 0.0], 1.4)
+    assert event is not None and monitor.status().collisions == 1
+
+
+def test_planned_collision_between_joint_state_samples(monitor, cell, log):
+    """The left arm home -> crossing, checked densely: an event although every joint state fed shows home."""
+    feed(monitor, cell.home, 0.0)
+    traj = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.5)
+    monitor.on_goal("left_arm", traj, 0.1)
+    assert monitor.check_planned(0.45) == []  # before the start
+    events = monitor.check_planned(traj.end_time + 0.5)
+    # On its way the left arm's wrist grazes the right forearm, clears, then the upper arms meet: two episodes.
+    colliding, episodes = grid_collisions(cell, traj, monitor.dense_step, traj.end_time + 0.5)
+    assert episodes >= 1 and len(events) == episodes
+    assert all(e.kind == "planned-motion" for e in events)
+    assert traj.start_time < events[0].time < traj.end_time
+    assert events[0].time == pytest.approx(colliding[0], abs=1e-9)
+    assert monitor.status().collisions == episodes
+    assert len(log.of("error", "planned-motion")) == episodes
+    assert monitor.status().min_arm_arm_distance > 0  # the joint states never showed it
+    assert all(not e.contacts or e.depth == max(c[2] for c in e.contacts) for e in events)
+
+
+def test_planned_collision_window_inside_the_motion(monitor, cell):
+    """Out and back (lift -1.0 rad: the forearms touch for ~0.37 s around the turn), joint states at home before and
+    after only: one event, though checked in many small windows."""
+    feed(monitor, cell.home, 0.0)
+    out = home_left(cell) + [0, 0.5707963267948966, 0, 0, 0, 0]  # (0, -1.0, 0, 0, 0, 0)
+    traj = left_goal(cell, [home_left(cell), out, home_left(cell)], start=0.2)
+    assert grid_collisions(cell, traj, monitor.dense_step, traj.end_time)[1] == 1
+    monitor.on_goal("left_arm", traj, 0.1)
+    events = []
+    for t in np.arange(0.05, traj.end_time + 0.3, 0.05):
+        events += monitor.check_planned(t)
+    feed(monitor, cell.home, traj.end_time + 0.3)
+    assert [e.kind for e in events] == ["planned-motion"]
+    assert monitor.status().collisions == 1
+    # The next collision along a new goal is a new event.
+    traj2 = left_goal(cell, [home_left(cell), out, home_left(cell)], start=traj.end_time + 0.5)
+    monitor.on_goal("left_arm", traj2, traj.end_time + 0.4)
+    assert len(monitor.check_planned(traj2.end_time + 0.1)) == 1
+    assert monitor.status().collisions == 2
+
+
+def test_dense_grid_covers_every_step_once(monitor, cell):
+    """Successive windows of any length check every multiple of dense_step exactly once."""
+    feed(monitor, cell.home, 0.0)
+    checked = []
+    sample = monitor.planned_state
+    monitor.planned_state = lambda t: (checked.append(t), sample(t))[1]
+    traj = left_goal(cell, [home_left(cell), home_left(cell) + [0.3, 0, 0, 0, 0, 0]], start=0.0)
+    monitor.on_goal("left_arm", traj, 0.0)
+    for t in (0.013, 0.05, 0.0731, 0.1, 0.2):
+        monitor.check_planned(t)
+    steps = np.round(np.array(checked) / monitor.dense_step).astype(int)
+    assert list(steps) == list(range(1, 41))
+
+
+def test_cancel_stops_the_planned_motion(monitor, cell):
+    feed(monitor, cell.home, 0.0)
+    traj = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2)
+    monitor.on_goal("left_arm", traj, 0.1, goal_id="g1", goal_stamp=0.1)
+    monitor.check_planned(0.3)
+    monitor.on_cancel("left_arm", 0.35, goal_id="other")  # not this goal
+    assert monitor.trajectory("left_arm", 0.4) is not None
+    monitor.on_cancel("left_arm", 0.4, goal_id="g1")
+    assert monitor.trajectory("left_arm", 0.39) is not None
+    assert monitor.trajectory("left_arm", 0.41) is None
+    assert monitor.check_planned(traj.end_time + 0.5) == []
+    assert monitor.status().collisions == 0
+
+
+@pytest.mark.parametrize("goal_id, stamp", [("", 0.0), ("", 0.2)])
+def test_cancel_all_and_by_stamp(monitor, cell, goal_id, stamp):
+    feed(monitor, cell.home, 0.0)
+    monitor.on_goal("left_arm", left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2), 0.1, "g1", 0.1)
+    monitor.on_cancel("left_arm", 0.3, goal_id, stamp)
+    assert monitor.trajectory("left_arm", 0.31) is None
+
+
+def test_new_goal_replaces_the_old_one(monitor, cell):
+    feed(monitor, cell.home, 0.0)
+    monitor.on_goal("left_arm", left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2), 0.1, "g1")
+    monitor.check_planned(0.3)
+    safe = left_goal(cell, [home_left(cell), home_left(cell) + [-0.3, 0, 0, 0, 0, 0]], start=0.5)
+    monitor.on_goal("left_arm", safe, 0.35, "g2")
+    assert monitor.trajectory("left_arm", 0.34) is not None  # the first goal until the second arrived
+    assert monitor.trajectory("left_arm", 0.4) is None  # stopped, waiting for the second start
+    assert monitor.check_planned(safe.end_time + 1.0) == []
+    assert monitor.status().collisions == 0
+
+
+def test_rejected_goal_never_replaced_the_running_one(monitor, cell):
+    feed(monitor, cell.home, 0.0)
+    traj = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2)
+    monitor.on_goal("left_arm", traj, 0.1, "g1")
+    monitor.on_goal("left_arm", left_goal(cell, [home_left(cell), home_left(cell)], start=0.3), 0.25, "bad")
+    monitor.on_rejected("left_arm", "bad")
+    assert len(monitor.check_planned(traj.end_time + 0.1)) == grid_collisions(cell, traj, 0.005, traj.end_time)[1]
+    # A rejected goal alone is never sampled.
+    monitor2 = SafetyMonitor(cell, log=Log())
+    feed(monitor2, cell.home, 0.0)
+    monitor2.on_goal("left_arm", traj, 0.1, "g1")
+    monitor2.on_rejected("left_arm", "g1")
+    assert monitor2.check_planned(traj.end_time + 0.1) == []
+
+
+def test_goal_spliced_from_the_current_state(monitor, cell):
+    """A single point 1 s after the start is reached from the current state (as the controllers do), so the
+    collision happens along the way, not at the start."""
+    feed(monitor, cell.home, 0.0)
+    names = cell.arm_joint_names("left_arm")
+    raw = Trajectory(names[::-1], [1.0], [CROSSING_LEFT[::-1]], start_time=0.5)  # any joint order
+    spliced = monitor.on_goal("left_arm", raw, 0.1)
+    assert spliced.joint_names == names
+    np.testing.assert_allclose(spliced.sample(0.5), home_left(cell))
+    np.testing.assert_allclose(spliced.sample(1.5), CROSSING_LEFT)
+    events = monitor.check_planned(2.0)
+    assert events and 0.8 < events[0].time < 1.5
+
+
+def test_goal_started_in_the_past_bridges_from_now(monitor, cell):
+    q = cell.home.copy()
+    q[0] = 0.1
+    feed(monitor, q, 1.0)
+    traj = left_goal(cell, [home_left(cell), home_left(cell) + [0.5, 0, 0, 0, 0, 0]], start=0.5)
+    spliced = monitor.on_goal("left_arm", traj, 1.0)
+    np.testing.assert_allclose(spliced.sample(1.0), arm_q(cell, "left_arm", q), atol=1e-12)
+    np.testing.assert_allclose(spliced.sample(spliced.end_time), traj.sample(traj.end_time))
+
+
+def test_bad_goals_are_ignored(monitor, cell, log):
+    feed(monitor, cell.home, 0.0)
+    right = cell.time_parameterize("right_arm", [arm_q(cell, "right_arm", cell.home)] * 2, start_time=0.0)
+    assert monitor.on_goal("left_arm", right, 0.1) is None
+    old = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=-5.0)
+    assert monitor.on_goal("left_arm", old, 0.1) is None
+    assert monitor.on_goal("no_arm", old, 0.1) is None
+    assert len(log.of("warning", "ignoring a goal")) == 3
+    assert monitor.check_planned(1.0) == []
+
+
+def test_no_goal_means_no_planned_checks(monitor, cell):
+    """Resting arms are the joint-state checks' business: a resting collision is not counted twice."""
+    feed(monitor, cell.home, 0.0)
+    feed(monitor, crossing(cell), 0.1)
+    assert monitor.check_planned(0.5) == []
+    assert monitor.status().collisions == 1
+
+
+def test_one_arm_cell_has_infinite_arm_arm_distance(default_config, write_config, log):
+    default_config["arms"] = default_config["arms"][:1]
+    cell = Cell.load(write_config(default_config))
+    monitor = SafetyMonitor(cell, log=log)
+    assert monitor.on_joint_state(cell.joint_names, cell.home, 0.0) is None
+    s = monitor.status()
+    assert s.min_arm_arm_distance == math.inf and s.min_arm_arm_distance_ever == math.inf
+    assert math.isfinite(s.min_arm_environment_distance)
+
+
+def test_parameters_validated(cell, tmp_path):
+    for bad in (0, -0.001, math.nan, math.inf, "x", 0.1):
+        with pytest.raises(ValueError, match="dense_step"):
+            SafetyMonitor(cell, dense_step=bad)
+    with pytest.raises(SystemExit, match="does not exist"):
+        load_cell(str(tmp_path / "missing.yaml"))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("arms: 3\n")
+    with pytest.raises(SystemExit, match="bad.yaml"):
+        load_cell(str(bad))
+    assert load_cell().arms == ["left_arm", "right_arm"]
