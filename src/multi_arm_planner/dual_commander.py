@@ -73,6 +73,12 @@ class DualCommander:
             if g.name == goal.arm:
                 g.goals_list.append(f"{goal.id}: {goal.outcome}" + (f" ({goal.reason})" if goal.reason else ""))
 
+    @staticmethod
+    def _queued(goal):
+        """The goal as it waits now: its pose as received, its priority as retries have lowered it."""
+        received = getattr(goal, "msg", None)
+        return GoalPose(pose=received.pose if received else None, assign_to=goal.assign_to, priority=goal.priority)
+
     def _publish_status(self, _event=None):
         for goal in self.commander.queue.expire(rospy.get_time(), self.goal_timeout):
             self.commander.finish(goal, "expired", goal.reason)
@@ -86,7 +92,7 @@ class DualCommander:
                 msg.left_arm = s
             elif g.name == "right_arm":
                 msg.right_arm = s
-        msg.queue = [getattr(goal, "msg", None) or GoalPose() for goal in self.commander.queue.snapshot()]
+        msg.queue = [self._queued(goal) for goal in self.commander.queue.snapshot()]
         for key, value in self.counters.items():
             setattr(msg, key, value)
         msg.reworks = self.commander.reworks

@@ -24,8 +24,8 @@ class Goal:
         self.attempts = 0
 
     def describe(self):
-        p = self.pose[:3, 3] if hasattr(self.pose, "shape") else self.pose
-        return f"goal {self.id} (priority {self.priority}, {self.assign_to or 'any arm'}) at {list(p)}"
+        where = f" at {[round(float(v), 4) for v in self.pose[:3, 3]]}" if self.pose is not None else ""
+        return f"goal {self.id} (priority {self.priority}, {self.assign_to or 'any arm'}){where}"
 
 
 class GoalQueue:
