@@ -8,6 +8,7 @@
   <arg name="sim" default="true"/>
   <arg name="budget" default="1.0"/>      <!-- planning budget per goal (s) -->
   <arg name="goal_timeout" default="0.0"/> <!-- seconds a goal may wait in the queue (0: forever) -->
+  <arg name="rework" default="in_process"/> <!-- in_process (pybind11) or service (rework_server) -->
 
   <include file="$(find multi_arm_planner)/launch/state_validity.launch">
     <arg name="config" value="$(arg config)"/>
@@ -26,6 +27,7 @@
       <param name="planner" value="$(arg planner)"/>
       <param name="budget" value="$(arg budget)"/>
       <param name="goal_timeout" value="$(arg goal_timeout)"/>
+      <param name="rework" value="$(arg rework)"/>
     </node>
   </group>
 </launch>

@@ -17,13 +17,14 @@ from .group_commander import GroupCommander
 from .module_log import ModuleLog
 from .msg import DualCommanderStatus, GoalPose
 from .planner import Planner, ReworkTimeEstimator
+from .rework_client import ServiceReworker
 
 OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")
 
 
 class DualCommander:
     def __init__(self, cell, planner="birrt", budget=1.0, retries=5, capacity=1000, goal_timeout=0.0,
-                 estimate_scale=2.0, log_dir=None):
+                 estimate_scale=2.0, log_dir=None, rework="in_process"):
         self.cell = cell
         self.frame = cell.config.get("frame", "world")
         self.goal_timeout = float(goal_timeout)
@@ -33,7 +34,11 @@ class DualCommander:
         self.counters = dict.fromkeys(("received",) + OUTCOMES, 0)
         self.groups = [GroupCommander(cell, arm, f"{arm}_controller/follow_joint_trajectory",
                                       self.log.for_module(f"group_commander.{arm}")) for arm in cell.arms]
-        self.planner = Planner(cell, planner, budget, ReworkTimeEstimator(scale=estimate_scale), clock=rospy.get_time)
+        if rework not in ("in_process", "service"):
+            raise ValueError(f"rework must be in_process or service, got {rework!r}")
+        reworker = ServiceReworker(cell) if rework == "service" else None
+        self.planner = Planner(cell, planner, budget, ReworkTimeEstimator(scale=estimate_scale), clock=rospy.get_time,
+                               reworker=reworker)
         self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
                                    log=self.log.for_module("commander"), on_outcome=self._outcome)
         self._joint_states = rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=50)

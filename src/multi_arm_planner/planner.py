@@ -81,7 +81,10 @@ def _concatenate(pieces):
 class Planner:
     """Plan (Fig. 1). `committed` maps every other arm to its committed Trajectory or its parked joints."""
 
-    def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0):
+    def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0,
+                 reworker=None):
+        """`reworker(checker, arm, start, start_time, goal, planner, budget, committed)` returns a ReworkResult;
+        the default runs the C++ Rework in-process (rework_client.ServiceReworker goes through the service)."""
         if planner not in ("rrt", "rrt_star", "birrt", "birrt_star"):
             raise ValueError(f"unknown planner {planner!r} (expected rrt, rrt_star, birrt or birrt_star)")
         self.cell = cell
@@ -90,6 +93,8 @@ class Planner:
         self.naive_budget = float(naive_budget)
         self.estimator = estimator or ReworkTimeEstimator()
         self.clock = clock
+        self.reworker = reworker or (lambda cc, arm, start, t, goal, planner, budget, committed:
+                                     cc.rework(arm, start, t, goal, planner, budget))
 
     def collision_checker(self, arm, committed):
         """CollisionChecker: the cell as the other arms will move, for `arm`."""
@@ -138,7 +143,7 @@ class Planner:
             left = self.budget - (t - timer)
             if left <= 0:
                 return PlanResult(None, 0.0, "planning budget used up before a rework", reworks, est_time, t - timer)
-            r = cc.rework(arm, seg.positions[0], clock_at, goal, self.planner, left)   # Rework
+            r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed)  # Rework
             rework_time += self.clock() - t
             reworks += 1
             if not r.success:
