@@ -16,6 +16,16 @@ NaivePlan.__doc__ = ("A GroupCommander's naive trajectory. error: '' or one of u
                      "goal_in_collision, start_invalid, no_path.")
 
 
+def load_for_node(node, config=None):
+    """The Cell a node runs on (default: the package's config/two_arms.yaml); SystemExit saying which file is
+    missing or malformed, so the node stops with a clear message."""
+    path = config or cell_config.DEFAULT_CONFIG
+    try:
+        return Cell.load(path)
+    except ValueError as e:
+        raise SystemExit(f"{node}: cell configuration {path!r}: {e}") from None
+
+
 class Cell:
     """One cell: its arms, their joints, and the collision scene that judges states.
 

@@ -45,6 +45,7 @@ import os
 
 import numpy as np
 
+from .cell import load_for_node
 from .trajectory import Trajectory
 
 CHECK_PERIOD = 0.05  # s between dense checks of the planned motion (the node's timer)
@@ -205,26 +206,14 @@ class SafetyMonitor:
         names = list(trajectory.joint_names)
         if sorted(names) != sorted(wanted):
             raise ValueError(f"its joints {names} are not the joints of {arm} {wanted}")
-        order = [names.index(j) for j in wanted]
-        times = np.asarray(trajectory.times, dtype=float)
-        positions = np.asarray(trajectory.positions, dtype=float)[:, order]
-        velocities = np.asarray(trajectory.velocities, dtype=float)[:, order]
-        accelerations = np.asarray(trajectory.accelerations, dtype=float)[:, order]
-        start = float(trajectory.start_time)
-        at = t - start  # trajectory time when the goal arrives
-        if at >= times[-1]:
-            raise ValueError(f"it ended {at - times[-1]:.3f} s before it arrived")
+        ordered = trajectory.reordered(wanted)
+        at = t - float(trajectory.start_time)  # trajectory time when the goal arrives
+        if at >= ordered.times[-1]:
+            raise ValueError(f"it ended {at - ordered.times[-1]:.3f} s before it arrived")
         current = self._q[self._slices[arm]]
-        if (at > 0 or times[0] > 0) and np.all(np.isfinite(current)):
-            # The current state at rest at trajectory time max(at, 0), then every later point.
-            at = max(at, 0.0)
-            keep = times > at
-            zeros = np.zeros((1, len(wanted)))
-            times = np.concatenate([[at], times[keep]])
-            positions = np.vstack([current[None, :], positions[keep]])
-            velocities = np.vstack([zeros, velocities[keep]])
-            accelerations = np.vstack([zeros, accelerations[keep]])
-        return Trajectory(wanted, times, positions, start, velocities, accelerations)
+        if (at > 0 or ordered.times[0] > 0) and np.all(np.isfinite(current)):
+            return ordered.spliced(current, at)
+        return ordered
 
     def on_cancel(self, arm, t, goal_id="", goal_stamp=0.0):
         """A cancel request (actionlib GoalID) for `arm`'s controller at time t: with an empty id and a zero stamp it
@@ -350,18 +339,8 @@ def _positive(value, label):
 
 
 def load_cell(config=None):
-    """The Cell of a configuration file (default: the package's config/two_arms.yaml); SystemExit saying which file
-    is missing or malformed."""
-    from .cell import Cell
-    from .cell_config import DEFAULT_CONFIG
-
-    path = config or DEFAULT_CONFIG
-    if not isinstance(path, str) or not os.path.isfile(path):
-        raise SystemExit(f"safety_monitor: cell configuration {path!r} does not exist")
-    try:
-        return Cell.load(path)
-    except ValueError as e:
-        raise SystemExit(f"safety_monitor: cell configuration {path!r}: {e}") from None
+    """The Cell of a configuration file (default: the package's config/two_arms.yaml)."""
+    return load_for_node("safety_monitor", config)
 
 
 class _RospyLog:

@@ -58,6 +58,7 @@ import os
 
 import numpy as np
 
+from .cell import load_for_node
 from .trajectory import Trajectory
 
 SUCCESSFUL = 0
@@ -269,10 +270,8 @@ class SimController:
             raise GoalRejected(OLD_HEADER_TIMESTAMP,
                                f"the trajectory ended {late - times[-1]:.3f} s ago (header.stamp {stamp:.3f} + last "
                                f"time_from_start {times[-1]:.3f} s is before now, {now:.3f})")
-        order = [names.index(j) for j in self.joint_names]
-        positions = np.array(parsed.positions, dtype=float)[:, order]
-        velocities = np.array(parsed.velocities, dtype=float)[:, order]
-        accelerations = np.array(parsed.accelerations, dtype=float)[:, order]
+        parsed = parsed.reordered(self.joint_names)
+        positions = parsed.positions
 
         start = stamp + self.start_latency
         splice = now - start  # the trajectory time it is now: the current state joins the goal here
@@ -286,16 +285,9 @@ class SimController:
                                    f"the first point has time_from_start 0 but {self.joint_names[j]} is "
                                    f"{deviation[j]:.6g} rad away from it (tolerance {path_pos[j]:.6g}): give it a "
                                    f"time_from_start > 0 to move there from the current state")
+            trajectory = Trajectory(self.joint_names, times, positions, start, parsed.velocities, parsed.accelerations)
         else:
-            # JTC's splice: the current state (at rest) at trajectory time max(splice, 0), then every later point.
-            at = max(splice, 0.0)
-            keep = times > at
-            zeros = np.zeros((1, len(current)))
-            times = np.concatenate([[at], times[keep]])
-            positions = np.vstack([current[None, :], positions[keep]])
-            velocities = np.vstack([zeros, velocities[keep]])
-            accelerations = np.vstack([zeros, accelerations[keep]])
-        trajectory = Trajectory(self.joint_names, times, positions, start, velocities, accelerations)
+            trajectory = parsed.spliced(current, splice, start)  # JTC's splice from the current state
         self._check_limits(trajectory)
         return _Goal(trajectory, goal_pos, goal_vel, goal_time, self.speed_scaling)
 
@@ -542,11 +534,6 @@ class SimControllerNode:
 
 
 def load_cell(config=None):
-    """The Cell of a configuration file (default: the package's config/two_arms.yaml); says which file is missing."""
-    from .cell import Cell
-    from .cell_config import DEFAULT_CONFIG
+    """The Cell of a configuration file (default: the package's config/two_arms.yaml)."""
+    return load_for_node("sim_controller", config)
 
-    path = config or DEFAULT_CONFIG
-    if not os.path.isfile(path):
-        raise SystemExit(f"sim_controller: cell configuration {path!r} does not exist")
-    return Cell.load(path)

@@ -19,14 +19,7 @@ class StateChecker:
 
     def _arm_trajectory(self, arm, trajectory):
         """The core trajectory of `trajectory` with its columns in `arm`'s joint order."""
-        names = self._cell.arm_joint_names(arm)
-        if list(trajectory.joint_names) == names:
-            return trajectory._core
-        if sorted(trajectory.joint_names) != sorted(names):
-            raise ValueError(f"trajectory joints {trajectory.joint_names} are not the joints of {arm}: {names}")
-        order = [trajectory.joint_names.index(n) for n in names]
-        return Trajectory(names, trajectory.times, trajectory.positions[:, order], trajectory.start_time,
-                          trajectory.velocities[:, order], trajectory.accelerations[:, order])._core
+        return trajectory.reordered(self._cell.arm_joint_names(arm))._core
 
     def set_trajectory(self, arm, trajectory):
         """Commits `trajectory` (a Trajectory of `arm`'s joints) for `arm`."""

@@ -101,6 +101,32 @@ class Trajectory:
         """Indices of the points where the arm is at rest: the waypoints of its path."""
         return list(self._core.rest_points())
 
+    def reordered(self, joint_names):
+        """The same motion with its columns in the order of `joint_names` (the same set of names)."""
+        names = list(joint_names)
+        if names == self.joint_names:
+            return self
+        if sorted(names) != sorted(self.joint_names):
+            raise ValueError(f"trajectory joints {self.joint_names} are not the joints {names}")
+        order = [self.joint_names.index(n) for n in names]
+        return Trajectory(names, self.times, self.positions[:, order], self.start_time,
+                          self.velocities[:, order], self.accelerations[:, order])
+
+    def spliced(self, current, at, start_time=None):
+        """What joint_trajectory_controller executes when it receives this trajectory `at` seconds of trajectory
+        time after its start (negative: before it starts) with the arm at rest at `current`: the current state at
+        trajectory time max(at, 0), then every later point. The controllers and the safety monitor both use it."""
+        at = max(float(at), 0.0)
+        times = self.times
+        keep = times > at
+        if not keep.any():
+            raise ValueError(f"the trajectory ended {at - times[-1]:.3f} s before it arrived")
+        zeros = np.zeros((1, len(self.joint_names)))
+        return Trajectory(self.joint_names, np.concatenate([[at], times[keep]]),
+                          np.vstack([np.asarray(current, dtype=float)[None, :], self.positions[keep]]),
+                          self.start_time if start_time is None else start_time,
+                          np.vstack([zeros, self.velocities[keep]]), np.vstack([zeros, self.accelerations[keep]]))
+
     def to_msg(self, stamp_from_time=None):
         """trajectory_msgs/JointTrajectory; header.stamp is the absolute start time."""
         import rospy
