@@ -16,7 +16,7 @@ from .planner import Planner
 
 
 class Commander:
-    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None):
+    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.03):
         self.cell = cell
         self.groups = {g.name: g for g in groups}
         self.planner = planner if isinstance(planner, Planner) else Planner(cell, planner)
@@ -25,6 +25,7 @@ class Commander:
         self.log = log or (lambda level, msg: None)
         self.rng = rng or random.Random()
         self.on_outcome = on_outcome or (lambda goal: None)
+        self.send_lead = float(send_lead)  # seconds a committed trajectory's start must leave for sending it
         self._commit_lock = threading.Lock()
         self._version = 0
         self._wake = threading.Condition()
@@ -107,18 +108,23 @@ class Commander:
         if result.to_wait < 0:
             return self._retry(goal, f"planning took {-result.to_wait:.3f} s longer than estimated")
         with self._commit_lock:
-            if self._version != version:
+            trajectory = result.trajectory
+            recheck = self._version != version
+            if trajectory.start_time < self.clock() + self.send_lead:
+                # The goal must reach the controller before it starts (a late goal is spliced from where the arm
+                # is, which is not what was checked): start a little later, and check that timing.
+                trajectory.start_time = self.clock() + self.send_lead
+                recheck = True
+            if recheck:
                 checker = self.planner.collision_checker(arm, {n: g.motion() for n, g in self.groups.items()})
-                if not checker.is_trajectory_valid(arm, result.trajectory):
-                    return self._retry(goal, "another arm committed a conflicting motion meanwhile")
-            if self.clock() > result.trajectory.start_time:
-                return self._retry(goal, "the plan's start time passed before it could be committed")
-            group.commit(result.trajectory)
+                if not checker.is_trajectory_valid(arm, trajectory):
+                    return self._retry(goal, "the plan conflicts with what was committed while it was made")
+            group.commit(trajectory)
             self._version += 1
             self.reworks += result.reworks
         self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
-                         f"{result.reworks} rework(s), starts in {result.trajectory.start_time - self.clock():.3f} s")
-        ok, reason = group.execute(result.trajectory)
+                         f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
+        ok, reason = group.execute(trajectory)
         if ok:
             return self.finish(goal, "reached", "")
         return self._retry(goal, f"execution failed: {reason}")

@@ -35,7 +35,7 @@ class MovingAverage:
 class ReworkTimeEstimator:
     """EstimateReworkTime and UpdateEstimate: t_hat = lambda * (t_path * (|T| - 1) + t_rework * N_avgCollisions)."""
 
-    def __init__(self, scale=2.0, t_path=0.002, t_rework=0.05, collisions=0.5, floor=0.02):
+    def __init__(self, scale=2.0, t_path=0.002, t_rework=0.05, collisions=0.5, floor=0.05):
         if scale <= 0 or t_path < 0 or t_rework < 0 or collisions < 0 or floor < 0:
             raise ValueError("estimator parameters must be positive")
         self.scale = float(scale)
@@ -65,16 +65,19 @@ def _piece(trajectory, i, j):
 
 
 def _concatenate(pieces):
-    """One trajectory from pieces that follow each other (each starts where and when the previous ends)."""
+    """One trajectory from pieces that follow each other (each starts where and when the previous ends). Times are
+    accumulated from the pieces' own durations, never from absolute times: at ROS time (~1.8e9 s) a difference of
+    absolute times has only ~2e-7 s of precision, enough to push a move at its minimum duration past a limit."""
     first = pieces[0]
-    times, q, qd, qdd = [first.times + first.start_time], [first.positions], [first.velocities], [first.accelerations]
+    times, q, qd, qdd = [first.times], [first.positions], [first.velocities], [first.accelerations]
+    offset = first.duration
     for p in pieces[1:]:
-        times.append(p.times[1:] + p.start_time)
+        times.append(p.times[1:] + offset)
         q.append(p.positions[1:])
         qd.append(p.velocities[1:])
         qdd.append(p.accelerations[1:])
-    times = np.concatenate(times)
-    return Trajectory(first.joint_names, times - first.start_time, np.vstack(q), first.start_time, np.vstack(qd),
+        offset += p.duration
+    return Trajectory(first.joint_names, np.concatenate(times), np.vstack(q), first.start_time, np.vstack(qd),
                       np.vstack(qdd))
 
 

@@ -90,16 +90,18 @@ struct Problem {
   int arm;
   std::vector<JointLimits> limits;
   Eigen::VectorXd from, to;
-  double t_from, t_max;
+  // The space's time is seconds after t_from: absolute times (ROS time, ~1.8e9 s) would leave durations only
+  // ~2e-7 s of precision, enough to push a move at its minimum duration past a velocity limit.
+  double t_from, horizon;
 
   double earliestArrival(const double* q) const {
     Eigen::VectorXd dq = Eigen::Map<const Eigen::VectorXd>(q, from.size()) - from;
-    return t_from + minimumDuration(dq.data(), limits);
+    return minimumDuration(dq.data(), limits);
   }
   // Between the earliest arrival and the horizon, denser early: most solutions wait little.
   double sampleTime(const double* q, ompl::RNG& rng) const {
-    const double lo = std::min(earliestArrival(q), t_max), u = rng.uniform01();
-    return lo + (t_max - lo) * u * u;
+    const double lo = std::min(earliestArrival(q), horizon), u = rng.uniform01();
+    return lo + (horizon - lo) * u * u;
   }
 };
 
@@ -108,7 +110,7 @@ class SpaceTimeValidity : public ob::StateValidityChecker {
   SpaceTimeValidity(const ob::SpaceInformationPtr& si, const Problem& p) : ob::StateValidityChecker(si), p_(p) {}
   bool isValid(const ob::State* s) const override {
     const double t = SpaceTimeSpace::time(s);
-    return t >= p_.t_from && t <= p_.t_max && p_.checker.isValid(p_.arm, SpaceTimeSpace::joints(s), t);
+    return t >= 0.0 && t <= p_.horizon && p_.checker.isValid(p_.arm, SpaceTimeSpace::joints(s), p_.t_from + t);
   }
 
  private:
@@ -135,8 +137,8 @@ class SpaceTimeMotion : public WholeMotionValidator {
       ++invalid_;
       return false;
     }
-    const bool ok = p_.checker.isEdgeValid(p_.arm, SpaceTimeSpace::joints(a), SpaceTimeSpace::time(a),
-                                           SpaceTimeSpace::joints(b), SpaceTimeSpace::time(b));
+    const bool ok = p_.checker.isEdgeValid(p_.arm, SpaceTimeSpace::joints(a), p_.t_from + SpaceTimeSpace::time(a),
+                                           SpaceTimeSpace::joints(b), p_.t_from + SpaceTimeSpace::time(b));
     ++(ok ? valid_ : invalid_);
     return ok;
   }
@@ -191,7 +193,7 @@ class SpaceTimeSampler : public ob::StateSampler {
       q[j] = std::clamp(rng_.uniformReal(c[j] - distance, c[j] + distance), p_.limits[j].lower, p_.limits[j].upper);
     SpaceTimeSpace::time(s) = std::clamp(rng_.uniformReal(SpaceTimeSpace::time(near) - distance,
                                                           SpaceTimeSpace::time(near) + distance),
-                                         p_.t_from, p_.t_max);
+                                         0.0, p_.horizon);
   }
   void sampleGaussian(ob::State* s, const ob::State* mean, double stddev) override {
     sampleUniformNear(s, mean, stddev);
@@ -256,7 +258,7 @@ Trajectory toTrajectory(const og::PathGeometric& path, double t_from) {
   Trajectory traj(dof, t_from);
   traj.addPoint(0.0, SpaceTimeSpace::joints(path.getState(0)));
   for (std::size_t i = 1; i < path.getStateCount(); ++i) {
-    const double t = SpaceTimeSpace::time(path.getState(i)) - t_from;
+    const double t = SpaceTimeSpace::time(path.getState(i));  // seconds after t_from
     appendRestToRest(traj, SpaceTimeSpace::joints(path.getState(i - 1)), SpaceTimeSpace::joints(path.getState(i)),
                      t - traj.duration());
   }
@@ -375,7 +377,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   const double others_left = std::max(0.0, checker.latestEndTime() - req.t_from);
   const double horizon = req.horizon > 0.0 ? req.horizon : others_left + 3.0 * t_move + 3.0;
   if (horizon < t_move) return fail("horizon is shorter than the fastest move to the goal");
-  Problem problem{checker, req.arm, arm.limits(), req.from, req.to, req.t_from, req.t_from + horizon};
+  Problem problem{checker, req.arm, arm.limits(), req.from, req.to, req.t_from, horizon};
 
   // RRT* warns that it wants symmetric motions; ours are directed on purpose and it checks both ways.
   ompl::msg::setLogLevel(ompl::msg::LOG_ERROR);
@@ -420,7 +422,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
 
   if (checker.latestEndTime() <= req.t_from) return reworkAmongParkedArms(checker, req, solve);
 
-  auto space = std::make_shared<SpaceTimeSpace>(arm.limits(), req.t_from, problem.t_max);
+  auto space = std::make_shared<SpaceTimeSpace>(arm.limits(), 0.0, problem.horizon);
   const int influential = req.sampler == ReworkSampler::Uniform ? static_cast<int>(dof) : req.influential_joints;
   space->setStateSamplerAllocator([&problem, influential](const ob::StateSpace* s) {
     return std::make_shared<SpaceTimeSampler>(s, problem, influential);
@@ -431,7 +433,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   si->setup();
   ob::ScopedState<> start(space);
   for (std::size_t j = 0; j < dof; ++j) SpaceTimeSpace::joints(start.get())[j] = req.from[j];
-  SpaceTimeSpace::time(start.get()) = req.t_from;
+  SpaceTimeSpace::time(start.get()) = 0.0;
   return solve(
       si,
       [&] {
