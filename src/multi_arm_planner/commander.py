@@ -1,7 +1,8 @@
 """The paper's Commander (II-C): Dispatch (Fig. 2) and SelectGroup over GroupCommanders, concurrently.
 
-ROS-free: groups are objects with `name`, `busy()`, `joints()`, `motion()` (the committed Trajectory, or the
-joints when the arm rests) and `execute(trajectory)` (blocking; returns (ok, reason)). One worker thread per arm
+ROS-free: groups are objects with `name`, `busy()`, `overdue()` (still executing after its trajectory should have
+ended), `joints()`, `motion()` (the committed Trajectory, or the joints when the arm rests), `commit(trajectory)`
+and `execute(trajectory)` (blocking; returns (ok, reason)). One worker thread per arm
 takes goals from the shared queue, so both arms plan and move at once and a goal waiting for a busy arm never
 blocks goals the other arm could take.
 
@@ -16,7 +17,7 @@ from .planner import Planner
 
 
 class Commander:
-    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.03):
+    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.15):
         self.cell = cell
         self.groups = {g.name: g for g in groups}
         self.planner = planner if isinstance(planner, Planner) else Planner(cell, planner)
@@ -79,7 +80,9 @@ class Commander:
         group = self.groups[arm]
         while not self._stop:
             goal = None
-            if not group.busy():
+            # An arm running behind its trajectory has no known position to plan against: wait for it.
+            others_known = not any(g.overdue() for n, g in self.groups.items() if n != arm)
+            if not group.busy() and others_known:
                 goal = self.queue.take(lambda g: self.select_group(g, arm))
             if goal is None:
                 with self._wake:
@@ -116,8 +119,10 @@ class Commander:
                 trajectory.start_time = self.clock() + self.send_lead
                 recheck = True
             if recheck:
-                checker = self.planner.collision_checker(arm, {n: g.motion() for n, g in self.groups.items()})
-                if not checker.is_trajectory_valid(arm, trajectory):
+                now_committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
+                checker = self.planner.collision_checker(arm, now_committed)
+                if not (checker.is_trajectory_valid(arm, trajectory)
+                        and self.planner.rest_is_free(checker, arm, trajectory, now_committed)):
                     return self._retry(goal, "the plan conflicts with what was committed while it was made")
             group.commit(trajectory)
             self._version += 1

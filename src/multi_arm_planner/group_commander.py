@@ -66,6 +66,13 @@ class GroupCommander:
                 raise RuntimeError(f"{self.name}: no joint state received yet")
             return self._q.copy()
 
+    def overdue(self, tolerance=0.05):
+        """True while the arm is still executing after its trajectory should have ended (it started late or runs
+        slow): until the controller reports, nobody knows where along its path it is."""
+        with self._lock:
+            return self._executing and self._trajectory is not None and \
+                rospy.get_time() > self._trajectory.end_time + tolerance
+
     def motion(self):
         """What the other arms must plan against: the committed trajectory until it ends, then where the arm is."""
         with self._lock:

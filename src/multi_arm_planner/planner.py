@@ -35,7 +35,7 @@ class MovingAverage:
 class ReworkTimeEstimator:
     """EstimateReworkTime and UpdateEstimate: t_hat = lambda * (t_path * (|T| - 1) + t_rework * N_avgCollisions)."""
 
-    def __init__(self, scale=2.0, t_path=0.002, t_rework=0.05, collisions=0.5, floor=0.05):
+    def __init__(self, scale=2.0, t_path=0.002, t_rework=0.05, collisions=0.5, floor=0.15):
         if scale <= 0 or t_path < 0 or t_rework < 0 or collisions < 0 or floor < 0:
             raise ValueError("estimator parameters must be positive")
         self.scale = float(scale)
@@ -157,9 +157,24 @@ class Planner:
             clock_at = r.trajectory.end_time
             k = last + 1
         result = _concatenate(pieces) if pieces else naive.trajectory
+        if not self.rest_is_free(cc, arm, result, committed):
+            return PlanResult(None, 0.0, "the goal lies in the path of another arm's motion after arrival", reworks,
+                              est_time, self.clock() - timer)
         elapsed = self.clock() - timer
         self.estimator.update(checks, check_time, reworks, rework_time)               # UpdateEstimate
         return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed)
+
+    def rest_is_free(self, cc, arm, trajectory, committed):
+        """After arriving the arm rests at its goal while the others may still move: that rest must be free too,
+        until every committed motion has ended."""
+        settle = max([m.end_time for o, m in committed.items() if o != arm and isinstance(m, Trajectory)],
+                     default=trajectory.end_time)
+        if settle <= trajectory.end_time:
+            return True
+        goal = trajectory.positions[-1]
+        hold = Trajectory(trajectory.joint_names, [0.0, settle - trajectory.end_time], [goal, goal],
+                          trajectory.end_time)
+        return cc.is_trajectory_valid(arm, hold)
 
     def executable(self, cc, arm, naive, committed):
         """Executable: the start is free when the trajectory starts, and the goal stays free once every arm has

@@ -24,6 +24,9 @@ class FakeGroup:
     def busy(self):
         return self._busy.is_set()
 
+    def overdue(self):
+        return False
+
     def joints(self):
         return self.q.copy()
 

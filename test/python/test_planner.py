@@ -96,3 +96,19 @@ def test_unreachable_goal_says_so(cell):
 def test_unknown_planner_is_rejected(cell):
     with pytest.raises(ValueError, match="unknown planner"):
         Planner(cell, planner="prm")
+
+
+def test_a_goal_in_the_path_of_a_later_motion_is_refused(cell):
+    """The right arm would arrive early and rest where the left arm passes later: not executable."""
+    # The left arm waits 3 s, then sweeps down through the space in front of the right arm.
+    left = cell.time_parameterize("left_arm", [H, [0.0, -0.2, 0.0, 0.0, 0.0, 0.0]], start_time=3.0)
+    committed = {"left_arm": left}
+    goal_q = np.array([-0.2, -1.2, 0.3, -0.8, 1.2, 0.0])
+    q = cell.home.copy()
+    q[6:] = goal_q
+    q[:6] = [0.0, -0.2, 0.0, 0.0, 0.0, 0.0]
+    if cell.check(q):
+        pytest.skip("this goal does not lie in the sweep")
+    res = Planner(cell).plan("right_arm", H, cell.fk("right_arm", goal_q), committed, now=0.0)
+    assert res.trajectory is None
+    assert "after arrival" in res.reason or "rest" in res.reason
