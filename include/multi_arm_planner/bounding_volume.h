@@ -18,6 +18,10 @@ struct BoundingCapsule {
   static BoundingCapsule of(const Shape& shape);
 };
 
+/// \brief The closest points of segments [p0, p1] and [q0, q1] (robust for parallel and degenerate segments).
+void segmentClosestPoints(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
+                          const Eigen::Vector3d& q1, Eigen::Vector3d* on_p, Eigen::Vector3d* on_q);
+
 /// \brief Distance between segments [p0, p1] and [q0, q1] (robust for parallel and degenerate segments).
 double segmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
                        const Eigen::Vector3d& q1);

@@ -22,24 +22,23 @@ BoundingCapsule BoundingCapsule::of(const Shape& shape) {
 
 // Closest points of two segments, clamping the unconstrained solution to the unit square (Ericson,
 // Real-Time Collision Detection, 5.1.9).
-double segmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
-                       const Eigen::Vector3d& q1) {
+void segmentClosestPoints(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
+                          const Eigen::Vector3d& q1, Eigen::Vector3d* on_p, Eigen::Vector3d* on_q) {
   constexpr double kEps = 1e-15;
   const Eigen::Vector3d d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
   const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  double s, t;
-  if (a <= kEps && e <= kEps) return r.norm();
-  if (a <= kEps) {
-    s = 0.0;
+  double s = 0.0, t = 0.0;
+  if (a <= kEps && e <= kEps) {
+    // two points
+  } else if (a <= kEps) {
     t = std::clamp(f / e, 0.0, 1.0);
   } else {
     const double c = d1.dot(r);
     if (e <= kEps) {
-      t = 0.0;
       s = std::clamp(-c / a, 0.0, 1.0);
     } else {
       const double b = d1.dot(d2), denom = a * e - b * b;
-      s = denom > kEps ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      s = denom > kEps ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;  // parallel: any s, fixed below
       t = (b * s + f) / e;
       if (t < 0.0) {
         t = 0.0;
@@ -50,7 +49,15 @@ double segmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, con
       }
     }
   }
-  return ((p0 + s * d1) - (q0 + t * d2)).norm();
+  *on_p = p0 + s * d1;
+  *on_q = q0 + t * d2;
+}
+
+double segmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& q0,
+                       const Eigen::Vector3d& q1) {
+  Eigen::Vector3d a, b;
+  segmentClosestPoints(p0, p1, q0, q1, &a, &b);
+  return (a - b).norm();
 }
 
 double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& h) {

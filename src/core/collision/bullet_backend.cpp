@@ -23,6 +23,7 @@
 #include <BulletCollision/NarrowPhaseCollision/btPointCollector.h>
 #include <BulletCollision/NarrowPhaseCollision/btVoronoiSimplexSolver.h>
 
+#include "multi_arm_planner/bounding_volume.h"
 #include "multi_arm_planner/collision/collision_backend.h"
 
 namespace multi_arm_planner::core {
@@ -75,51 +76,13 @@ void coreSegment(const Shape& shape, const Eigen::Isometry3d& pose, Eigen::Vecto
   *q = pose.translation() + axis;
 }
 
-// Closest points c1 on [p1, q1] and c2 on [p2, q2] (Ericson, Real-Time Collision Detection, 5.1.9).
-void closestPointsOnSegments(const Eigen::Vector3d& p1, const Eigen::Vector3d& q1, const Eigen::Vector3d& p2,
-                             const Eigen::Vector3d& q2, Eigen::Vector3d* c1, Eigen::Vector3d* c2) {
-  const Eigen::Vector3d d1 = q1 - p1;
-  const Eigen::Vector3d d2 = q2 - p2;
-  const Eigen::Vector3d r = p1 - p2;
-  const double a = d1.squaredNorm();
-  const double e = d2.squaredNorm();
-  const double f = d2.dot(r);
-  double s = 0.0;
-  double t = 0.0;
-  if (a == 0.0 && e == 0.0) {
-    // Both points.
-  } else if (a == 0.0) {
-    t = std::clamp(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e == 0.0) {
-      s = std::clamp(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2);
-      const double denom = a * e - b * b;
-      // Parallel segments: any s works once t is clamped and s recomputed below.
-      s = denom > 0.0 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0.0) {
-        t = 0.0;
-        s = std::clamp(-c / a, 0.0, 1.0);
-      } else if (t > 1.0) {
-        t = 1.0;
-        s = std::clamp((b - c) / a, 0.0, 1.0);
-      }
-    }
-  }
-  *c1 = p1 + d1 * s;
-  *c2 = p2 + d2 * t;
-}
-
 // Sphere and capsule pairs in closed form: the signed distance is the core distance minus both radii, which is also
 // the exact penetration depth (translating by the depth moves the cores at most that far apart).
 PairContact roundContact(const Shape& a, const Eigen::Isometry3d& ta, const Shape& b, const Eigen::Isometry3d& tb) {
   Eigen::Vector3d pa, qa, pb, qb, ca, cb;
   coreSegment(a, ta, &pa, &qa);
   coreSegment(b, tb, &pb, &qb);
-  closestPointsOnSegments(pa, qa, pb, qb, &ca, &cb);
+  segmentClosestPoints(pa, qa, pb, qb, &ca, &cb);
   const Eigen::Vector3d ba = ca - cb;
   const double core_distance = ba.norm();
   PairContact contact;
