@@ -9,7 +9,7 @@ JOBS ?= 2
 CATKIN := catkin_make -C $(WS) -DPYTHON_EXECUTABLE=$(PYTHON) -DCMAKE_BUILD_TYPE=Release -j$(JOBS)
 SOURCE := source $(WS)/devel/setup.bash
 
-.PHONY: deps build test bench bench-baseline clean
+.PHONY: deps build test bench bench-baseline demo clean
 
 deps:
 	@bash tools/install_deps.sh
@@ -29,6 +29,11 @@ test: build
 	@$(SOURCE) && catkin_test_results $(WS)/build/test_results > /dev/null; status=$$?; \
 	  $(PYTHON) tools/test_summary.py $(WS)/build/test_results || status=1; \
 	  exit $$status
+
+# The main job: the simulated cell harvests a scenario (SCENARIO=path for another one; format in docs/demo.md).
+SCENARIO ?= config/scenarios/harvest.yaml
+demo: build
+	$(SOURCE) && $(PYTHON) scripts/demo --scenario $(SCENARIO) --output $(CURDIR)/demo_output
 
 bench: build bench-baseline
 	$(SOURCE) && $(PYTHON) bench/state_check_benchmark

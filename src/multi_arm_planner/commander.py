@@ -17,7 +17,10 @@ from .planner import Planner
 
 
 class Commander:
-    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.15):
+    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.15,
+                 on_commit=None, on_refused=None):
+        """`on_commit(arm, goal, trajectory, plan_result)` after each commit and `on_refused(arm, goal, reason)`
+        after each failed attempt observe the commander (visualization, recording); they must not block."""
         self.cell = cell
         self.groups = {g.name: g for g in groups}
         self.planner = planner if isinstance(planner, Planner) else Planner(cell, planner)
@@ -26,6 +29,8 @@ class Commander:
         self.log = log or (lambda level, msg: None)
         self.rng = rng or random.Random()
         self.on_outcome = on_outcome or (lambda goal: None)
+        self.on_commit = on_commit or (lambda arm, goal, trajectory, result: None)
+        self.on_refused = on_refused or (lambda arm, goal, reason: None)
         self.send_lead = float(send_lead)  # seconds a committed trajectory's start must leave for sending it
         self._commit_lock = threading.Lock()
         self._version = 0
@@ -50,6 +55,13 @@ class Commander:
     def clear(self):
         for goal in self.queue.clear():
             self.finish(goal, "cleared", "queue cleared")
+
+    def environment_changed(self, cell):
+        """The environment changed: plan in `cell` from now on; commits of plans made before re-check."""
+        with self._commit_lock:
+            self.cell = cell
+            self.planner.cell = cell
+            self._version += 1
 
     # --- workers ------------------------------------------------------------------------------------
     def start(self):
@@ -127,6 +139,7 @@ class Commander:
             group.commit(trajectory)
             self._version += 1
             self.reworks += result.reworks
+        self.on_commit(arm, goal, trajectory, result)
         self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
                          f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
         ok, reason = group.execute(trajectory)
@@ -136,6 +149,7 @@ class Commander:
 
     def _retry(self, goal, reason):
         self.log("warn", f"goal {goal.id}: {reason}")
+        self.on_refused(goal.arm, goal, reason)
         if self.queue.retry(goal, reason):
             self._notify()
         else:

@@ -11,6 +11,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from .commander import Commander
+from .environment_mirror import EnvironmentMirror, apply_environment
 from .goal_input import pose_from_goal
 from .goal_queue import GoalQueue
 from .group_commander import GroupCommander
@@ -46,6 +47,7 @@ class DualCommander:
         self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=1000)
         self._clear = rospy.Subscriber("~clear_queue", Bool, self._on_clear, queue_size=10)
         self._timer = rospy.Timer(rospy.Duration(0.1), self._publish_status)
+        self._environment = EnvironmentMirror(self._on_environment, self.log.for_module("environment"))
         self._log("info", f"ready: arms {', '.join(cell.arms)}, planner {planner}, log file {self.log.path}")
 
     def start(self):
@@ -53,6 +55,13 @@ class DualCommander:
 
     def stop(self):
         self.commander.stop()
+
+    def _on_environment(self, objects, version):
+        """A new environment from state_validity_server: plans from now on use a fresh cell holding it (plans under
+        way keep theirs), and a plan made against the old one is re-checked before it is committed."""
+        cell = self.cell.copy()
+        apply_environment(cell, objects)
+        self.commander.environment_changed(cell)
 
     def _on_joint_state(self, msg):
         for g in self.groups:

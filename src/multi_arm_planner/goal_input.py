@@ -23,12 +23,7 @@ def pose_from_goal(msg, cell_frame, arms, resolve_frame=None):
         return None, "pose orientation is a zero quaternion"
     if abs(norm - 1.0) > UNIT_TOLERANCE:
         return None, f"pose orientation quaternion has norm {norm:.4g}, expected 1"
-    w, x, y, z = q / norm
-    pose = np.eye(4)
-    pose[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
-    pose[:3, 3] = [p.x, p.y, p.z]
+    pose = matrix_from_pose(msg.pose.pose)
     frame = msg.pose.header.frame_id.lstrip("/")
     if frame in ("", cell_frame):
         return pose, ""
@@ -36,6 +31,18 @@ def pose_from_goal(msg, cell_frame, arms, resolve_frame=None):
     if to_cell is None:
         return None, f"unknown frame_id {msg.pose.header.frame_id!r} (use {cell_frame!r} or a frame tf knows)"
     return to_cell @ pose, ""
+
+
+def matrix_from_pose(pose):
+    """4x4 of a geometry_msgs/Pose; the quaternion is normalised (the caller has rejected a zero one)."""
+    p, o = pose.position, pose.orientation
+    w, x, y, z = np.array([o.w, o.x, o.y, o.z]) / np.linalg.norm([o.w, o.x, o.y, o.z])
+    m = np.eye(4)
+    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    m[:3, 3] = [p.x, p.y, p.z]
+    return m
 
 
 def quaternion_from_matrix(r):

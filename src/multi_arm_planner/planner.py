@@ -12,10 +12,12 @@ import numpy as np
 
 from .trajectory import Trajectory
 
-PlanResult = collections.namedtuple("PlanResult", "trajectory to_wait reason reworks estimate planning_time")
+PlanResult = collections.namedtuple("PlanResult", "trajectory to_wait reason reworks estimate planning_time reworked",
+                                    defaults=((),))
 PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its absolute start time, the seconds "
                       "left to wait before it starts (negative: planning overran its estimate), why it failed, how "
-                      "many stretches were reworked, the estimate, and the time planning took.")
+                      "many stretches were reworked, the estimate, the time planning took, and the reworked "
+                      "stretches as (start, end) seconds after the trajectory's start.")
 
 
 class MovingAverage:
@@ -125,7 +127,7 @@ class Planner:
         reason = self.executable(cc, arm, naive.trajectory, committed)               # Executable
         if reason:
             return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer)
-        pieces, reworks, checks, check_time, rework_time = [], 0, 0, 0.0, 0.0
+        pieces, reworked, reworks, checks, check_time, rework_time = [], [], 0, 0, 0.0, 0.0
         segments = [_piece(naive.trajectory, a, b) for a, b in zip(rest, rest[1:])]
         k, clock_at = 0, naive.trajectory.start_time
         while k < len(segments):
@@ -154,6 +156,8 @@ class Planner:
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits
             # (checked whole by the rework); nothing to adapt.
             pieces.append(r.trajectory)                                               # Extend
+            reworked.append((r.trajectory.start_time - naive.trajectory.start_time,
+                             r.trajectory.end_time - naive.trajectory.start_time))
             clock_at = r.trajectory.end_time
             k = last + 1
         result = _concatenate(pieces) if pieces else naive.trajectory
@@ -162,7 +166,7 @@ class Planner:
                               est_time, self.clock() - timer)
         elapsed = self.clock() - timer
         self.estimator.update(checks, check_time, reworks, rework_time)               # UpdateEstimate
-        return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed)
+        return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed, tuple(reworked))
 
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,

@@ -46,6 +46,7 @@ import os
 import numpy as np
 
 from .cell import load_for_node
+from .environment_mirror import EnvironmentMirror, apply_environment
 from .trajectory import Trajectory
 
 CHECK_PERIOD = 0.05  # s between dense checks of the planned motion (the node's timer)
@@ -378,6 +379,8 @@ class SafetyMonitorNode:
                 rospy.Subscriber(action + "status", GoalStatusArray, self._on_status, arm, queue_size=10)]
         with self._lock:
             self.monitor.say_waiting()
+        self._environment = EnvironmentMirror(self._on_environment, lambda level, text: getattr(
+            rospy, {"error": "logerr", "info": "loginfo"}.get(level, "logwarn"))("safety_monitor: " + text))
         self._timers = [rospy.Timer(rospy.Duration.from_sec(CHECK_PERIOD), self._on_check),
                         rospy.Timer(rospy.Duration.from_sec(1.0 / rate), self._on_publish)]
 
@@ -397,6 +400,10 @@ class SafetyMonitorNode:
 
     def _now(self):
         return self._rospy.Time.now().to_sec()
+
+    def _on_environment(self, objects, version):
+        with self._lock:  # the monitor judges with the same environment as every other caller
+            apply_environment(self.monitor.cell, objects)
 
     def _on_joint_state(self, msg):
         t = msg.header.stamp.to_sec() or self._now()
