@@ -15,6 +15,9 @@ import threading
 
 from .planner import Planner
 
+# Naive-plan errors that no waiting can cure: the arm cannot reach the pose at all (the other arms do not matter).
+PERMANENT_ERRORS = ("unreachable", "outside_limits", "goal_in_collision")
+
 
 class Commander:
     def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.15,
@@ -85,7 +88,10 @@ class Commander:
         is free — among several free arms one at random, so both do not race for it."""
         if goal.assign_to:
             return goal.assign_to == arm
-        free = [n for n, g in self.groups.items() if not g.busy() and self.current[n] is None]
+        if arm in goal.unfit:
+            return False
+        free = [n for n, g in self.groups.items()
+                if n not in goal.unfit and not g.busy() and self.current[n] is None]
         return arm in free and (len(free) == 1 or self.rng.choice(free) == arm)
 
     def _work(self, arm):
@@ -117,7 +123,10 @@ class Commander:
         with self._commit_lock:
             snapshot = {n: g.motion() for n, g in self.groups.items() if n != arm}
             version = self._version
-        result = self.planner.plan(arm, group.joints(), goal.pose, snapshot, now=self.clock())
+        goal.planning_started = self.clock()
+        result = self.planner.plan(arm, group.joints(), goal.pose, snapshot, now=goal.planning_started)
+        if result.trajectory is None and result.error in PERMANENT_ERRORS:
+            return self._unfit(goal, arm, result.reason)
         if result.trajectory is None:
             return self._retry(goal, result.reason)
         if result.to_wait < 0:
@@ -146,6 +155,19 @@ class Commander:
         if ok:
             return self.finish(goal, "reached", "")
         return self._retry(goal, f"execution failed: {reason}")
+
+    def _unfit(self, goal, arm, reason):
+        """`arm` can never reach the goal: another arm may still take it (no retry spent); when none can, it is
+        rejected with every arm's reason."""
+        goal.unfit[arm] = reason
+        candidates = [goal.assign_to] if goal.assign_to else list(self.groups)
+        if all(a in goal.unfit for a in candidates):
+            why = "; ".join(f"{a}: {goal.unfit[a]}" for a in candidates)
+            return self.finish(goal, "rejected", f"no arm can reach the pose ({why})")
+        self.log("info", f"goal {goal.id}: {arm} cannot reach it ({reason}); left to the other arms")
+        if not self.queue.put(goal):
+            self.finish(goal, "rejected", "queue full on retry")
+        self._notify()
 
     def _retry(self, goal, reason):
         self.log("warn", f"goal {goal.id}: {reason}")

@@ -22,6 +22,7 @@ class Goal:
         self.reason = ""
         self.arm = ""          # the arm that took it (last attempt)
         self.attempts = 0
+        self.unfit = {}        # arm -> why that arm can never reach this pose
 
     def describe(self):
         where = f" at {[round(float(v), 4) for v in self.pose[:3, 3]]}" if self.pose is not None else ""

@@ -12,12 +12,14 @@ import numpy as np
 
 from .trajectory import Trajectory
 
-PlanResult = collections.namedtuple("PlanResult", "trajectory to_wait reason reworks estimate planning_time reworked",
-                                    defaults=((),))
+PlanResult = collections.namedtuple("PlanResult",
+                                    "trajectory to_wait reason reworks estimate planning_time reworked error",
+                                    defaults=((), ""))
 PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its absolute start time, the seconds "
                       "left to wait before it starts (negative: planning overran its estimate), why it failed, how "
                       "many stretches were reworked, the estimate, the time planning took, and the reworked "
-                      "stretches as (start, end) seconds after the trajectory's start.")
+                      "stretches as (start, end) seconds after the trajectory's start; error is the naive plan's error code when "
+                      "that failed (see Cell.naive_plan), else ''.")
 
 
 class MovingAverage:
@@ -120,7 +122,8 @@ class Planner:
         cc = self.collision_checker(arm, committed)                                  # CollisionChecker
         naive = self.cell.naive_plan(arm, start, pose, 0.0, self.naive_budget)      # NaivePlan
         if not naive.success:
-            return PlanResult(None, 0.0, f"naive plan: {naive.reason}", 0, 0.0, self.clock() - timer)
+            return PlanResult(None, 0.0, f"naive plan: {naive.reason}", 0, 0.0, self.clock() - timer,
+                              error=naive.error)
         rest = naive.trajectory.rest_points()
         est_time = self.estimator.estimate(len(rest))                                # EstimateReworkTime
         naive.trajectory.start_time = now + est_time                                 # SetStartTime

@@ -92,7 +92,9 @@ def test_every_goal_ends_in_one_outcome(setup):
     assert sorted(g.id for g in outcomes) == sorted(g.id for g in goals)
     by_id = {g.id: g for g in outcomes}
     assert [by_id[g.id].outcome for g in goals[:3]] == ["reached"] * 3, [by_id[g.id].reason for g in goals[:3]]
-    assert by_id[goals[3].id].outcome == "discarded" and "out of reach" in by_id[goals[3].id].reason
+    # Out of reach of every arm: rejected at once, with each arm's reason, no retries spent.
+    assert by_id[goals[3].id].outcome == "rejected" and "no arm can reach" in by_id[goals[3].id].reason
+    assert "out of reach" in by_id[goals[3].id].reason and by_id[goals[3].id].attempts == 2
     assert by_id[goals[4].id].outcome == "rejected" and "unknown arm" in by_id[goals[4].id].reason
 
 

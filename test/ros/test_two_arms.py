@@ -54,6 +54,7 @@ C_CUT = np.array([-0.688, -2.372, -1.386, -0.17, 0.48, 1.598])  # right goal who
 LONG_FROM = np.array([2.3, -1.2, 1.0, -0.8, 1.2, -3.0])
 LONG_TO = np.array([2.3, -1.2, 1.0, -0.8, 1.2, 3.0])
 # Short outer-side goals for the left arm (pan variations of A_L).
+R_BLOCK = np.array([2.059, -0.571, 0.312, -2.968, 1.593, 0.24])  # right parked where the left arm reaches its tool
 LEFT_SIDE = {name: np.array([pan, -1.2, 1.0, -0.8, 1.2, 0.0]) for name, pan in (("a", 1.8), ("b", 2.3), ("c", 2.8))}
 FRUIT = np.eye(4)
 FRUIT[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # tool z = world +y
@@ -447,24 +448,22 @@ class TestTwoArms(unittest.TestCase):
         self.assert_no_collisions()
 
     def test_7_retries_running_out(self):
+        # A goal that collides with where the parked left arm rests: retryable (the left arm may move on), so it
+        # fails 5 times at priority 1, 5 more at priority 0 and is discarded.
+        self.wait_reached(self.send_q("left_arm", L_FRONT), 15.0, "(left parked in front)")
+        self.wait_idle()
         before = self.counters()
-        T = np.eye(4)
-        T[:3, 3] = [3.0, 0.0, 0.5]  # ~3 m from either base: out of reach
         t0 = now()
-        goal = self.send(T, "", priority=1)
+        goal = self.send(CELL.fk("left_arm", self.monitor.joints("left_arm")), "right_arm", priority=1)
         out = self.wait_outcome(goal, 30.0)
         self.assertEqual(out["outcome"], "discarded", out["entry"])
-        self.assertIn("out of reach", out["reason"])
+        self.assertIn("will rest", out["reason"])
         self.wait_for(lambda: self.status.get().discarded == before["discarded"] + 1, 2.0, "discarded + 1")
         self.assertEqual(self.status.get().rejected, before["rejected"])
-        # The priority as the status showed it while the goal was retried (queue entries, current_goal): never
-        # increasing. Retries of an unreachable pose take microseconds, so usually nothing is seen at 10 Hz.
+        # The priority as the status showed it while the goal was retried (current_goal): never increasing.
         tag = re.compile(rf"^goal {goal} \(priority (\d+),")
         seen = []
         for msg in self.status.since(t0):
-            for g in msg.queue:
-                if abs(g.pose.pose.position.x - 3.0) < 1e-9:
-                    seen.append(g.priority)
             for a in ARMS:
                 m = tag.match(arm_status(msg, a).current_goal)
                 if m:
@@ -472,23 +471,38 @@ class TestTwoArms(unittest.TestCase):
         self.assertEqual(seen, sorted(seen, reverse=True), f"priority rose while retrying: {seen}")
         self.assertTrue(set(seen) <= {0, 1}, seen)
         # Attempts, from the commander's log: one "goal N: <reason>" warning per failed attempt.
-        attempts = self.wait_for(lambda: self.rosout.matching(f"goal {goal}: naive plan") or None, 3.0,
-                                 "the commander's log lines of the attempts")
         time.sleep(0.3)
-        attempts = self.rosout.matching(f"goal {goal}: naive plan")
-        rospy.loginfo(f"goal {goal}: {len(attempts)} attempts logged, priorities seen in the status {seen}")
-        self.assertGreater(len(attempts), 5, [a[2] for a in attempts])
+        attempts = self.rosout.matching(f"goal {goal}: the goal configuration collides")
+        self.assertEqual(len(attempts), 10, [a[2] for a in attempts])  # 5 at priority 1, 5 at priority 0
+        self.assert_no_collisions()
+
+    def test_7a_unreachable_pose_rejected_without_retries(self):
+        before = self.counters()
+        T = np.eye(4)
+        T[:3, 3] = [3.0, 0.0, 0.5]  # ~3 m from either base: no arm reaches it
+        goal = self.send(T, "", priority=3)
+        out = self.wait_outcome(goal, 10.0)
+        self.assertEqual(out["outcome"], "rejected", out["entry"])
+        self.assertIn("no arm can reach the pose", out["reason"])
+        for arm in ARMS:
+            self.assertIn(f"{arm}: naive plan", out["reason"])
+        self.wait_for(lambda: self.status.get().rejected == before["rejected"] + 1, 2.0, "rejected + 1")
+        self.assertEqual(self.status.get().discarded, before["discarded"])
+        # The pose is tried once per arm, never retried.
+        time.sleep(0.3)
+        self.assertEqual(len(self.rosout.matching(f"goal {goal}: left_arm cannot reach it")) +
+                         len(self.rosout.matching(f"goal {goal}: right_arm cannot reach it")), 1)
         self.assert_no_collisions()
 
     # The status shows a retried goal with the priority retries lowered it to, not the one it was sent with.
     def test_7b_retried_goal_shows_its_lowered_priority_in_the_queue(self):
-        # Deterministic variant of scenario 7: the unreachable goal is left-arm only, sent with a priority-0 long move
+        # Deterministic variant of scenario 7: the goal (where the parked right arm's tool is) is left-arm only, sent with a priority-0 long move
         # while the left arm is busy; when the arm frees it fails 5 times at priority 1, drops to priority 0 and then
         # waits behind the older priority-0 long move for ~2.5 s, observable at 10 Hz.
+        self.wait_reached(self.send_q("right_arm", R_BLOCK), 15.0, "(right parked where the left goal lies)")
         self.prepare_long_move()
         long_goal = self.start_long_move()
-        T = np.eye(4)
-        T[:3, 3] = [3.0, 0.0, 0.5]
+        T = CELL.fk("right_arm", R_BLOCK)
         t0 = now()
         goal = self.send(T, "left_arm", priority=1)
         back = self.send_q("left_arm", LONG_FROM, priority=0)
@@ -498,16 +512,16 @@ class TestTwoArms(unittest.TestCase):
         self.wait_reached(back, 15.0, "(the move back)")
         out = self.wait_outcome(goal, 15.0)
         self.assertEqual(out["outcome"], "discarded", out["entry"])
-        self.assertIn("out of reach", out["reason"])
+        self.assertIn("will rest", out["reason"])
         time.sleep(0.3)
-        attempts = self.rosout.matching(f"goal {goal}: naive plan")
+        attempts = self.rosout.matching(f"goal {goal}: the goal configuration collides")
         self.assertEqual(len(attempts), 10, [a[2] for a in attempts])  # 5 at priority 1, 5 at priority 0
         fifth = sorted(a[0] for a in attempts)[4]
         # The status' view of the goal in the queue: (stamp, shown priority, queue order), before and after its
         # priority dropped.
         shown = []
         for msg in self.status.since(t0):
-            entries = [(g.priority, abs(g.pose.pose.position.x - 3.0) < 1e-9) for g in msg.queue]
+            entries = [(g.priority, abs(g.pose.pose.position.x - T[0, 3]) < 1e-9) for g in msg.queue]
             for prio, mine in entries:
                 if mine:
                     shown.append((msg.header.stamp.to_sec(), prio, [p for p, _ in entries]))
