@@ -31,7 +31,7 @@ catkin_python_setup()
 
 add_message_files(FILES
   Contact.msg EnvironmentObject.msg GoalPose.msg GroupCommanderStatus.msg DualCommanderStatus.msg SafetyStatus.msg
-  Environment.msg
+  Environment.msg CommittedPlan.msg
   JointTolerance.msg)
 add_service_files(FILES
   CheckStateValidity.srv CheckStates.srv ComputeFK.srv ComputeIK.srv EditEnvironment.srv

@@ -16,7 +16,7 @@ from .goal_input import pose_from_goal
 from .goal_queue import GoalQueue
 from .group_commander import GroupCommander
 from .module_log import ModuleLog
-from .msg import DualCommanderStatus, GoalPose
+from .msg import CommittedPlan, DualCommanderStatus, GoalPose
 from .planner import Planner, ReworkTimeEstimator
 from .rework_client import ServiceReworker
 
@@ -41,9 +41,11 @@ class DualCommander:
         self.planner = Planner(cell, planner, budget, ReworkTimeEstimator(scale=estimate_scale), clock=rospy.get_time,
                                reworker=reworker)
         self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
-                                   log=self.log.for_module("commander"), on_outcome=self._outcome)
+                                   log=self.log.for_module("commander"), on_outcome=self._outcome,
+                                   on_commit=self._on_commit)
         self._joint_states = rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=50)
         self._status = rospy.Publisher("~status", DualCommanderStatus, queue_size=10)
+        self._committed = rospy.Publisher("~committed", CommittedPlan, queue_size=100)
         self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=1000)
         self._clear = rospy.Subscriber("~clear_queue", Bool, self._on_clear, queue_size=10)
         self._timer = rospy.Timer(rospy.Duration(0.1), self._publish_status)
@@ -76,6 +78,14 @@ class DualCommander:
             self.commander.finish(goal, "rejected", reason)
             return
         self.commander.submit(pose, msg.assign_to, msg.priority).msg = msg
+
+    def _on_commit(self, arm, goal, trajectory, result):
+        msg = CommittedPlan(goal_id=goal.id, arm=arm, trajectory=trajectory.to_msg(), reworks=result.reworks,
+                            reworked_start=[a for a, _ in result.reworked], reworked_end=[b for _, b in result.reworked],
+                            planning_started=rospy.Time.from_sec(goal.planning_started),
+                            planning_time=result.planning_time, estimate=result.estimate, attempt=goal.attempts)
+        msg.header.stamp = rospy.Time.now()
+        self._committed.publish(msg)
 
     def _on_clear(self, msg):
         if msg.data:
