@@ -13,15 +13,24 @@ committed against a stale view of each other."""
 import random
 import threading
 
+import numpy as np
+
 from .planner import Planner
+from .trajectory import Trajectory
 
 # Naive-plan errors that no waiting can cure: the arm cannot reach the pose at all (the other arms do not matter).
 PERMANENT_ERRORS = ("unreachable", "outside_limits", "goal_in_collision")
+# Failures an idle arm parked in the way can cure by going home.
+BLOCKED_ERRORS = ("goal_blocked", "rework_failed")
+# A refused goal is tried again once anything is committed, or after this many seconds (and after the other arms'
+# committed motions have ended): retrying against an unchanged cell only spends its retries.
+RETRY_PAUSE = 0.5
+HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
 
 
 class Commander:
-    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.15,
-                 on_commit=None, on_refused=None):
+    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.05,
+                 on_commit=None, on_refused=None, make_way=True):
         """`on_commit(arm, goal, trajectory, plan_result)` after each commit and `on_refused(arm, goal, reason)`
         after each failed attempt observe the commander (visualization, recording); they must not block."""
         self.cell = cell
@@ -41,6 +50,8 @@ class Commander:
         self._stop = False
         self._threads = []
         self.current = {name: None for name in self.groups}  # goal each arm works on
+        self.make_way = bool(make_way)  # an idle arm parked in another arm's way goes home
+        self._make_way = set()          # arms asked to do so
         self.reworks = 0
 
     # --- goals in -----------------------------------------------------------------------------------
@@ -94,6 +105,10 @@ class Commander:
                 if n not in goal.unfit and not g.busy() and self.current[n] is None]
         return arm in free and (len(free) == 1 or self.rng.choice(free) == arm)
 
+    def _ready(self, goal):
+        """A refused goal waits until the cell has changed (a commit) or its pause is over."""
+        return goal.retry_version != self._version or self.clock() >= goal.retry_after
+
     def _work(self, arm):
         group = self.groups[arm]
         while not self._stop:
@@ -101,7 +116,11 @@ class Commander:
             # An arm running behind its trajectory has no known position to plan against: wait for it.
             others_known = not any(g.overdue() for n, g in self.groups.items() if n != arm)
             if not group.busy() and others_known:
-                goal = self.queue.take(lambda g: self.select_group(g, arm))
+                goal = self.queue.take(lambda g: self._ready(g) and self.select_group(g, arm))
+                if goal is None and arm in self._make_way:
+                    self._make_way.discard(arm)
+                    self._go_home(arm)
+                    continue
             if goal is None:
                 with self._wake:
                     self._wake.wait(timeout=0.05)
@@ -118,19 +137,35 @@ class Commander:
 
     # --- Dispatch (Fig. 2) --------------------------------------------------------------------------
     def dispatch(self, goal, arm):
-        group = self.groups[arm]
         goal.arm, goal.attempts = arm, goal.attempts + 1
+        goal.planning_started = self.clock()
+        trajectory, result, failure = self._plan_and_commit(arm, goal.pose, goal.planning_started)
+        if trajectory is None and result.error in PERMANENT_ERRORS:
+            return self._unfit(goal, arm, failure)
+        if trajectory is None:
+            if result.error in BLOCKED_ERRORS:
+                self._ask_to_make_way(arm, goal)
+            return self._retry(goal, failure)
+        self.on_commit(arm, goal, trajectory, result)
+        self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
+                         f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
+        ok, reason = self.groups[arm].execute(trajectory)
+        if ok:
+            return self.finish(goal, "reached", "")
+        return self._retry(goal, f"execution failed: {reason}")
+
+    def _plan_and_commit(self, arm, pose, now):
+        """Plan against a snapshot of the others' committed motions, then commit under the lock (re-checked if
+        anything was committed meanwhile). (trajectory, PlanResult, '') or (None, PlanResult, why)."""
+        group = self.groups[arm]
         with self._commit_lock:
             snapshot = {n: g.motion() for n, g in self.groups.items() if n != arm}
             version = self._version
-        goal.planning_started = self.clock()
-        result = self.planner.plan(arm, group.joints(), goal.pose, snapshot, now=goal.planning_started)
-        if result.trajectory is None and result.error in PERMANENT_ERRORS:
-            return self._unfit(goal, arm, result.reason)
+        result = self.planner.plan(arm, group.joints(), pose, snapshot, now=now)
         if result.trajectory is None:
-            return self._retry(goal, result.reason)
+            return None, result, result.reason
         if result.to_wait < 0:
-            return self._retry(goal, f"planning took {-result.to_wait:.3f} s longer than estimated")
+            return None, result, f"planning took {-result.to_wait:.3f} s longer than estimated"
         with self._commit_lock:
             trajectory = result.trajectory
             recheck = self._version != version
@@ -144,17 +179,39 @@ class Commander:
                 checker = self.planner.collision_checker(arm, now_committed)
                 if not (checker.is_trajectory_valid(arm, trajectory)
                         and self.planner.rest_is_free(checker, arm, trajectory, now_committed)):
-                    return self._retry(goal, "the plan conflicts with what was committed while it was made")
+                    return None, result, "the plan conflicts with what was committed while it was made"
             group.commit(trajectory)
             self._version += 1
             self.reworks += result.reworks
-        self.on_commit(arm, goal, trajectory, result)
-        self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
-                         f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
-        ok, reason = group.execute(trajectory)
-        if ok:
-            return self.finish(goal, "reached", "")
-        return self._retry(goal, f"execution failed: {reason}")
+        return trajectory, result, ""
+
+    # --- making way -----------------------------------------------------------------------------------
+    def _ask_to_make_way(self, arm, goal):
+        """`arm` was refused `goal` because another arm is in the way: an idle other arm with nothing it could
+        take goes home (its worker does, when it finds no goal), so the goal is not lost to an arm parked for
+        good. An arm already home stays (home is where arms wait)."""
+        if not self.make_way:
+            return
+        for name, group in self.groups.items():
+            if name == arm or group.busy() or self.current[name] is not None:
+                continue
+            home = self.cell.home[self.cell.arm_slice(name)]
+            if float(np.abs(group.joints() - home).max()) > HOME_TOLERANCE:
+                self._make_way.add(name)
+                self.log("info", f"goal {goal.id} for {arm}: asking the idle {name} to make way (go home)")
+        self._notify()
+
+    def _go_home(self, arm):
+        """The make-way move: home, planned and committed like any goal, but no goal of the user's."""
+        home = self.cell.home[self.cell.arm_slice(arm)]
+        trajectory, result, failure = self._plan_and_commit(arm, self.cell.fk(arm, home), self.clock())
+        if trajectory is None:
+            self.log("warn", f"{arm}: cannot make way: {failure}")
+            return
+        self.log("info", f"{arm}: making way, home in {trajectory.end_time - self.clock():.2f} s")
+        ok, reason = self.groups[arm].execute(trajectory)
+        if not ok:
+            self.log("warn", f"{arm}: making way failed: {reason}")
 
     def _unfit(self, goal, arm, reason):
         """`arm` can never reach the goal: another arm may still take it (no retry spent); when none can, it is
@@ -172,6 +229,10 @@ class Commander:
     def _retry(self, goal, reason):
         self.log("warn", f"goal {goal.id}: {reason}")
         self.on_refused(goal.arm, goal, reason)
+        with self._commit_lock:
+            goal.retry_version = self._version
+            ends = [m.end_time for m in (g.motion() for g in self.groups.values()) if isinstance(m, Trajectory)]
+            goal.retry_after = max(ends + [self.clock() + RETRY_PAUSE])
         if self.queue.retry(goal, reason):
             self._notify()
         else:

@@ -16,6 +16,8 @@ from geometry_msgs.msg import PoseStamped
 from .goal_input import quaternion_from_matrix
 from .msg import GroupCommanderStatus
 
+HOLD_TOLERANCE = 0.05  # rad: a measured state this close to the held point is that point, arriving late
+
 try:  # the real controllers' action
     from control_msgs.msg import FollowJointTrajectoryAction, FollowJointTrajectoryGoal
 except ImportError:
@@ -35,6 +37,7 @@ class GroupCommander:
         self._q = None
         self._q_stamp = 0.0
         self._trajectory = None          # the committed (and then executed) trajectory
+        self._hold = None                # where the controller holds the arm after a motion that succeeded
         self._executing = False
         self._client = ActionClient(action_name, FollowJointTrajectoryAction)
         self._action_name = action_name
@@ -61,9 +64,14 @@ class GroupCommander:
             return self._executing or not self.available()
 
     def joints(self):
+        """Where the arm is. After a successful motion the controller holds its last point exactly; the latest
+        joint state may be a few milliseconds older than that (still arriving), so the held point is the truth
+        unless the measured state has left it."""
         with self._lock:
             if self._q is None:
                 raise RuntimeError(f"{self.name}: no joint state received yet")
+            if self._hold is not None and float(np.abs(self._q - self._hold).max()) < HOLD_TOLERANCE:
+                return self._hold.copy()
             return self._q.copy()
 
     def overdue(self, tolerance=0.05):
@@ -96,6 +104,7 @@ class GroupCommander:
     # --- execution ---------------------------------------------------------------------------------
     def commit(self, trajectory):
         with self._lock:
+            self._hold = None
             self._trajectory = trajectory
             self._executing = True
             self.status = "waiting"
@@ -132,6 +141,8 @@ class GroupCommander:
         with self._lock:
             if not ok and self._q is not None:
                 self._trajectory = None  # the arm stays where it is: plan against that
+            if ok and self._trajectory is not None:
+                self._hold = np.array(self._trajectory.positions[-1], dtype=float)
             self._executing = False
             self.status = "idle" if self.available() else "unavailable"
         return ok, reason

@@ -18,8 +18,9 @@ PlanResult = collections.namedtuple("PlanResult",
 PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its absolute start time, the seconds "
                       "left to wait before it starts (negative: planning overran its estimate), why it failed, how "
                       "many stretches were reworked, the estimate, the time planning took, and the reworked "
-                      "stretches as (start, end) seconds after the trajectory's start; error is the naive plan's error code when "
-                      "that failed (see Cell.naive_plan), else ''.")
+                      "stretches as (start, end) seconds after the trajectory's start; error says which part failed: the "
+                      "naive plan's error code (see Cell.naive_plan) or one of start_blocked, goal_blocked, "
+                      "rework_failed, rest_blocked; '' on success.")
 
 
 class MovingAverage:
@@ -89,14 +90,17 @@ class Planner:
     """Plan (Fig. 1). `committed` maps every other arm to its committed Trajectory or its parked joints."""
 
     def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0,
-                 reworker=None):
+                 reworker=None, start_lead=0.1):
         """`reworker(checker, arm, start, start_time, goal, planner, budget, committed)` returns a ReworkResult;
-        the default runs the C++ Rework in-process (rework_client.ServiceReworker goes through the service)."""
+        the default runs the C++ Rework in-process (rework_client.ServiceReworker goes through the service).
+        `start_lead`: seconds between the end of planning (the estimate) and the trajectory's start, for sending
+        it to the controller."""
         if planner not in ("rrt", "rrt_star", "birrt", "birrt_star"):
             raise ValueError(f"unknown planner {planner!r} (expected rrt, rrt_star, birrt or birrt_star)")
         self.cell = cell
         self.planner = planner
         self.budget = float(budget)
+        self.start_lead = float(start_lead)
         self.naive_budget = float(naive_budget)
         self.estimator = estimator or ReworkTimeEstimator()
         self.clock = clock
@@ -126,10 +130,10 @@ class Planner:
                               error=naive.error)
         rest = naive.trajectory.rest_points()
         est_time = self.estimator.estimate(len(rest))                                # EstimateReworkTime
-        naive.trajectory.start_time = now + est_time                                 # SetStartTime
-        reason = self.executable(cc, arm, naive.trajectory, committed)               # Executable
+        naive.trajectory.start_time = now + est_time + self.start_lead              # SetStartTime
+        error, reason = self.executable(cc, arm, naive.trajectory, committed)        # Executable
         if reason:
-            return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer)
+            return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error)
         pieces, reworked, reworks, checks, check_time, rework_time = [], [], 0, 0, 0.0, 0.0
         segments = [_piece(naive.trajectory, a, b) for a, b in zip(rest, rest[1:])]
         k, clock_at = 0, naive.trajectory.start_time
@@ -148,14 +152,18 @@ class Planner:
             last = self.first_valid_point(cc, arm, segments, k, clock_at)            # FirstValidPoint
             goal = segments[last].positions[-1]
             t = self.clock()
-            left = self.budget - (t - timer)
-            if left <= 0:
-                return PlanResult(None, 0.0, "planning budget used up before a rework", reworks, est_time, t - timer)
+            # The trajectory starts at its promised time: a rework that ends later is useless, so the estimate is
+            # its deadline (and the planning budget its cap).
+            left = min(self.budget, est_time) - (t - timer)
+            if left <= 0.002:
+                return PlanResult(None, 0.0, f"no time left for a rework within the estimate of {est_time:.3f} s",
+                                  reworks, est_time, t - timer, error="rework_failed")
             r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed)  # Rework
             rework_time += self.clock() - t
             reworks += 1
             if not r.success:
-                return PlanResult(None, 0.0, f"rework failed: {r.reason}", reworks, est_time, self.clock() - timer)
+                return PlanResult(None, 0.0, f"rework failed: {r.reason}", reworks, est_time, self.clock() - timer,
+                                  error="rework_failed")
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits
             # (checked whole by the rework); nothing to adapt.
             pieces.append(r.trajectory)                                               # Extend
@@ -166,7 +174,7 @@ class Planner:
         result = _concatenate(pieces) if pieces else naive.trajectory
         if not self.rest_is_free(cc, arm, result, committed):
             return PlanResult(None, 0.0, "the goal lies in the path of another arm's motion after arrival", reworks,
-                              est_time, self.clock() - timer)
+                              est_time, self.clock() - timer, error="rest_blocked")
         elapsed = self.clock() - timer
         self.estimator.update(checks, check_time, reworks, rework_time)               # UpdateEstimate
         return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed, tuple(reworked))
@@ -185,15 +193,15 @@ class Planner:
 
     def executable(self, cc, arm, naive, committed):
         """Executable: the start is free when the trajectory starts, and the goal stays free once every arm has
-        finished (the arm will rest there). '' or why not."""
+        finished (the arm will rest there). ('', '') or (error code, why not)."""
         start, goal = naive.positions[0], naive.positions[-1]
         if not cc.is_valid(arm, start, naive.start_time):
-            return "the start configuration collides with another arm when the trajectory would start"
+            return "start_blocked", "the start configuration collides with another arm when the trajectory would start"
         settle = max([naive.end_time] + [m.end_time for m in committed.values() if isinstance(m, Trajectory)])
         if not cc.is_valid(arm, goal, settle + 1.0):
             blockers = [o for o, m in committed.items() if o != arm]
-            return f"the goal configuration collides with where {', '.join(blockers)} will rest"
-        return ""
+            return "goal_blocked", f"the goal configuration collides with where {', '.join(blockers)} will rest"
+        return "", ""
 
     def first_valid_point(self, cc, arm, segments, k, clock_at):
         """FirstValidPoint: the last segment of the colliding run that starts at segment k. Later segments, shifted

@@ -105,3 +105,41 @@ def test_clear_empties_the_queue(setup):
     cmd.clear()
     assert [g.outcome for g in outcomes] == ["cleared"] * 3
     assert len(cmd.queue) == 0
+
+
+L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998,
+                    1.2, 0.0])
+# The right arm's goal there collides with the left arm at L_FRONT, not at home.
+R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])
+# No IK solution of this right-arm configuration's tool pose is free of the left arm at home.
+RIGHT_INTO_LEFT_HOME = np.array([2.3319360529022024, -1.411364414375902, 0.3883619165708305, -0.6304785570600169,
+                                 0.7094312605625182, -1.9060718714386216])
+
+
+def test_idle_arm_in_the_way_makes_way(setup):
+    cell, cmd, outcomes = setup
+    left = cmd.groups["left_arm"]
+    full = cell.home.copy()
+    full[cell.arm_slice("left_arm")] = L_FRONT
+    assert cell.check(full)
+    left.q = L_FRONT.copy()  # parked in front, idle, nothing queued for it
+    goal = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
+    cmd.start()
+    assert wait_for(outcomes, 1)
+    assert goal.outcome == "reached", goal.reason
+    home = cell.home[cell.arm_slice("left_arm")]
+    assert [np.abs(t.positions[-1] - home).max() < 1e-6 for t in left.executed] == [True]
+
+
+def test_refused_goal_waits_for_a_change_before_its_next_attempt(setup):
+    cell, cmd, outcomes = setup
+    attempts = []
+    cmd.on_refused = lambda arm, goal, reason: attempts.append((time.monotonic(), reason))
+    goal = cmd.submit(cell.fk("right_arm", RIGHT_INTO_LEFT_HOME), "right_arm", 0)
+    cmd.start()
+    assert wait_for(outcomes, 1)
+    # The left arm is home already, so it does not make way: the goal is refused until its retries run out.
+    assert goal.outcome == "discarded" and "will rest" in goal.reason
+    assert len(attempts) == 2 and not cmd.groups["left_arm"].executed
+    from multi_arm_planner.commander import RETRY_PAUSE
+    assert attempts[1][0] - attempts[0][0] >= RETRY_PAUSE

@@ -54,7 +54,7 @@ def test_plan_without_conflict_keeps_the_naive_trajectory(cell):
     res = planner.plan("right_arm", H, pose, {"left_arm": H}, now=10.0)
     assert res.reason == ""
     assert res.reworks == 0
-    assert res.trajectory.start_time == pytest.approx(10.0 + res.estimate)
+    assert res.trajectory.start_time == pytest.approx(10.0 + res.estimate + planner.start_lead)
     np.testing.assert_allclose(cell.fk("right_arm", res.trajectory.positions[-1]), pose, atol=1e-9)
 
 

@@ -54,7 +54,13 @@ C_CUT = np.array([-0.688, -2.372, -1.386, -0.17, 0.48, 1.598])  # right goal who
 LONG_FROM = np.array([2.3, -1.2, 1.0, -0.8, 1.2, -3.0])
 LONG_TO = np.array([2.3, -1.2, 1.0, -0.8, 1.2, 3.0])
 # Short outer-side goals for the left arm (pan variations of A_L).
-R_BLOCK = np.array([2.059, -0.571, 0.312, -2.968, 1.593, 0.24])  # right parked where the left arm reaches its tool
+# Arm configurations whose tool pose has no IK solution free of the other arm at home: refused for as long as that
+# arm rests there (an arm at home never makes way: home is where arms wait).
+RIGHT_INTO_LEFT_HOME = np.array([2.3319360529022024, -1.411364414375902, 0.3883619165708305, -0.6304785570600169,
+                                 0.7094312605625182, -1.9060718714386216])
+LEFT_INTO_RIGHT_HOME = np.array([3.14035504380542, -2.239095102729873, 0.23434851411294622, 2.3951535611771,
+                                 -2.8083973796748465, 0.5547622595976289])
+R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])  # collides with left at L_FRONT only
 LEFT_SIDE = {name: np.array([pan, -1.2, 1.0, -0.8, 1.2, 0.0]) for name, pan in (("a", 1.8), ("b", 2.3), ("c", 2.8))}
 FRUIT = np.eye(4)
 FRUIT[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # tool z = world +y
@@ -384,18 +390,18 @@ class TestTwoArms(unittest.TestCase):
         self.assert_no_collisions()
 
     def test_3_end_poses_in_conflict(self):
+        # The right arm's goal collides with the idle left arm where it rests: refused with the reason, the left arm
+        # makes way (goes home) and the goal is reached on a later attempt.
         self.wait_reached(self.send_q("left_arm", L_FRONT), 15.0, "(left parked in front)")
         self.wait_idle()
-        before = self.counters()
-        parked_tool = CELL.fk("left_arm", self.monitor.joints("left_arm"))
-        goal = self.send(parked_tool, "right_arm", priority=0)
-        out = self.wait_outcome(goal, 30.0)
-        self.assertNotEqual(out["outcome"], "reached", out["entry"])
-        self.assertEqual(out["outcome"], "discarded", out["entry"])
-        self.assertTrue(out["reason"], f"no reason in {out['entry']!r}")
+        goal = self.send_q("right_arm", R_INTO_L_FRONT)
+        out = self.wait_reached(goal, 30.0, "(the goal where the left arm was parked)")
         self.assertEqual(out["arm"], "right_arm")
-        self.wait_for(lambda: self.status.get().discarded == before["discarded"] + 1, 2.0, "discarded + 1")
-        self.assertEqual(self.status.get().reached, before["reached"])
+        self.wait_for(lambda: self.rosout.matching(f"goal {goal}: the goal configuration collides with where "
+                                                   "left_arm will rest") or None, 3.0, "the refusal with its reason")
+        self.assertTrue(self.rosout.matching("left_arm: making way"), "the left arm did not make way")
+        self.wait_idle()
+        self.assertLess(np.abs(self.monitor.joints("left_arm") - H).max(), 1e-2, "the left arm is not home")
         self.assert_no_collisions()
 
     def test_4_collision_during_execution(self):
@@ -448,13 +454,11 @@ class TestTwoArms(unittest.TestCase):
         self.assert_no_collisions()
 
     def test_7_retries_running_out(self):
-        # A goal that collides with where the parked left arm rests: retryable (the left arm may move on), so it
-        # fails 5 times at priority 1, 5 more at priority 0 and is discarded.
-        self.wait_reached(self.send_q("left_arm", L_FRONT), 15.0, "(left parked in front)")
-        self.wait_idle()
+        # A goal that collides with the left arm at home: retryable (the left arm may move on), so it fails 5 times
+        # at priority 1, 5 more at priority 0 (each after a pause: nothing changes in the cell) and is discarded.
         before = self.counters()
         t0 = now()
-        goal = self.send(CELL.fk("left_arm", self.monitor.joints("left_arm")), "right_arm", priority=1)
+        goal = self.send_q("right_arm", RIGHT_INTO_LEFT_HOME, priority=1)
         out = self.wait_outcome(goal, 30.0)
         self.assertEqual(out["outcome"], "discarded", out["entry"])
         self.assertIn("will rest", out["reason"])
@@ -496,13 +500,12 @@ class TestTwoArms(unittest.TestCase):
 
     # The status shows a retried goal with the priority retries lowered it to, not the one it was sent with.
     def test_7b_retried_goal_shows_its_lowered_priority_in_the_queue(self):
-        # Deterministic variant of scenario 7: the goal (where the parked right arm's tool is) is left-arm only, sent with a priority-0 long move
-        # while the left arm is busy; when the arm frees it fails 5 times at priority 1, drops to priority 0 and then
-        # waits behind the older priority-0 long move for ~2.5 s, observable at 10 Hz.
-        self.wait_reached(self.send_q("right_arm", R_BLOCK), 15.0, "(right parked where the left goal lies)")
+        # Deterministic variant of scenario 7: the goal (into the right arm at home) is left-arm only, sent with a
+        # priority-0 move back while the left arm is busy; retries are paced (0.5 s, or after a commit), so the goal
+        # waits in the queue between attempts, first at priority 1, then at 0, observable at 10 Hz.
         self.prepare_long_move()
         long_goal = self.start_long_move()
-        T = CELL.fk("right_arm", R_BLOCK)
+        T = CELL.fk("left_arm", LEFT_INTO_RIGHT_HOME)
         t0 = now()
         goal = self.send(T, "left_arm", priority=1)
         back = self.send_q("left_arm", LONG_FROM, priority=0)
