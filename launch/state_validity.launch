@@ -5,16 +5,17 @@
   <arg name="config" default="$(find multi_arm_planner)/config/two_arms.yaml"/>
   <arg name="ns" default="two_arms"/>
   <arg name="backend" default="fcl"/>   <!-- fcl or bullet -->
+  <arg name="required" default="true"/>  <!-- false: the launch survives a server's restart (fault tests) -->
   <group ns="$(arg ns)">
     <param name="robot_description" command="$(find multi_arm_planner)/scripts/generate_urdf $(arg config)"/>
     <param name="cell_config" textfile="$(arg config)"/>
     <node pkg="multi_arm_planner" type="state_validity_server" name="state_validity_server" output="screen"
-          required="true">
+          required="$(arg required)">
       <param name="backend" value="$(arg backend)"/>
     </node>
     <!-- OMPL rework of one arm's move around the others' trajectories (service rework); mirrors the environment
          from state_validity_server's latched topic environment. -->
-    <node pkg="multi_arm_planner" type="rework_server" name="rework_server" output="screen" required="true">
+    <node pkg="multi_arm_planner" type="rework_server" name="rework_server" output="screen" required="$(arg required)">
       <param name="backend" value="$(arg backend)"/>
     </node>
   </group>

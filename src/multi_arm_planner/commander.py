@@ -1,8 +1,9 @@
 """The paper's Commander (II-C): Dispatch (Fig. 2) and SelectGroup over GroupCommanders, concurrently.
 
-ROS-free: groups are objects with `name`, `busy()`, `overdue()` (still executing after its trajectory should have
-ended), `joints()`, `motion()` (the committed Trajectory, or the joints when the arm rests), `commit(trajectory)`
-and `execute(trajectory)` (blocking; returns (ok, reason)). One worker thread per arm
+ROS-free: groups are objects with `name`, `busy()`, `position_known()` (False while nobody can say where along
+its path the arm will be), `joints()`, `measured()` ((joints, time seen)), `motion()` (the committed Trajectory, or
+the joints when the arm rests), `executing_trajectory()`, `commit(trajectory)`, `execute(trajectory)` (blocking;
+returns (ok, reason)), `retime(trajectory)` and `stop(reason)`. One worker thread per arm
 takes goals from the shared queue, so both arms plan and move at once and a goal waiting for a busy arm never
 blocks goals the other arm could take.
 
@@ -12,9 +13,11 @@ committed against a stale view of each other."""
 
 import random
 import threading
+import time
 
 import numpy as np
 
+from .execution_monitor import ExecutionMonitor, endangered
 from .planner import Planner
 from .trajectory import Trajectory
 
@@ -26,11 +29,12 @@ BLOCKED_ERRORS = ("goal_blocked", "rework_failed")
 # committed motions have ended): retrying against an unchanged cell only spends its retries.
 RETRY_PAUSE = 0.5
 HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
+WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 
 
 class Commander:
     def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.05,
-                 on_commit=None, on_refused=None, make_way=True):
+                 on_commit=None, on_refused=None, make_way=True, lag_tolerance=0.1):
         """`on_commit(arm, goal, trajectory, plan_result)` after each commit and `on_refused(arm, goal, reason)`
         after each failed attempt observe the commander (visualization, recording); they must not block."""
         self.cell = cell
@@ -52,6 +56,7 @@ class Commander:
         self.current = {name: None for name in self.groups}  # goal each arm works on
         self.make_way = bool(make_way)  # an idle arm parked in another arm's way goes home
         self._make_way = set()          # arms asked to do so
+        self.monitor = ExecutionMonitor(lag_tolerance)
         self.reworks = 0
 
     # --- goals in -----------------------------------------------------------------------------------
@@ -83,6 +88,9 @@ class Commander:
             t = threading.Thread(target=self._work, args=(name,), name=f"commander-{name}", daemon=True)
             t.start()
             self._threads.append(t)
+        t = threading.Thread(target=self._watch, name="commander-progress", daemon=True)
+        t.start()
+        self._threads.append(t)
 
     def stop(self):
         self._stop = True
@@ -113,8 +121,8 @@ class Commander:
         group = self.groups[arm]
         while not self._stop:
             goal = None
-            # An arm running behind its trajectory has no known position to plan against: wait for it.
-            others_known = not any(g.overdue() for n, g in self.groups.items() if n != arm)
+            # An arm whose position along its path nobody can tell is nothing to plan against: wait for it.
+            others_known = all(g.position_known() for n, g in self.groups.items() if n != arm)
             if not group.busy() and others_known:
                 goal = self.queue.take(lambda g: self._ready(g) and self.select_group(g, arm))
                 if goal is None and arm in self._make_way:
@@ -184,6 +192,56 @@ class Commander:
             self._version += 1
             self.reworks += result.reworks
         return trajectory, result, ""
+
+    # --- real arms are late -------------------------------------------------------------------------
+    def _watch(self):
+        while not self._stop:
+            time.sleep(WATCH_PERIOD)
+            try:
+                for arm in self.groups:
+                    self._check_progress(arm)
+            except Exception as e:  # keep watching: a bug here must not silently end the protection
+                self.log("error", f"progress check raised {e!r}")
+
+    def _check_progress(self, arm):
+        """When `arm` falls behind its committed trajectory, every other arm whose remaining motion could meet it
+        (going on from where it really is, stopped, slowed or at full speed) is stopped — and the late arm too if
+        its path runs into where they stop — and its trajectory is re-timed to its real progress."""
+        group = self.groups[arm]
+        trajectory = group.executing_trajectory()
+        q, seen = group.measured()
+        if trajectory is None or q is None:
+            self.monitor.forget(arm)
+            return
+        progress = self.monitor.observe(arm, trajectory, q, seen)
+        if progress.lag <= self.monitor.lag_tolerance:
+            return
+        now = self.clock()
+        with self._commit_lock:
+            if group.executing_trajectory() is not trajectory:
+                return
+            futures = self.monitor.futures(arm, trajectory, progress, now)
+            motions = {}
+            for other, g in self.groups.items():
+                if other != arm:
+                    m = g.motion()
+                    if isinstance(m, Trajectory) and m.start_time < now:
+                        m = m.progressed(now - m.start_time, now)  # from now on (the rest is past)
+                    motions[other] = m
+            hit = endangered(self.cell, arm, futures, motions, self.planner.rest_is_free)
+            why = f"{arm} is {progress.lag:.2f} s behind its plan"
+            for other in hit:
+                self.groups[other].stop(f"{why} and could reach it")
+            if hit:
+                stopped = {o: (self.groups[o].measured()[0] if o in hit else m) for o, m in motions.items()}
+                checker = self.planner.collision_checker(arm, stopped)
+                rest = trajectory.progressed(progress.at, now)
+                if not checker.is_trajectory_valid(arm, rest):
+                    group.stop(f"{why} and its path runs into {', '.join(hit)}, stopped")
+            group.retime(self.monitor.retimed(trajectory, progress, now))
+            self._version += 1
+        self.log("warn", f"{why} (at {progress.at:.2f} s of {trajectory.duration:.2f} s, rate {progress.rate:.2f}): "
+                         f"re-timed; {'stopped ' + ', '.join(hit) if hit else 'no other arm endangered'}")
 
     # --- making way -----------------------------------------------------------------------------------
     def _ask_to_make_way(self, arm, goal):

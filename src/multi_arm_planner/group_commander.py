@@ -5,18 +5,20 @@ committed motion the other arms plan against).
 Talks to control_msgs/FollowJointTrajectory when that package is importable (real UR controllers), else to this
 package's action of the same fields (the simulated controllers)."""
 
+import collections
 import threading
 
 import numpy as np
 import rospy
 from actionlib import ActionClient, CommState
-from actionlib_msgs.msg import GoalStatus
+from actionlib_msgs.msg import GoalStatus, GoalStatusArray
 from geometry_msgs.msg import PoseStamped
 
 from .goal_input import quaternion_from_matrix
 from .msg import GroupCommanderStatus
 
 HOLD_TOLERANCE = 0.05  # rad: a measured state this close to the held point is that point, arriving late
+_RUNNING = (GoalStatus.PENDING, GoalStatus.ACTIVE, GoalStatus.PREEMPTING, GoalStatus.RECALLING)
 
 try:  # the real controllers' action
     from control_msgs.msg import FollowJointTrajectoryAction, FollowJointTrajectoryGoal
@@ -39,8 +41,15 @@ class GroupCommander:
         self._trajectory = None          # the committed (and then executed) trajectory
         self._hold = None                # where the controller holds the arm after a motion that succeeded
         self._executing = False
+        self._late = False               # the running motion fell behind its plan: its timing is not to be trusted
+        self._handle = None              # the goal being executed, and why it was stopped (when it was)
+        self._stop_reason = ""
+        self._own_goals = collections.deque(maxlen=64)  # ids of the goals this commander sent
+        self._foreign = []               # running goals someone else sent (e.g. a commander before a restart)
         self._client = ActionClient(action_name, FollowJointTrajectoryAction)
         self._action_name = action_name
+        self._status_sub = rospy.Subscriber(action_name + "/status", GoalStatusArray, self._on_action_status,
+                                            queue_size=5)
 
     # --- state -------------------------------------------------------------------------------------
     def on_joint_state(self, msg):
@@ -54,10 +63,58 @@ class GroupCommander:
             if self.status == "unavailable" and self._client.wait_for_server(rospy.Duration(0.001)):
                 self.status = "idle"
 
+    def _on_action_status(self, msg):
+        running = [s.goal_id.id for s in msg.status_list if s.status in _RUNNING]
+        with self._lock:
+            foreign = [g for g in running if g not in self._own_goals]
+            if foreign and not self._foreign:
+                self.log("warn", f"{self.name}: its controller runs a motion this commander did not send; waiting "
+                                 "for it to end")
+            elif self._foreign and not foreign:
+                self.log("info", f"{self.name}: the motion this commander did not send has ended")
+            self._foreign = foreign
+
     def available(self):
         with self._lock:
             fresh = self._q is not None and rospy.get_time() - self._q_stamp < self.state_timeout
-        return fresh and self._client.wait_for_server(rospy.Duration(0.001))
+            foreign = bool(self._foreign)
+        return fresh and not foreign and self._client.wait_for_server(rospy.Duration(0.001))
+
+    def position_known(self):
+        """False while nobody can say where along its path the arm will be: a motion this commander did not send
+        runs (it restarted while the arm moved), the running motion fell behind its plan (re-timed: its timing
+        is a guess), or the arm runs past its trajectory's end. An arm whose controller died counts as known: it
+        stays where it was last seen."""
+        with self._lock:
+            return not self._foreign and not (self._executing and self._late) and not self.overdue()
+
+    def measured(self):
+        """(the latest measured joints, the clock time they arrived), or (None, 0)."""
+        with self._lock:
+            return (None if self._q is None else self._q.copy()), self._q_stamp
+
+    def executing_trajectory(self):
+        """The committed trajectory while it is being executed, else None."""
+        with self._lock:
+            return self._trajectory if self._executing else None
+
+    def retime(self, trajectory):
+        """The arm is late: `trajectory` is its real progress from now on (what the others' commits are checked
+        against); until this motion ends nobody plans against it anew."""
+        with self._lock:
+            if self._executing:
+                self._trajectory = trajectory
+                self._late = True
+
+    def stop(self, reason):
+        """Stops the running motion (cancel: the controller stops the arm); execute() returns (False, reason)."""
+        with self._lock:
+            if not self._executing or self._handle is None:
+                return
+            self._stop_reason = reason
+            handle = self._handle
+        self.log("warn", f"{self.name}: stopping: {reason}")
+        handle.cancel()
 
     def busy(self):
         with self._lock:
@@ -124,12 +181,22 @@ class GroupCommander:
                 with self._lock:
                     self.status = "moving"
 
+        # Not under the lock: actionlib calls transition() from its own threads. The goal's id is known before the
+        # controller's first status message that lists it can arrive.
         handle = self._client.send_goal(goal, transition_cb=transition)
-        deadline = max(trajectory.end_time - rospy.get_time(), 0.0) + 5.0
-        if not done.wait(timeout=deadline):
-            handle.cancel()
-            return self._finish(False, f"no result from {self._action_name} within {deadline:.1f} s")
+        with self._lock:
+            self._own_goals.append(handle.comm_state_machine.action_goal.goal_id.id)
+            self._handle, self._stop_reason = handle, ""
+        while not done.wait(timeout=0.05):
+            lost = self._controller_lost(trajectory)
+            if lost:
+                handle.cancel()
+                return self._finish(False, lost)
         result, status = handle.get_result(), handle.get_goal_status()
+        with self._lock:
+            stopped = self._stop_reason
+        if stopped:
+            return self._finish(False, f"stopped: {stopped}")
         if status == GoalStatus.SUCCEEDED and (result is None or result.error_code == 0):
             return self._finish(True, "")
         text = handle.get_goal_status_text()
@@ -137,8 +204,24 @@ class GroupCommander:
             text = f"error {result.error_code}: {result.error_string or text}"
         return self._finish(False, text or f"goal ended in state {status}")
 
+    def _controller_lost(self, sent):
+        """'' while the controller looks alive, else why not: joint states stopped, the action server went away,
+        or no result long after the (possibly re-timed) trajectory's end."""
+        now = rospy.get_time()
+        with self._lock:
+            silent = now - self._q_stamp
+            end = (self._trajectory or sent).end_time
+        if silent > self.state_timeout:
+            return f"controller lost: no joint states for {silent:.1f} s"
+        if not self._client.wait_for_server(rospy.Duration(0.001)):
+            return f"controller lost: {self._action_name} went away"
+        if now > end + 5.0:
+            return f"no result from {self._action_name} {now - end:.1f} s after the trajectory's end"
+        return ""
+
     def _finish(self, ok, reason):
         with self._lock:
+            self._handle, self._late = None, False
             if not ok and self._q is not None:
                 self._trajectory = None  # the arm stays where it is: plan against that
             if ok and self._trajectory is not None:

@@ -23,6 +23,9 @@ PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its 
                       "rework_failed, rest_blocked; '' on success.")
 
 
+REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
+
+
 class MovingAverage:
     """The paper's history: an exponential moving average with alpha = 2 / (N + 1), N the items seen so far."""
 
@@ -132,6 +135,10 @@ class Planner:
         est_time = self.estimator.estimate(len(rest))                                # EstimateReworkTime
         naive.trajectory.start_time = now + est_time + self.start_lead              # SetStartTime
         error, reason = self.executable(cc, arm, naive.trajectory, committed)        # Executable
+        if error == "goal_blocked":
+            alternative = self.other_goal(cc, arm, start, pose, naive, committed)
+            if alternative is not None:
+                naive, rest, error, reason = alternative, alternative.trajectory.rest_points(), "", ""
         if reason:
             return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error)
         pieces, reworked, reworks, checks, check_time, rework_time = [], [], 0, 0, 0.0, 0.0
@@ -153,8 +160,8 @@ class Planner:
             goal = segments[last].positions[-1]
             t = self.clock()
             # The trajectory starts at its promised time: a rework that ends later is useless, so the estimate is
-            # its deadline (and the planning budget its cap).
-            left = min(self.budget, est_time) - (t - timer)
+            # its deadline (and the planning budget its cap), less what the rest of Plan needs after it.
+            left = min(self.budget, est_time) - (t - timer) - REWORK_MARGIN
             if left <= 0.002:
                 return PlanResult(None, 0.0, f"no time left for a rework within the estimate of {est_time:.3f} s",
                                   reworks, est_time, t - timer, error="rework_failed")
@@ -202,6 +209,29 @@ class Planner:
             blockers = [o for o, m in committed.items() if o != arm]
             return "goal_blocked", f"the goal configuration collides with where {', '.join(blockers)} will rest"
         return "", ""
+
+    def other_goal(self, cc, arm, start, pose, naive, committed):
+        """The naive plan's IK solution collides with where another arm will rest: another solution of the same
+        pose that does not, reached by a certified straight move (the naive plan's own choice ignores the other
+        arms), as a NaivePlan with the same start time; None when there is none."""
+        settle = max([naive.trajectory.end_time] + [m.end_time for m in committed.values()
+                                                    if isinstance(m, Trajectory)])
+        full = self.cell.home.copy()
+        for other, motion in committed.items():  # the others where they will rest
+            full[self.cell.arm_slice(other)] = motion.positions[-1] if isinstance(motion, Trajectory) else motion
+        sl = self.cell.arm_slice(arm)
+        a, b = full.copy(), full.copy()
+        a[sl] = start
+        for q in self.cell.ik(arm, pose, seed=start):
+            if np.abs(q - naive.goal).max() < 1e-6 or not cc.is_valid(arm, q, settle + 1.0):
+                continue
+            b[sl] = q
+            if not self.cell.check_segment(a, b):
+                continue
+            trajectory = self.cell.time_parameterize(arm, np.array([start, q]), naive.trajectory.start_time)
+            if self.executable(cc, arm, trajectory, committed)[0] == "":
+                return naive._replace(goal=q, straight=True, trajectory=trajectory)
+        return None
 
     def first_valid_point(self, cc, arm, segments, k, clock_at):
         """FirstValidPoint: the last segment of the colliding run that starts at segment k. Later segments, shifted

@@ -127,6 +127,22 @@ class Trajectory:
                           self.start_time if start_time is None else start_time,
                           np.vstack([zeros, self.velocities[keep]]), np.vstack([zeros, self.accelerations[keep]]))
 
+    def progressed(self, at, start_time, rate=1.0):
+        """The rest of this motion from `at` seconds of trajectory time on, run from absolute `start_time` at
+        `rate` times its speed (0 < rate). The same path and, since a quintic cut at `at` or stretched in time is
+        still the quintic through the same states, the same spline: what an arm that is late or slowed executes."""
+        rate = float(rate)
+        if not rate > 0.0:
+            raise ValueError(f"rate must be positive, got {rate}")
+        at = min(max(float(at), 0.0), self.duration)
+        q, qd, qdd = self.state(self.start_time + at)
+        times = self.times
+        keep = times > at + 1e-9
+        return Trajectory(self.joint_names, np.concatenate([[0.0], (times[keep] - at) / rate]),
+                          np.vstack([q[None, :], self.positions[keep]]), start_time,
+                          np.vstack([qd[None, :] * rate, self.velocities[keep] * rate]),
+                          np.vstack([qdd[None, :] * rate ** 2, self.accelerations[keep] * rate ** 2]))
+
     def to_msg(self, stamp_from_time=None):
         """trajectory_msgs/JointTrajectory; header.stamp is the absolute start time."""
         import rospy

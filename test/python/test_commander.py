@@ -24,8 +24,20 @@ class FakeGroup:
     def busy(self):
         return self._busy.is_set()
 
-    def overdue(self):
-        return False
+    def position_known(self):
+        return True
+
+    def measured(self):
+        return self.q.copy(), self.clock()
+
+    def executing_trajectory(self):
+        return None  # executes instantly: never late
+
+    def retime(self, trajectory):
+        self.trajectory = trajectory
+
+    def stop(self, reason):
+        pass
 
     def joints(self):
         return self.q.copy()

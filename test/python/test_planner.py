@@ -112,3 +112,23 @@ def test_a_goal_in_the_path_of_a_later_motion_is_refused(cell):
     res = Planner(cell).plan("right_arm", H, cell.fk("right_arm", goal_q), committed, now=0.0)
     assert res.trajectory is None
     assert "after arrival" in res.reason or "rest" in res.reason
+
+
+def test_a_blocked_ik_choice_gives_way_to_another_solution(cell):
+    # The naive plan's IK solution for this right-arm pose collides with the left arm parked at L_FRONT; another
+    # solution of the same pose does not, and Plan takes it.
+    l_front = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998, 1.2, 0.0])
+    q = np.array([-2.9274832628879293, -0.6011815753984826, 0.4898268400678192, -1.5493170877804023,
+                  -0.9536938981968786, 0.6883202097443561])
+    pose = cell.fk("right_arm", q)
+    naive = cell.naive_plan("right_arm", H, pose, 0.0, 1.0)
+    full = cell.home.copy()
+    full[cell.arm_slice("left_arm")] = l_front
+    full[cell.arm_slice("right_arm")] = naive.goal
+    assert naive.success and not cell.check(full)
+    res = Planner(cell).plan("right_arm", H, pose, {"left_arm": l_front}, now=0.0)
+    assert res.reason == "" and res.trajectory is not None
+    goal = res.trajectory.positions[-1]
+    full[cell.arm_slice("right_arm")] = goal
+    assert cell.check(full) and np.abs(goal - naive.goal).max() > 1e-3
+    assert np.abs(cell.fk("right_arm", goal) - pose).max() < 1e-6

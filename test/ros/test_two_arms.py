@@ -177,6 +177,12 @@ class StatusWatch:
         with self.lock:
             return self.latest
 
+    def reset(self):
+        """A new commander (restarted) counts goals from 1 again: forget the old one's outcomes and status."""
+        with self.lock:
+            self.latest = None
+            self.outcomes.clear()
+
     def outcome(self, goal_id):
         with self.lock:
             return self.outcomes.get(goal_id)
@@ -229,10 +235,15 @@ def arm_status(msg, arm):
     return msg.left_arm if arm == "left_arm" else msg.right_arm
 
 
-class TestTwoArms(unittest.TestCase):
+class CellTestCase(unittest.TestCase):
+    """A running cell driven through its topics and judged from status, joint_states and /two_arms/safety: the
+    setup and helpers every cell-level rostest shares (no tests of its own)."""
+
+    client_name = "test_two_arms_client"
+
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("test_two_arms_client")
+        rospy.init_node(cls.client_name)
         cls.monitor = Monitor()
         cls.status = StatusWatch()
         cls.safety = SafetyWatch()
@@ -359,7 +370,10 @@ class TestTwoArms(unittest.TestCase):
                       f"{t:.3f} (message of {arm}): q = {np.round(q, 4).tolist()}, "
                       f"contacts {contacts.get('contacts', contacts)[:3] if isinstance(contacts, dict) else contacts}")
 
-    # ---- scenarios -----------------------------------------------------------------------------------
+
+class TestTwoArms(CellTestCase):
+    """The issue's scenarios, in order."""
+
     def test_1_one_arm_to_a_pose(self):
         T = CELL.fk("left_arm", A_L)
         goal = self.send(T, "left_arm")

@@ -1,0 +1,120 @@
+"""Real arms are late: each arm's actual progress along its committed trajectory, and what a late arm means for the
+plans that relied on its timing.
+
+A plan is checked against the other arms' committed trajectories *in time*. Real controllers start late and run
+slower than planned (UR speed scaling, network latency), so the Commander watches every executing arm: where along
+its trajectory the measured joints are (`progress`) and how far behind the plan that is (`lag`). When an arm falls
+behind by more than a tolerance, every other arm's remaining motion is checked against the late arm going on from
+where it really is at any of several rates (stopped, slowed, full speed: RATES); an arm whose motion could then
+meet it is endangered and is stopped. The late arm's trajectory is re-timed to its real progress, so new plans use
+its real timing. ROS-free."""
+
+import collections
+
+import numpy as np
+
+from .trajectory import Trajectory
+
+LAG_TOLERANCE = 0.1      # s behind the plan before the plans that relied on its timing are re-checked
+RATES = (0.0, 0.25, 0.5, 1.0)  # how a late arm may go on from where it is: stopped, slowed, full speed
+SAMPLE_STEP = 0.005      # s between the samples progress is located on
+AT_POINT = 2e-4          # rad: a measured state this close to a sample is there (encoder noise is less)
+RATE_WINDOW = 0.3        # s of progress history the observed rate is measured over
+
+Progress = collections.namedtuple("Progress", "at lag rate")
+Progress.__doc__ = ("Where an arm is along its trajectory: `at` seconds of trajectory time, `lag` seconds behind "
+                    "the plan (0 before its start), `rate` its observed speed relative to the plan.")
+
+
+class _Track:
+    """One arm's progress along one trajectory: dense samples, and the history of where it was seen."""
+
+    def __init__(self, trajectory):
+        self.trajectory = trajectory
+        n = max(int(np.ceil(trajectory.duration / SAMPLE_STEP)), 1)
+        self.times = np.linspace(0.0, trajectory.duration, n + 1)
+        self.samples = np.array([trajectory.sample(trajectory.start_time + t) for t in self.times])
+        self.at = 0.0
+        self.history = collections.deque()  # (clock time, trajectory time)
+
+
+class ExecutionMonitor:
+    def __init__(self, lag_tolerance=LAG_TOLERANCE):
+        if not lag_tolerance > 0:
+            raise ValueError("lag_tolerance must be positive")
+        self.lag_tolerance = float(lag_tolerance)
+        self._tracks = {}
+
+    def forget(self, arm):
+        self._tracks.pop(arm, None)
+
+    def observe(self, arm, trajectory, q, t):
+        """Locates the measured joints `q` (seen at clock time t) on `trajectory`, the arm's committed trajectory
+        (re-timed ones included: lag is measured against what the others plan against now): a Progress. Progress
+        only moves forward; among the samples nearest to q the latest the trajectory could have reached by t is
+        taken (an arm resting where the trajectory waits is on time)."""
+        track = self._tracks.get(arm)
+        if track is None or track.trajectory is not trajectory:
+            track = self._tracks[arm] = _Track(trajectory)
+        due = t - trajectory.start_time  # trajectory time expected by now
+        if due <= 0.0:
+            return Progress(0.0, 0.0, 1.0)
+        first = int(np.searchsorted(track.times, track.at - 1e-9))
+        last = max(int(np.searchsorted(track.times, due, side="right")), first + 1)
+        window = track.samples[first:last]
+        dist = np.abs(window - np.asarray(q, dtype=float)[None, :]).max(axis=1)
+        near = np.nonzero(dist <= dist.min() + AT_POINT)[0]
+        track.at = float(track.times[first + near[-1]])
+        track.history.append((t, track.at))
+        while len(track.history) > 2 and track.history[0][0] < t - RATE_WINDOW:
+            track.history.popleft()
+        (t0, a0), (t1, a1) = track.history[0], track.history[-1]
+        rate = (a1 - a0) / (t1 - t0) if t1 - t0 > 0.5 * RATE_WINDOW else 1.0
+        lag = 0.0 if track.at >= trajectory.duration - 1e-9 else max(due - track.at, 0.0)
+        return Progress(track.at, lag, float(min(max(rate, 0.0), 1.5)))
+
+    @staticmethod
+    def retimed(trajectory, progress, now):
+        """The late arm's trajectory from where it is, at its observed rate (full speed if it has not started
+        moving yet), from `now`: what the others plan against from then on."""
+        rate = progress.rate if progress.rate > 0.05 else 1.0
+        return trajectory.progressed(progress.at, now, rate)
+
+    @staticmethod
+    def futures(arm, trajectory, progress, now):
+        """How the late arm may go on from where it is: parked there, or its remaining trajectory at each of
+        RATES, from `now`. [(rate, Trajectory or joints)]."""
+        out = []
+        for rate in RATES:
+            if rate == 0.0:
+                out.append((rate, trajectory.sample(trajectory.start_time + progress.at)))
+            elif progress.at < trajectory.duration:
+                out.append((rate, trajectory.progressed(progress.at, now, rate)))
+        return out
+
+
+def endangered(cell, late_arm, futures, motions, rest_is_free):
+    """The arms whose remaining committed motion (`motions`: arm -> Trajectory from now, or joints when parked)
+    could meet the late arm going on as any of `futures`. `rest_is_free(checker, arm, trajectory, committed)` is
+    the Planner's check of an arm's rest after its motion ends."""
+    hit = []
+    for arm, motion in motions.items():
+        if arm == late_arm or not isinstance(motion, Trajectory):
+            continue
+        for _, future in futures:
+            checker = cell.state_checker()
+            committed = {}
+            for other, m in motions.items():
+                if other in (arm, late_arm):
+                    continue
+                committed[other] = m
+            committed[late_arm] = future
+            for other, m in committed.items():
+                if isinstance(m, Trajectory):
+                    checker.set_trajectory(other, m)
+                else:
+                    checker.set_parked(other, m)
+            if not (checker.is_trajectory_valid(arm, motion) and rest_is_free(checker, arm, motion, committed)):
+                hit.append(arm)
+                break
+    return hit

@@ -1,0 +1,75 @@
+"""ExecutionMonitor: an arm's real progress along its trajectory, and the arms a late arm endangers (ROS-free)."""
+import numpy as np
+import pytest
+
+from multi_arm_planner import Cell
+from multi_arm_planner.execution_monitor import ExecutionMonitor, endangered
+from multi_arm_planner.planner import Planner
+
+L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998, 1.2, 0.0])
+R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])  # collides with left at L_FRONT
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return Cell.load()
+
+
+def home(cell, arm):
+    return cell.home[cell.arm_slice(arm)]
+
+
+def test_progress_of_an_arm_on_time_late_and_slowed(cell):
+    traj = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT], start_time=100.0)
+    monitor = ExecutionMonitor(0.1)
+    # On time: wherever the plan says, no lag.
+    for t in np.arange(100.0, 100.0 + traj.duration, 0.05):
+        p = monitor.observe("left_arm", traj, traj.sample(t), t)
+        assert p.lag < 0.01
+    # Started 0.3 s late (a new trajectory object: a new goal).
+    late = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT], start_time=200.0)
+    for t in np.arange(200.0, 200.6, 0.02):
+        p = monitor.observe("left_arm", late, late.sample(t - 0.3), t)
+    assert p.lag == pytest.approx(0.3, abs=0.02)
+    assert p.at == pytest.approx(0.6 - 0.3 - 0.02, abs=0.02)
+    # Speed scaling 0.5: the observed rate says so, and the re-timed trajectory matches the arm from then on.
+    slow = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT], start_time=300.0)
+    for t in np.arange(300.0, 301.0, 0.02):
+        p = monitor.observe("left_arm", slow, slow.sample(300.0 + 0.5 * (t - 300.0)), t)
+    assert p.rate == pytest.approx(0.5, abs=0.05)
+    assert p.lag == pytest.approx(0.5, abs=0.03)
+    retimed = ExecutionMonitor.retimed(slow, p, 301.0)
+    for t in (301.0, 301.4, 301.9):
+        expected = slow.sample(300.0 + 0.5 * (t - 300.0))
+        assert np.abs(retimed.sample(t) - expected).max() < 0.05  # seen 20 ms before the re-timing
+
+
+def test_a_late_arm_endangers_the_arm_that_planned_on_its_timing(cell):
+    # Left leaves L_FRONT for home at t = 0; right goes where left was, arriving after left has left.
+    left = cell.time_parameterize("left_arm", [L_FRONT, home(cell, "left_arm")], start_time=0.0)
+    right = cell.time_parameterize("right_arm", [home(cell, "right_arm"), R_INTO_L_FRONT], start_time=left.end_time)
+    planner = Planner(cell)
+    checker = planner.collision_checker("right_arm", {"left_arm": left})
+    assert checker.is_trajectory_valid("right_arm", right) and planner.rest_is_free(checker, "right_arm", right,
+                                                                                    {"left_arm": left})
+    monitor = ExecutionMonitor(0.1)
+    # Left has not moved at t = 0.5: it may go on at any rate, or not at all.
+    now = 0.5
+    p = monitor.observe("left_arm", left, L_FRONT, now)
+    assert p.lag == pytest.approx(0.5, abs=0.05) and p.at < 0.05  # a min-jerk start barely moves at first
+    futures = monitor.futures("left_arm", left, p, now)
+    assert [rate for rate, _ in futures] == [0.0, 0.25, 0.5, 1.0]
+    assert endangered(cell, "left_arm", futures, {"right_arm": right}, planner.rest_is_free) == ["right_arm"]
+    # Had left kept to its plan (at full speed from where the plan has it now), right would be safe.
+    on_time = [(1.0, left.progressed(now, now))]
+    assert endangered(cell, "left_arm", on_time, {"right_arm": right}, planner.rest_is_free) == []
+
+
+def test_progressed_is_the_same_spline_cut_and_stretched(cell):
+    traj = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT, home(cell, "left_arm")], 10.0)
+    rest = traj.progressed(0.7, 20.0, 0.5)
+    for s in np.linspace(0.0, rest.duration, 9):
+        assert np.abs(rest.sample(20.0 + s) - traj.sample(10.7 + 0.5 * s)).max() < 1e-9
+    assert rest.end_time == pytest.approx(20.0 + (traj.duration - 0.7) / 0.5)
+    with pytest.raises(ValueError):
+        traj.progressed(0.0, 0.0, 0.0)
