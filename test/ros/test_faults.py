@@ -1,0 +1,118 @@
+#!/usr/bin/python3
+"""Faults and late arms (issue 6), on the cell of faults.test.
+
+* A late arm: the left controller runs at speed scaling 0.5 and starts 300 ms late, in the collision-during-
+  execution scenario (left to L_FRONT, right to C_CUT, whose path cuts the left's): the commander sees the left arm
+  fall behind its plan, protects the right arm's motion, and both goals are reached without a collision.
+* A controller killed mid-motion: the commander notices (no joint states), marks the arm unavailable, keeps the
+  other arm working, and takes the arm back (its goal reached) once a controller runs again.
+* The commander restarted while an arm moves: the new one waits for the motion it did not send to end before it
+  plans the other arm against it.
+"""
+import subprocess
+import time
+
+import numpy as np
+import rosnode
+import rospy
+import rostest
+
+from test_two_arms import A_R, C_CUT, CELL, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status
+
+LEFT_SIM = NS + "left_arm_controller_sim"
+
+
+def set_lateness(speed_scaling, start_latency):
+    rospy.set_param(LEFT_SIM + "/speed_scaling", float(speed_scaling))
+    rospy.set_param(LEFT_SIM + "/start_latency", float(start_latency))
+
+
+class TestFaults(CellTestCase):
+    client_name = "test_faults_client"
+    processes = []  # controllers and commanders this test started: they outlive their scenario
+
+    @classmethod
+    def tearDownClass(cls):
+        for p in cls.processes:
+            p.terminate()
+
+    def tearDown(self):
+        set_lateness(1.0, 0.0)
+
+    def test_1_late_arm_in_the_collision_during_execution_scenario(self):
+        set_lateness(0.5, 0.3)
+        time.sleep(0.3)  # the controller's parameter cache sees the change
+        left = self.send_q("left_arm", L_FRONT)
+        time.sleep(0.02)
+        right = self.send_q("right_arm", C_CUT)
+        self.wait_reached(left, 40.0, "(the late left arm)")
+        self.wait_reached(right, 40.0, "(the right arm, whose plan relied on the left's timing)")
+        self.assertTrue(self.rosout.matching("left_arm is") and self.rosout.matching("behind its plan"),
+                        "the commander never saw the left arm fall behind")
+        self.assert_no_collisions()
+
+    def test_2_controller_killed_mid_motion(self):
+        self.wait_reached(self.send_q("left_arm", LONG_FROM), 15.0, "(left to the long move's start)")
+        self.wait_idle()
+        set_lateness(0.3, 0.0)  # a slow long move, so it is surely under way when the controller dies
+        time.sleep(0.3)
+        goal = self.send_q("left_arm", LONG_TO)
+        self.wait_busy("left_arm", goal)
+        self.wait_for(lambda: np.abs(self.monitor.joints("left_arm") - LONG_FROM).max() > 0.2, 10.0,
+                      "the left arm under way")
+        rosnode.kill_nodes([LEFT_SIM])
+        self.wait_for(lambda: arm_status(self.status.get(), "left_arm").status == "unavailable", 10.0,
+                      "the left arm marked unavailable")
+        self.assertTrue(self.wait_for(lambda: self.rosout.matching(f"goal {goal}: execution failed: controller lost"),
+                                      5.0, "the lost controller in the log"))
+        stopped_at = self.monitor.joints("left_arm")
+        # The other arm keeps working around where the dead arm was last seen.
+        self.wait_reached(self.send_q("right_arm", A_R), 20.0, "(right arm while the left controller is dead)")
+        self.assertIsNone(self.status.outcome(goal), "the dead arm's goal was given up, not kept for the arm")
+        # A controller comes back where the arm stopped: the arm is taken back and its goal reached.
+        set_lateness(1.0, 0.0)
+        revived = subprocess.Popen(["rosrun", "multi_arm_planner", "sim_controller", "__name:=left_arm_controller_sim",
+                                    "__ns:=/two_arms", "_arm:=left_arm",
+                                    f"_initial_positions:={[float(v) for v in stopped_at]}"])
+        self.processes.append(revived)
+        self.wait_reached(goal, 40.0, "(the dead arm's goal, once its controller is back)")
+        self.assert_no_collisions()
+
+    def test_3_commander_restarted_while_an_arm_moves(self):
+        set_lateness(0.08, 0.0)  # the left motion (~16 s) outlasts the commander's restart (seconds under load)
+        time.sleep(0.3)
+        left = self.send_q("left_arm", L_FRONT)
+        self.wait_busy("left_arm", left)
+        self.wait_for(lambda: np.abs(self.monitor.joints("left_arm") - H).max() > 0.05, 10.0, "the left arm under way")
+        killed = now_()
+        rosnode.kill_nodes([NS + "dual_commander"])
+        time.sleep(0.5)
+        self.status.reset()
+        commander = subprocess.Popen(["rosrun", "multi_arm_planner", "dual_commander", "__ns:=/two_arms"])
+        self.processes.append(commander)
+        self.wait_for(lambda: self.status.get() is not None and self.goal_pub.get_num_connections() > 0, 60.0,
+                      "the restarted commander")
+        type(self).sent = self.status.get().received
+        # The right goal whose straight path cuts the left's: the new commander must not plan it against the left
+        # arm's current position while the left arm still moves.
+        right = self.send_q("right_arm", C_CUT)
+        out = self.wait_reached(right, 60.0, "(the right arm, after the restart)")
+        self.assertTrue(self.rosout.matching("did not send"), "the new commander did not see the running motion")
+        # The right arm moved only once the left motion it did not know had ended.
+        left_end = max(t for t, q in self.monitor.between("left_arm", killed, now_())
+                       if np.abs(q - L_FRONT).max() > 1e-3)
+        right_states = self.monitor.between("right_arm", killed, now_())
+        right_moves = [t for (t, q), (_, q0) in zip(right_states[1:], right_states) if np.abs(q - q0).max() > 1e-6]
+        self.assertTrue(right_moves and min(right_moves) >= left_end - 0.05,
+                        f"the right arm moved at {min(right_moves) if right_moves else None} while the left arm still "
+                        f"moved until {left_end}; {out}")
+        set_lateness(1.0, 0.0)
+        self.assert_no_collisions()
+
+
+def now_():
+    return rospy.Time.now().to_sec()
+
+
+if __name__ == "__main__":
+    rostest.rosrun("multi_arm_planner", "faults", TestFaults)
