@@ -10,7 +10,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 find_package(catkin REQUIRED COMPONENTS
   roscpp rospy message_generation std_msgs geometry_msgs sensor_msgs trajectory_msgs
-  actionlib_msgs)
+  actionlib_msgs visualization_msgs)
 find_package(Eigen3 REQUIRED)
 find_package(orocos_kdl REQUIRED)
 find_package(kdl_parser REQUIRED)
@@ -28,6 +28,8 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter Development)
 find_package(pybind11 CONFIG REQUIRED)
 
 catkin_python_setup()
+# Loopback unless the user sets ROS_IP / ROS_HOSTNAME (README, Security).
+catkin_add_env_hooks(50.multi_arm_planner_loopback SHELLS sh DIRECTORY ${PROJECT_SOURCE_DIR}/tools/env-hooks)
 
 add_message_files(FILES
   Contact.msg EnvironmentObject.msg GoalPose.msg GroupCommanderStatus.msg DualCommanderStatus.msg SafetyStatus.msg
@@ -45,7 +47,7 @@ catkin_package(
   INCLUDE_DIRS include
   LIBRARIES multi_arm_planner_core multi_arm_planner_collision
   CATKIN_DEPENDS message_runtime roscpp rospy std_msgs geometry_msgs sensor_msgs trajectory_msgs
-  actionlib_msgs)
+  actionlib_msgs visualization_msgs)
 
 # ---- ROS-free core: kinematics, cell model, collision scene (knows the backend interface only) ----
 add_library(multi_arm_planner_core
@@ -99,7 +101,8 @@ target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_plan
 
 # Plain install(): catkin_install_python would also put relays into devel/lib, and since the workspace lives
 # inside the package, rosrun would then find every script twice.
-install(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/safety_monitor scripts/dual_commander DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/safety_monitor scripts/dual_commander
+  scripts/cell_markers DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -133,4 +136,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/safety_monitor.test)
   add_rostest(test/ros/two_arms.test)
   add_rostest(test/ros/rework_service_cell.test)
+  add_rostest(test/ros/faults.test)
+  add_rostest(test/ros/bad_input.test)
+  add_rostest(test/ros/rviz.test DEPENDENCIES ${PROJECT_NAME}_generate_messages_py)
 endif()

@@ -25,6 +25,7 @@
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>actionlib_msgs</depend>
+  <depend>visualization_msgs</depend>
   <exec_depend>actionlib</exec_depend>
   <depend>orocos_kdl</depend>
   <depend>kdl_parser</depend>
@@ -32,6 +33,8 @@
   <depend>ompl</depend>
   <exec_depend>message_runtime</exec_depend>
   <exec_depend>robot_state_publisher</exec_depend>
+  <exec_depend>tf2_ros</exec_depend>
+  <exec_depend>rviz</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <test_depend>rostest</test_depend>

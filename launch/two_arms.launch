@@ -9,6 +9,7 @@
   <arg name="budget" default="1.0"/>      <!-- planning budget per goal (s) -->
   <arg name="goal_timeout" default="0.0"/> <!-- seconds a goal may wait in the queue (0: forever) -->
   <arg name="rework" default="in_process"/> <!-- in_process (pybind11) or service (rework_server) -->
+  <arg name="rviz" default="false"/>       <!-- true: rviz with the cell's markers (launch/rviz.launch) -->
 
   <include file="$(find multi_arm_planner)/launch/state_validity.launch">
     <arg name="config" value="$(arg config)"/>
@@ -30,4 +31,7 @@
       <param name="rework" value="$(arg rework)"/>
     </node>
   </group>
+  <include if="$(arg rviz)" file="$(find multi_arm_planner)/launch/rviz.launch">
+    <arg name="config" value="$(arg config)"/>
+  </include>
 </launch>

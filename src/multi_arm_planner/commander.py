@@ -72,8 +72,12 @@ class Commander:
         return goal
 
     def clear(self):
-        for goal in self.queue.clear():
-            self.finish(goal, "cleared", "queue cleared")
+        goals = self.queue.clear()
+        for goal in goals:
+            self.finish(goal, "cleared", "queue cleared", log=False)
+        if goals:  # one line, not one per goal: a queue of a thousand is cleared at once
+            self.log("warn", f"queue cleared: {len(goals)} goal(s), ids {', '.join(str(g.id) for g in goals[:20])}"
+                             + (" ..." if len(goals) > 20 else ""))
 
     def environment_changed(self, cell):
         """The environment changed: plan in `cell` from now on; commits of plans made before re-check."""
@@ -102,15 +106,18 @@ class Commander:
         with self._wake:
             self._wake.notify_all()
 
-    def select_group(self, goal, arm):
+    def free_arms(self):
+        return [n for n, g in self.groups.items() if not g.busy() and self.current[n] is None]
+
+    def select_group(self, goal, arm, free=None):
         """SelectGroup seen from a free arm: an assigned goal only by its arm; an any-arm goal by this arm when it
-        is free — among several free arms one at random, so both do not race for it."""
+        is free — among several free arms one at random, so both do not race for it. `free`: free_arms(), when
+        the caller asks for many goals at once."""
         if goal.assign_to:
             return goal.assign_to == arm
         if arm in goal.unfit:
             return False
-        free = [n for n, g in self.groups.items()
-                if n not in goal.unfit and not g.busy() and self.current[n] is None]
+        free = [n for n in (self.free_arms() if free is None else free) if n not in goal.unfit]
         return arm in free and (len(free) == 1 or self.rng.choice(free) == arm)
 
     def _ready(self, goal):
@@ -124,7 +131,8 @@ class Commander:
             # An arm whose position along its path nobody can tell is nothing to plan against: wait for it.
             others_known = all(g.position_known() for n, g in self.groups.items() if n != arm)
             if not group.busy() and others_known:
-                goal = self.queue.take(lambda g: self._ready(g) and self.select_group(g, arm))
+                free = self.free_arms()
+                goal = self.queue.take(lambda g: self._ready(g) and self.select_group(g, arm, free))
                 if goal is None and arm in self._make_way:
                     self._make_way.discard(arm)
                     self._go_home(arm)
@@ -147,13 +155,14 @@ class Commander:
     def dispatch(self, goal, arm):
         goal.arm, goal.attempts = arm, goal.attempts + 1
         goal.planning_started = self.clock()
-        trajectory, result, failure = self._plan_and_commit(arm, goal.pose, goal.planning_started)
-        if trajectory is None and result.error in PERMANENT_ERRORS:
+        trajectory, result, failure, error = self._plan_and_commit(arm, goal.pose, goal.planning_started)
+        if trajectory is None and error in PERMANENT_ERRORS:
             return self._unfit(goal, arm, failure)
         if trajectory is None:
-            if result.error in BLOCKED_ERRORS:
+            if error in BLOCKED_ERRORS:
                 self._ask_to_make_way(arm, goal)
-            return self._retry(goal, failure)
+            # An overrun is a matter of timing, not of the cell: try again at once.
+            return self._retry(goal, failure, pause=error != "overrun")
         self.on_commit(arm, goal, trajectory, result)
         self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
                          f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
@@ -164,16 +173,17 @@ class Commander:
 
     def _plan_and_commit(self, arm, pose, now):
         """Plan against a snapshot of the others' committed motions, then commit under the lock (re-checked if
-        anything was committed meanwhile). (trajectory, PlanResult, '') or (None, PlanResult, why)."""
+        anything was committed meanwhile). (trajectory, PlanResult, '', '') or (None, PlanResult, why, error code:
+        the Planner's, or overrun, or commit_conflict)."""
         group = self.groups[arm]
         with self._commit_lock:
             snapshot = {n: g.motion() for n, g in self.groups.items() if n != arm}
             version = self._version
         result = self.planner.plan(arm, group.joints(), pose, snapshot, now=now)
         if result.trajectory is None:
-            return None, result, result.reason
+            return None, result, result.reason, result.error
         if result.to_wait < 0:
-            return None, result, f"planning took {-result.to_wait:.3f} s longer than estimated"
+            return None, result, f"planning took {-result.to_wait:.3f} s longer than estimated", "overrun"
         with self._commit_lock:
             trajectory = result.trajectory
             recheck = self._version != version
@@ -187,11 +197,12 @@ class Commander:
                 checker = self.planner.collision_checker(arm, now_committed)
                 if not (checker.is_trajectory_valid(arm, trajectory)
                         and self.planner.rest_is_free(checker, arm, trajectory, now_committed)):
-                    return None, result, "the plan conflicts with what was committed while it was made"
+                    return None, result, "the plan conflicts with what was committed while it was made", \
+                        "commit_conflict"
             group.commit(trajectory)
             self._version += 1
             self.reworks += result.reworks
-        return trajectory, result, ""
+        return trajectory, result, "", ""
 
     # --- real arms are late -------------------------------------------------------------------------
     def _watch(self):
@@ -262,7 +273,7 @@ class Commander:
     def _go_home(self, arm):
         """The make-way move: home, planned and committed like any goal, but no goal of the user's."""
         home = self.cell.home[self.cell.arm_slice(arm)]
-        trajectory, result, failure = self._plan_and_commit(arm, self.cell.fk(arm, home), self.clock())
+        trajectory, _, failure, _ = self._plan_and_commit(arm, self.cell.fk(arm, home), self.clock())
         if trajectory is None:
             self.log("warn", f"{arm}: cannot make way: {failure}")
             return
@@ -284,22 +295,26 @@ class Commander:
             self.finish(goal, "rejected", "queue full on retry")
         self._notify()
 
-    def _retry(self, goal, reason):
+    def _retry(self, goal, reason, pause=True):
+        """A failed attempt: the goal goes back to the queue with a retry less, and (`pause`) waits there until
+        the cell changes."""
         self.log("warn", f"goal {goal.id}: {reason}")
         self.on_refused(goal.arm, goal, reason)
-        with self._commit_lock:
-            goal.retry_version = self._version
-            ends = [m.end_time for m in (g.motion() for g in self.groups.values()) if isinstance(m, Trajectory)]
-            goal.retry_after = max(ends + [self.clock() + RETRY_PAUSE])
+        if pause:
+            with self._commit_lock:
+                goal.retry_version = self._version
+                ends = [m.end_time for m in (g.motion() for g in self.groups.values()) if isinstance(m, Trajectory)]
+                goal.retry_after = max(ends + [self.clock() + RETRY_PAUSE])
         if self.queue.retry(goal, reason):
             self._notify()
         else:
             self.finish(goal, goal.outcome or "discarded", goal.reason)
 
-    def finish(self, goal, outcome, reason):
+    def finish(self, goal, outcome, reason, log=True):
         """Gives a goal its one outcome (reached, rejected, discarded, cleared, expired), logs and reports it."""
         goal.outcome, goal.reason = outcome, reason
-        self.log("info" if outcome == "reached" else "warn", f"{goal.describe()}: {outcome}"
-                 + (f" ({reason})" if reason else ""))
+        if log:
+            self.log("info" if outcome == "reached" else "warn", f"{goal.describe()}: {outcome}"
+                     + (f" ({reason})" if reason else ""))
         self.on_outcome(goal)
         return goal

@@ -2,17 +2,26 @@
 
 Subscribes ~goal_pose (GoalPose) and ~clear_queue (std_msgs/Bool), publishes ~status (DualCommanderStatus) at
 10 Hz; one GroupCommander per arm of the cell; every received goal ends in exactly one outcome (reached,
-rejected, discarded, cleared, expired), visible in the counters, the log and the status."""
+rejected, discarded, cleared, expired), visible in the counters, the log and the status.
+
+Goals are validated as they arrive (goal_input.pose_from_goal: values, quaternion, frame through tf, assign_to, a
+tool point inside an obstacle or below the ground) and rejected at once with the reason; a full queue rejects too.
+The callback does only that, so a burst of thousands of goals is taken in without loss: the subscriber keeps every
+message (queue_size=None; with a limit rospy silently keeps only the newest queue_size messages of each socket
+read), and the rejections of a flood are summarised in the log (goal_input.RejectionLog) while the counters stay
+exact."""
 
 import os
+import threading
 
 import rospy
+import tf2_ros
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from .commander import Commander
 from .environment_mirror import EnvironmentMirror, apply_environment
-from .goal_input import pose_from_goal
+from .goal_input import RejectionLog, matrix_from_transform, obstacles_from, pose_from_goal
 from .goal_queue import GoalQueue
 from .group_commander import GroupCommander
 from .module_log import ModuleLog
@@ -21,11 +30,12 @@ from .planner import Planner, ReworkTimeEstimator
 from .rework_client import ServiceReworker
 
 OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")
+GOALS_LIST_KEPT = 50  # entries of each arm's goals_list kept (the status shows them all)
 
 
 class DualCommander:
     def __init__(self, cell, planner="birrt", budget=1.0, retries=5, capacity=1000, goal_timeout=0.0,
-                 estimate_scale=2.0, log_dir=None, rework="in_process"):
+                 estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, lag_tolerance=0.1):
         self.cell = cell
         self.frame = cell.config.get("frame", "world")
         self.goal_timeout = float(goal_timeout)
@@ -33,6 +43,11 @@ class DualCommander:
         self.log = ModuleLog(log_dir)
         self._log = self.log.for_module("dual_commander")
         self.counters = dict.fromkeys(("received",) + OUTCOMES, 0)
+        self._counters_lock = threading.Lock()  # goals end in the subscriber's thread and in every arm's worker
+        self._obstacles = obstacles_from(cell.objects())  # replaced whole when the environment changes
+        self._tf = tf2_ros.Buffer()
+        self._tf_listener = tf2_ros.TransformListener(self._tf)
+        self._rejections = RejectionLog(self._log, rospy.get_time)
         self.groups = [GroupCommander(cell, arm, f"{arm}_controller/follow_joint_trajectory",
                                       self.log.for_module(f"group_commander.{arm}")) for arm in cell.arms]
         if rework not in ("in_process", "service"):
@@ -42,11 +57,11 @@ class DualCommander:
                                reworker=reworker)
         self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
                                    log=self.log.for_module("commander"), on_outcome=self._outcome,
-                                   on_commit=self._on_commit)
+                                   on_commit=self._on_commit, make_way=make_way, lag_tolerance=lag_tolerance)
         self._joint_states = rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=50)
         self._status = rospy.Publisher("~status", DualCommanderStatus, queue_size=10)
         self._committed = rospy.Publisher("~committed", CommittedPlan, queue_size=100)
-        self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=1000)
+        self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=None)
         self._clear = rospy.Subscriber("~clear_queue", Bool, self._on_clear, queue_size=10)
         self._timer = rospy.Timer(rospy.Duration(0.1), self._publish_status)
         self._environment = EnvironmentMirror(self._on_environment, self.log.for_module("environment"))
@@ -61,23 +76,36 @@ class DualCommander:
     def _on_environment(self, objects, version):
         """A new environment from state_validity_server: plans from now on use a fresh cell holding it (plans under
         way keep theirs), and a plan made against the old one is re-checked before it is committed."""
+        obstacles = obstacles_from(objects)
         cell = self.cell.copy()
         apply_environment(cell, objects)
         self.commander.environment_changed(cell)
+        self._obstacles = obstacles
 
     def _on_joint_state(self, msg):
         for g in self.groups:
             g.on_joint_state(msg)
 
     def _on_goal(self, msg):
-        self.counters["received"] += 1
-        pose, reason = pose_from_goal(msg, self.frame, self.cell.arms)
-        if pose is None:
-            goal = self.commander.queue.new_goal(None, msg.assign_to, msg.priority, rospy.get_time())
-            goal.msg = msg
-            self.commander.finish(goal, "rejected", reason)
+        with self._counters_lock:
+            self.counters["received"] += 1
+        queue = self.commander.queue
+        pose, reason = pose_from_goal(msg, self.frame, self.cell.arms, self._resolve_frame, self._obstacles)
+        if pose is None or queue.full():
+            goal = queue.new_goal(pose, msg.assign_to, msg.priority, rospy.get_time())
+            goal.outcome = "rejected"
+            goal.reason = reason or f"queue full ({queue.capacity} goals waiting)"
+            self._outcome(goal)
+            self._rejections.rejected(goal)
             return
         self.commander.submit(pose, msg.assign_to, msg.priority).msg = msg
+
+    def _resolve_frame(self, frame):
+        """cell_T_frame from tf (its latest transform), or None when tf cannot resolve the frame."""
+        try:
+            return matrix_from_transform(self._tf.lookup_transform(self.frame, frame, rospy.Time(0)).transform)
+        except tf2_ros.TransformException:
+            return None
 
     def _on_commit(self, arm, goal, trajectory, result):
         msg = CommittedPlan(goal_id=goal.id, arm=arm, trajectory=trajectory.to_msg(), reworks=result.reworks,
@@ -92,10 +120,21 @@ class DualCommander:
             self.commander.clear()
 
     def _outcome(self, goal):
-        self.counters[goal.outcome] = self.counters.get(goal.outcome, 0) + 1
-        for g in self.groups:
-            if g.name == goal.arm:
-                g.goals_list.append(f"{goal.id}: {goal.outcome}" + (f" ({goal.reason})" if goal.reason else ""))
+        """Counts the outcome and shows it in the goals_list of the arm that worked on the goal; a goal rejected
+        before any arm took it shows in its assigned arm's list, or in every arm's when it was for any arm."""
+        entry = f"{goal.id}: {goal.outcome}" + (f" ({goal.reason})" if goal.reason else "")
+        if goal.arm:
+            names = [goal.arm]
+        elif goal.assign_to in self.cell.arms:
+            names = [goal.assign_to]
+        else:
+            names = self.cell.arms
+        with self._counters_lock:
+            self.counters[goal.outcome] = self.counters.get(goal.outcome, 0) + 1
+            for g in self.groups:
+                if g.name in names:
+                    g.goals_list.append(entry)
+                    del g.goals_list[:-GOALS_LIST_KEPT]
 
     @staticmethod
     def _queued(goal):
@@ -106,6 +145,7 @@ class DualCommander:
     def _publish_status(self, _event=None):
         for goal in self.commander.queue.expire(rospy.get_time(), self.goal_timeout):
             self.commander.finish(goal, "expired", goal.reason)
+        self._rejections.flush()
         msg = DualCommanderStatus()
         msg.header.stamp = rospy.Time.now()
         for g in self.groups:
@@ -117,7 +157,9 @@ class DualCommander:
             elif g.name == "right_arm":
                 msg.right_arm = s
         msg.queue = [self._queued(goal) for goal in self.commander.queue.snapshot()]
-        for key, value in self.counters.items():
+        with self._counters_lock:
+            counters = dict(self.counters)
+        for key, value in counters.items():
             setattr(msg, key, value)
         msg.reworks = self.commander.reworks
         self._status.publish(msg)

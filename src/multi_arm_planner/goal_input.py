@@ -1,48 +1,110 @@
-"""Turning a received GoalPose into a 4x4 tool pose in the cell frame, or a reason it is rejected.
+"""Turning a received GoalPose into a 4x4 tool pose in the cell frame, or a reason it is rejected (values that are not
+finite, a bad quaternion, an unknown frame or arm, a tool point inside the environment or below the ground); and
+summarising a flood of rejections in the log.
 
 ROS-free apart from reading the message's fields, so every bad input has a unit test."""
 
+import collections
 import math
+import threading
 
 import numpy as np
 
 UNIT_TOLERANCE = 1e-3  # quaternions within this of unit length are normalised, others rejected
+GROUND_Z = 0.0         # the cell's floor: no tool point below it
 
 
-def pose_from_goal(msg, cell_frame, arms, resolve_frame=None):
-    """(pose 4x4, '') or (None, reason). resolve_frame(frame_id) -> 4x4 cell_T_frame or None, for tf frames."""
+def pose_from_goal(msg, cell_frame, arms, resolve_frame=None, obstacles=()):
+    """(pose 4x4, '') or (None, reason). resolve_frame(frame_id) -> 4x4 cell_T_frame or None, for tf frames;
+    `obstacles` (see `Obstacle`) are the environment objects no tool point may lie inside."""
     if msg.assign_to and msg.assign_to not in arms:
         return None, f"unknown assign_to {msg.assign_to!r} (expected '' or one of {', '.join(arms)})"
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     values = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
     if not all(math.isfinite(v) for v in values):
         return None, "pose has a NaN or infinite value"
-    q = np.array([o.w, o.x, o.y, o.z])
-    norm = float(np.linalg.norm(q))
+    norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
     if norm < 1e-9:
         return None, "pose orientation is a zero quaternion"
     if abs(norm - 1.0) > UNIT_TOLERANCE:
         return None, f"pose orientation quaternion has norm {norm:.4g}, expected 1"
     pose = matrix_from_pose(msg.pose.pose)
     frame = msg.pose.header.frame_id.lstrip("/")
-    if frame in ("", cell_frame):
-        return pose, ""
-    to_cell = resolve_frame(frame) if resolve_frame else None
-    if to_cell is None:
-        return None, f"unknown frame_id {msg.pose.header.frame_id!r} (use {cell_frame!r} or a frame tf knows)"
-    return to_cell @ pose, ""
+    if frame not in ("", cell_frame):
+        to_cell = resolve_frame(frame) if resolve_frame else None
+        if to_cell is None:
+            return None, f"unknown frame_id {msg.pose.header.frame_id!r} (use {cell_frame!r} or a frame tf knows)"
+        pose = to_cell @ pose
+    blocked = placement_error(pose[:3, 3], obstacles)
+    if blocked:
+        return None, blocked
+    return pose, ""
+
+
+def placement_error(point, obstacles):
+    """Why no tool may be at `point` (cell frame): below the ground or inside an environment object; else ''."""
+    x, y, z = (float(v) for v in point)
+    for obstacle in obstacles:
+        if obstacle.contains(x, y, z):
+            return f"the tool point [{x:.3f}, {y:.3f}, {z:.3f}] lies inside the environment object {obstacle.name!r}"
+    if z < GROUND_Z:
+        return f"the tool point [{x:.3f}, {y:.3f}, {z:.3f}] is below the ground (z < {GROUND_Z:g})"
+    return ""
+
+
+class Obstacle:
+    """One environment object as a point-containment test: box [x, y, z] (full sizes), sphere [r], cylinder
+    [r, length] and capsule [r, straight length], cylinders and capsules along their local z, centred. In plain
+    floats: it runs for every received goal, and numpy's per-call overhead dominates at this size."""
+
+    def __init__(self, name, kind, dimensions, pose):
+        if kind not in ("box", "sphere", "cylinder", "capsule"):
+            raise ValueError(f"environment object {name!r}: unknown type {kind!r}")
+        self.name = name
+        self.kind = kind
+        self.dimensions = [float(d) for d in dimensions]
+        to_local = np.linalg.inv(np.asarray(pose, dtype=float))
+        self._rows = [tuple(float(v) for v in row) for row in to_local[:3]]
+
+    def contains(self, px, py, pz):
+        """True when the point (cell frame) lies strictly inside the object."""
+        x, y, z = (r[0] * px + r[1] * py + r[2] * pz + r[3] for r in self._rows)
+        d = self.dimensions
+        if self.kind == "box":
+            return abs(x) < d[0] / 2 and abs(y) < d[1] / 2 and abs(z) < d[2] / 2
+        if self.kind == "sphere":
+            return x * x + y * y + z * z < d[0] * d[0]
+        if self.kind == "cylinder":
+            return x * x + y * y < d[0] * d[0] and abs(z) < d[1] / 2
+        along = max(abs(z) - d[1] / 2, 0.0)  # capsule: distance to its axis segment
+        return x * x + y * y + along * along < d[0] * d[0]
+
+
+def obstacles_from(objects):
+    """[Obstacle] of environment objects given as [(name, type, dimensions, 4x4 pose)] or Cell.objects() dicts."""
+    rows = [(o["name"], o["type"], o["dimensions"], o["pose"]) if isinstance(o, dict) else o for o in objects]
+    return [Obstacle(*row) for row in rows]
 
 
 def matrix_from_pose(pose):
     """4x4 of a geometry_msgs/Pose; the quaternion is normalised (the caller has rejected a zero one)."""
     p, o = pose.position, pose.orientation
-    w, x, y, z = np.array([o.w, o.x, o.y, o.z]) / np.linalg.norm([o.w, o.x, o.y, o.z])
-    m = np.eye(4)
-    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
-    m[:3, 3] = [p.x, p.y, p.z]
-    return m
+    return _matrix(p.x, p.y, p.z, o.x, o.y, o.z, o.w)
+
+
+def matrix_from_transform(transform):
+    """4x4 of a geometry_msgs/Transform (what tf answers)."""
+    t, r = transform.translation, transform.rotation
+    return _matrix(t.x, t.y, t.z, r.x, r.y, r.z, r.w)
+
+
+def _matrix(px, py, pz, x, y, z, w):
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), px],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), py],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), pz],
+                     [0.0, 0.0, 0.0, 1.0]])
 
 
 def quaternion_from_matrix(r):
@@ -52,3 +114,49 @@ def quaternion_from_matrix(r):
     y = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2.0, r[0, 2] - r[2, 0])
     z = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2.0, r[1, 0] - r[0, 1])
     return x, y, z, w
+
+
+class RejectionLog:
+    """Logs rejected goals one line each, except in a flood: past `burst` rejections within `window` seconds the
+    rest of that window's are counted by reason and summarised in one line, since logging thousands of lines
+    would stall the node that receives them. The status counters stay exact either way; call `flush()`
+    periodically so a window's summary is written even when no further goal comes."""
+
+    def __init__(self, log, clock, burst=20, window=1.0):
+        self._log = log
+        self._clock = clock
+        self.burst = int(burst)
+        self.window = float(window)
+        self._lock = threading.Lock()
+        self._window_start = -math.inf
+        self._in_window = 0
+        self._unlogged = collections.Counter()  # reason -> rejections of this window not logged one by one
+
+    def rejected(self, goal):
+        now = self._clock()
+        with self._lock:
+            if now - self._window_start >= self.window:
+                self._summarise(now)
+                self._window_start, self._in_window = now, 0
+            self._in_window += 1
+            if self._in_window > self.burst:
+                self._unlogged[goal.reason] += 1
+                return
+        self._log("warn", f"{goal.describe()}: rejected ({goal.reason})")
+
+    def flush(self):
+        """Writes the summary of a window that has ended."""
+        now = self._clock()
+        with self._lock:
+            if now - self._window_start >= self.window:
+                self._summarise(now)
+
+    def _summarise(self, now):
+        if not self._unlogged:
+            return
+        count = sum(self._unlogged.values())
+        reasons = "; ".join(f"{n} x {reason}" for reason, n in self._unlogged.most_common(3))
+        others = len(self._unlogged) - 3
+        self._log("warn", f"{count} more goals rejected in {now - self._window_start:.1f} s, not logged one by one: "
+                          f"{reasons}" + (f"; and {others} other reasons" if others > 0 else ""))
+        self._unlogged.clear()

@@ -2,6 +2,7 @@
 equals), each with retries; when a pose's retries run out it is discarded at priority 0, otherwise its priority
 drops by one and its retries reset. Thread safe. ROS-free: a goal is any object; the queue keeps its bookkeeping."""
 
+import bisect
 import itertools
 import threading
 
@@ -23,6 +24,8 @@ class Goal:
         self.arm = ""          # the arm that took it (last attempt)
         self.attempts = 0
         self.unfit = {}        # arm -> why that arm can never reach this pose
+        self.retry_version = -1  # after a refusal: the Commander's commit count then, and when to try again anyway
+        self.retry_after = 0.0
 
     def describe(self):
         where = f" at {[round(float(v), 4) for v in self.pose[:3, 3]]}" if self.pose is not None else ""
@@ -35,13 +38,19 @@ class GoalQueue:
             raise ValueError("retries and capacity must be at least 1")
         self.default_retries = int(retries)
         self.capacity = int(capacity)
-        self._items = []  # (priority, sequence, goal), kept sorted: higher priority first, then older first
+        # (-priority, sequence, goal), kept sorted: higher priority first, then older first. Inserting by bisection
+        # keeps a put cheap when a burst of goals arrives at a full-sized queue.
+        self._items = []
         self._seq = itertools.count()
         self._lock = threading.Lock()
 
     def __len__(self):
         with self._lock:
             return len(self._items)
+
+    def full(self):
+        with self._lock:
+            return len(self._items) >= self.capacity
 
     def new_goal(self, pose, assign_to, priority, now):
         return Goal(pose, assign_to, priority, self.default_retries, now)
@@ -51,8 +60,8 @@ class GoalQueue:
         with self._lock:
             if len(self._items) >= self.capacity:
                 return False
-            self._items.append((goal.priority, next(self._seq), goal))
-            self._items.sort(key=lambda e: (-e[0], e[1]))
+            # Sequences are unique, so tuples never compare their goals.
+            bisect.insort(self._items, (-goal.priority, next(self._seq), goal))
             return True
 
     def take(self, accept):

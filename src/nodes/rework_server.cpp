@@ -28,9 +28,15 @@ Eigen::VectorXd armVector(const std::vector<double>& values, const core::ArmMode
   if (values.size() != arm.numJoints())
     throw std::invalid_argument(std::string(what) + " has " + std::to_string(values.size()) + " values, arm " +
                                 arm.name() + " has " + std::to_string(arm.numJoints()) + " joints");
-  for (std::size_t j = 0; j < values.size(); ++j)
+  const auto& limits = arm.limits();
+  for (std::size_t j = 0; j < values.size(); ++j) {
     if (!std::isfinite(values[j]))
       throw std::invalid_argument(std::string(what) + ": joint " + arm.jointNames()[j] + " is not finite");
+    if (values[j] < limits[j].lower || values[j] > limits[j].upper)
+      throw std::invalid_argument(std::string(what) + ": joint " + arm.jointNames()[j] + " = " +
+                                  std::to_string(values[j]) + " is outside its limits [" +
+                                  std::to_string(limits[j].lower) + ", " + std::to_string(limits[j].upper) + "]");
+  }
   return Eigen::Map<const Eigen::VectorXd>(values.data(), values.size());
 }
 

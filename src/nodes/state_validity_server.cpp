@@ -1,7 +1,9 @@
 // state_validity_server: the cell's one collision scene behind ROS services. Each callback converts the request,
 // calls the core, converts the answer. Callbacks run one at a time (single-threaded spinner), so every caller
-// sees the same world, including environment edits.
+// sees the same world, including environment edits. ~contacts (visualization_msgs/MarkerArray, latched, cell frame)
+// shows the contact points of the latest check_state_validity that found contacts, for rviz.
 #include <ros/ros.h>
+#include <visualization_msgs/MarkerArray.h>
 
 #include <multi_arm_planner/CheckStateValidity.h>
 #include <multi_arm_planner/CheckStates.h>
@@ -20,7 +22,8 @@ namespace multi_arm_planner {
 
 class StateValidityServer {
  public:
-  StateValidityServer(ros::NodeHandle& nh, std::shared_ptr<const core::CellModel> model, const std::string& backend)
+  StateValidityServer(ros::NodeHandle& nh, ros::NodeHandle& pnh, std::shared_ptr<const core::CellModel> model,
+                      const std::string& backend)
       : model_(model), scene_(model, core::makeBackend(backend)), order_(*model) {
     services_.push_back(nh.advertiseService("check_state_validity", &StateValidityServer::checkState, this));
     services_.push_back(nh.advertiseService("check_states", &StateValidityServer::checkStates, this));
@@ -29,6 +32,7 @@ class StateValidityServer {
     services_.push_back(nh.advertiseService("edit_environment", &StateValidityServer::editEnvironment, this));
     // Latched: a node that starts later (e.g. rework_server) gets the current environment at once.
     environment_pub_ = nh.advertise<Environment>("environment", 1, true);
+    contacts_pub_ = pnh.advertise<visualization_msgs::MarkerArray>("contacts", 1, true);
     publishEnvironment();
   }
 
@@ -45,11 +49,41 @@ class StateValidityServer {
       res.min_distance = clear.minimum();
       res.min_arm_arm_distance = clear.arm_arm;
       res.min_arm_environment_distance = clear.arm_environment;
+      publishContacts(res.contacts);
     } catch (const std::exception& e) {
       res.valid = false;
       res.error = e.what();
     }
     return true;
+  }
+
+  // A sphere per contact point after a DELETEALL (so a shorter list leaves no stale spheres); a check without
+  // contacts clears the display once.
+  void publishContacts(const std::vector<Contact>& contacts) {
+    if (contacts.empty() && !contacts_shown_) return;
+    visualization_msgs::Marker clear;
+    clear.header.frame_id = model_->config().frame;
+    clear.header.stamp = ros::Time::now();
+    clear.ns = "contacts";
+    clear.action = visualization_msgs::Marker::DELETEALL;
+    visualization_msgs::MarkerArray msg;
+    msg.markers.push_back(clear);
+    for (std::size_t i = 0; i < contacts.size(); ++i) {
+      visualization_msgs::Marker m;
+      m.header = clear.header;
+      m.ns = clear.ns;
+      m.id = static_cast<int>(i);
+      m.type = visualization_msgs::Marker::SPHERE;
+      m.action = visualization_msgs::Marker::ADD;
+      m.pose.position = contacts[i].position;
+      m.pose.orientation.w = 1.0;
+      m.scale.x = m.scale.y = m.scale.z = 0.03;
+      m.color.r = 1.0;
+      m.color.a = 0.9;
+      msg.markers.push_back(m);
+    }
+    contacts_pub_.publish(msg);
+    contacts_shown_ = !contacts.empty();
   }
 
   bool checkStates(CheckStates::Request& req, CheckStates::Response& res) {
@@ -140,6 +174,8 @@ class StateValidityServer {
   std::vector<double> state_;
   std::vector<ros::ServiceServer> services_;
   ros::Publisher environment_pub_;
+  ros::Publisher contacts_pub_;
+  bool contacts_shown_ = false;  // the last published contact markers were not a DELETEALL alone
 };
 
 }  // namespace multi_arm_planner
@@ -152,7 +188,7 @@ int main(int argc, char** argv) {
   pnh.param<std::string>("backend", backend, "fcl");
   try {
     auto model = multi_arm_planner::loadModelFromParams(nh);
-    multi_arm_planner::StateValidityServer server(nh, model, backend);
+    multi_arm_planner::StateValidityServer server(nh, pnh, model, backend);
     ROS_INFO_STREAM("state_validity_server ready: " << model->arms().size() << " arms, " << model->numJoints()
                                                     << " joints, backend " << backend);
     ros::spin();

@@ -1,11 +1,14 @@
-"""Bad GoalPose input gets a clear reason; near-unit quaternions are normalised; the cell frame in its spellings."""
+"""Bad GoalPose input gets a clear reason; near-unit quaternions are normalised; the cell frame in its spellings and
+tf frames; tool points inside the environment or below the ground; a flood of rejections summarised in the log."""
 
 import math
 
 import numpy as np
 import pytest
 
-from multi_arm_planner.goal_input import pose_from_goal, quaternion_from_matrix
+from multi_arm_planner.goal_input import (Obstacle, RejectionLog, obstacles_from, pose_from_goal,
+                                          quaternion_from_matrix)
+from multi_arm_planner.goal_queue import GoalQueue
 from multi_arm_planner.msg import GoalPose
 
 ARMS = ["left_arm", "right_arm"]
@@ -56,3 +59,139 @@ def test_tf_frames_resolve_through_the_callback():
     pose, why = pose_from_goal(goal(frame="left_base_link"), "world", ARMS,
                                resolve_frame=lambda f: shift if f == "left_base_link" else None)
     assert why == "" and pose[0, 3] == pytest.approx(1.1)
+
+
+def test_an_empty_pose_stamped_is_rejected_for_its_zero_quaternion():
+    pose, why = pose_from_goal(GoalPose(), "world", ARMS)
+    assert pose is None and why == "pose orientation is a zero quaternion"
+
+
+@pytest.mark.parametrize("q,reason", [
+    ((0.0, 0.0, 0.0, 0.5), "norm 0.5"),
+    ((0.0, 0.0, 0.0, 1.002), "norm 1.002"),
+    ((0.0, float("inf"), 0.0, 1.0), "NaN or infinite"),
+    ((float("nan"), 0.0, 0.0, 1.0), "NaN or infinite"),
+])
+def test_quaternions_far_from_unit_or_not_finite_are_rejected(q, reason):
+    pose, why = pose_from_goal(goal(q=q), "world", ARMS)
+    assert pose is None and reason in why
+
+
+def test_a_frame_tf_cannot_resolve_is_rejected():
+    pose, why = pose_from_goal(goal(frame="/nowhere"), "world", ARMS, resolve_frame=lambda f: None)
+    assert pose is None and "unknown frame_id '/nowhere'" in why
+
+
+def test_the_leading_slash_is_stripped_before_asking_tf():
+    asked = []
+    pose, why = pose_from_goal(goal(frame="/left_base_link"), "world", ARMS,
+                               resolve_frame=lambda f: asked.append(f) or np.eye(4))
+    assert why == "" and asked == ["left_base_link"]
+
+
+@pytest.fixture(scope="module")
+def obstacles(cell):
+    return obstacles_from(cell.objects())
+
+
+@pytest.mark.parametrize("xyz,reason", [
+    ((0.0, 0.0, 0.01), "lies inside the environment object 'base_box'"),
+    ((0.3, -0.1, 0.02), "lies inside the environment object 'base_box'"),
+    ((0.0, 0.6, -0.02), "lies inside the environment object 'ground'"),
+    ((0.0, 0.6, -0.005), "is below the ground (z < 0)"),
+    ((5.0, 0.0, -1.0), "is below the ground (z < 0)"),
+])
+def test_tool_points_inside_the_environment_or_below_the_ground_are_rejected(obstacles, xyz, reason):
+    pose, why = pose_from_goal(goal(*xyz), "world", ARMS, obstacles=obstacles)
+    assert pose is None and reason in why
+
+
+@pytest.mark.parametrize("xyz", [(0.0, 0.0, 0.03), (0.36, 0.0, 0.01), (0.0, 0.6, 0.0), (0.1, 0.4, 0.5)])
+def test_tool_points_next_to_the_environment_are_accepted(obstacles, xyz):
+    pose, why = pose_from_goal(goal(*xyz), "world", ARMS, obstacles=obstacles)
+    assert why == "" and pose[:3, 3] == pytest.approx(xyz)
+
+
+def test_the_tool_point_is_checked_in_the_cell_frame_after_tf(obstacles):
+    down = np.eye(4)
+    down[:3, 3] = [0.0, 0.0, -0.49]  # the goal's (0.1, 0.4, 0.5) in this frame is 1 cm above the ground in world
+    pose, why = pose_from_goal(goal(frame="lowered"), "world", ARMS, resolve_frame=lambda f: down,
+                               obstacles=obstacles)
+    assert why == "" and pose[2, 3] == pytest.approx(0.01)
+    down[2, 3] = -0.51
+    pose, why = pose_from_goal(goal(frame="lowered"), "world", ARMS, resolve_frame=lambda f: down,
+                               obstacles=obstacles)
+    assert pose is None and "below the ground" in why
+
+
+def test_obstacle_shapes_contain_their_interior_only():
+    turned = np.eye(4)
+    turned[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # local y along world z, local z along world -y
+    turned[:3, 3] = [1.0, 1.0, 1.0]
+    shapes = {kind: Obstacle(kind, kind, dims, turned) for kind, dims in
+              (("box", [0.2, 0.4, 0.6]), ("sphere", [0.1]), ("cylinder", [0.1, 0.6]), ("capsule", [0.1, 0.4]))}
+    inside = {"box": [(1.09, 1.29, 1.19)], "sphere": [(1.0, 1.0, 1.09)],
+              "cylinder": [(1.0, 1.29, 1.09)], "capsule": [(1.0, 1.29, 1.0), (1.05, 1.25, 1.05)]}
+    outside = {"box": [(1.11, 1.0, 1.0), (1.0, 1.31, 1.0)], "sphere": [(1.08, 1.0, 1.08)],
+               "cylinder": [(1.0, 1.31, 1.0), (1.08, 1.0, 1.08)], "capsule": [(1.0, 1.31, 1.0), (1.08, 1.25, 1.08)]}
+    for kind, obstacle in shapes.items():
+        for p in inside[kind]:
+            assert obstacle.contains(*p), (kind, p)
+        for p in outside[kind]:
+            assert not obstacle.contains(*p), (kind, p)
+    with pytest.raises(ValueError, match="unknown type 'cone'"):
+        Obstacle("c", "cone", [0.1, 0.2], np.eye(4))
+
+
+def test_obstacles_follow_the_environment(fresh_cell):
+    fresh_cell.add_object("melon", "sphere", [0.1], np.array([[1, 0, 0, 0.1], [0, 1, 0, 0.4], [0, 0, 1, 0.5],
+                                                                 [0, 0, 0, 1.0]]))
+    pose, why = pose_from_goal(goal(), "world", ARMS, obstacles=obstacles_from(fresh_cell.objects()))
+    assert pose is None and "'melon'" in why
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def rejected_goal(queue, reason):
+    g = queue.new_goal(None, "", 0, 0.0)
+    g.outcome, g.reason = "rejected", reason
+    return g
+
+
+def test_a_flood_of_rejections_is_summarised_in_the_log():
+    lines, clock, queue = [], Clock(), GoalQueue()
+    log = RejectionLog(lambda level, text: lines.append(text), clock, burst=5, window=1.0)
+    for k in range(1000):
+        log.rejected(rejected_goal(queue, "queue full" if k % 4 else "zero quaternion"))
+        clock.t += 0.0005
+    assert len(lines) == 5 and all(": rejected (" in line for line in lines)
+    log.flush()
+    assert len(lines) == 5  # the window has not ended yet
+    clock.t += 1.0
+    log.flush()
+    assert len(lines) == 6
+    assert lines[-1].startswith("995 more goals rejected in ") and "not logged one by one" in lines[-1]
+    assert "747 x queue full" in lines[-1] and "248 x zero quaternion" in lines[-1]
+    log.flush()
+    assert len(lines) == 6
+    # a rejection in a later window is logged on its own again
+    log.rejected(rejected_goal(queue, "unknown frame_id 'x'"))
+    assert len(lines) == 7 and lines[-1].endswith(": rejected (unknown frame_id 'x')")
+
+
+def test_a_new_window_writes_the_previous_windows_summary_first():
+    lines, clock, queue = [], Clock(), GoalQueue()
+    log = RejectionLog(lambda level, text: lines.append(text), clock, burst=1, window=1.0)
+    for _ in range(3):
+        log.rejected(rejected_goal(queue, "queue full"))
+    clock.t += 1.5
+    log.rejected(rejected_goal(queue, "zero quaternion"))
+    assert len(lines) == 3
+    assert lines[1].startswith("2 more goals rejected in 1.5 s, not logged one by one: 2 x queue full")
+    assert lines[2].endswith(": rejected (zero quaternion)")

@@ -1,4 +1,6 @@
-"""The Commander's queue: priority order, retries with priority decay, discard, clear, expiry, capacity."""
+"""The Commander's queue: priority order (0 to 255), retries with priority decay, discard, clear, expiry, capacity."""
+
+import time
 
 from multi_arm_planner.goal_queue import GoalQueue
 
@@ -50,3 +52,35 @@ def test_clear_and_expire_and_capacity():
     assert q.expire(now=6.0, timeout=3.0) == [a] and a.outcome == "expired"
     assert q.clear() == [b] and b.outcome == "cleared"
     assert len(q) == 0
+
+
+def test_extreme_priorities_255_and_0_are_ordered():
+    q = GoalQueue()
+    low, high, low2 = goal(q, 0), goal(q, 255), goal(q, 0)
+    for g in (low, high, low2):
+        assert q.put(g)
+    assert q.snapshot() == [high, low, low2]
+    assert [q.take(lambda g: True) for _ in range(3)] == [high, low, low2]
+
+
+def test_a_retried_goal_goes_behind_the_goals_of_its_new_priority():
+    q = GoalQueue(retries=1)
+    retried, waiting = goal(q, 1), goal(q, 0)
+    q.put(retried)
+    q.put(waiting)
+    assert q.take(lambda g: True) is retried
+    assert q.retry(retried, "no plan") and retried.priority == 0
+    assert q.snapshot() == [waiting, retried]
+
+
+def test_full_and_a_burst_at_capacity_stays_cheap():
+    q = GoalQueue(capacity=1000)
+    started = time.perf_counter()
+    accepted = sum(q.put(goal(q, k % 256)) for k in range(10000))
+    elapsed = time.perf_counter() - started
+    assert accepted == 1000 and q.full() and len(q) == 1000
+    assert elapsed < 2.0, f"10,000 puts took {elapsed:.2f} s"
+    priorities = [g.priority for g in q.snapshot()]
+    assert priorities == sorted(priorities, reverse=True)
+    q.take(lambda g: True)
+    assert not q.full()

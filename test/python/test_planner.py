@@ -61,7 +61,8 @@ def test_plan_without_conflict_keeps_the_naive_trajectory(cell):
 def test_plan_reworks_a_collision_with_the_moving_arm(cell):
     left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
     committed = {"left_arm": left}
-    planner = Planner(cell, planner="birrt", budget=2.0)
+    # A generous estimate: the estimate is Rework's deadline, and this test is about the rework, not the clock.
+    planner = Planner(cell, planner="birrt", budget=2.0, estimator=ReworkTimeEstimator(floor=2.0))
     naive = cell.naive_plan("right_arm", H, cell.fk("right_arm", C))
     naive.trajectory.start_time = 0.05
     checker = planner.collision_checker("right_arm", committed)
@@ -74,6 +75,16 @@ def test_plan_reworks_a_collision_with_the_moving_arm(cell):
     np.testing.assert_allclose(res.trajectory.positions[0], H, atol=1e-12)
     # The history learned from this run.
     assert planner.estimator.t_rework.count == 1
+
+
+def test_a_rework_never_runs_past_the_estimate(cell):
+    # An estimate with no time for a rework: Plan gives up at once instead of finishing after the promised start.
+    left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
+    estimator = ReworkTimeEstimator(t_path=0.0, t_rework=0.0, collisions=0.0, floor=0.005)
+    res = Planner(cell, planner="birrt", budget=2.0, estimator=estimator).plan(
+        "right_arm", H, cell.fk("right_arm", C), {"left_arm": left}, now=0.0)
+    assert res.trajectory is None and res.error == "rework_failed"
+    assert "no time left for a rework" in res.reason and res.planning_time < 0.5
 
 
 def test_goal_where_the_other_arm_will_rest_is_not_executable(cell):

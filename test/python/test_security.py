@@ -1,7 +1,9 @@
 """Security defaults (README, Security): the workspace binds ROS to loopback unless the user chose an address, and
 a master started that way listens on 127.0.0.1 only."""
 import os
+import signal
 import subprocess
+import time
 
 from multi_arm_planner.ros_launch import free_port
 
@@ -23,10 +25,22 @@ def test_setup_defaults_to_loopback_and_respects_the_users_choice():
 
 
 def test_a_master_started_from_the_workspace_listens_on_loopback_only():
+    env = dict(line.split("=", 1) for line in _shell("env -0").stdout.split("\0") if "=" in line)
     port = free_port()
-    script = (f"roscore -p {port} >/dev/null 2>&1 & pid=$!; "
-              f"for i in $(seq 100); do ss -ltnH 'sport = :{port}' | grep -q . && break; sleep 0.1; done; "
-              f"ss -ltnH 'sport = :{port}'; kill -INT $pid; wait $pid")
-    listening = [line.split()[3] for line in _shell(script).stdout.splitlines() if line.strip()]
+    master = subprocess.Popen(["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        listening = []
+        deadline = time.time() + 30
+        while not listening and time.time() < deadline:
+            out = subprocess.run(["ss", "-ltnH", f"sport = :{port}"], capture_output=True, text=True).stdout
+            listening = [line.split()[3] for line in out.splitlines() if line.strip()]
+            time.sleep(0.1)
+    finally:
+        os.killpg(master.pid, signal.SIGINT)
+        try:
+            master.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(master.pid, signal.SIGKILL)
     assert listening, "the master never listened"
     assert all(addr.startswith("127.0.0.1:") for addr in listening), listening

@@ -17,7 +17,7 @@ import rosnode
 import rospy
 import rostest
 
-from test_two_arms import A_R, C_CUT, CELL, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status
+from test_two_arms import A_R, C_CUT, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status
 
 LEFT_SIM = NS + "left_arm_controller_sim"
 

@@ -267,29 +267,52 @@ class TestReworkServer(unittest.TestCase):
         itself = trajectory(RIGHT, 100.0, [0.0, 2.0], [H, G])
         mixed = trajectory(LEFT[:3] + RIGHT[3:], 100.0, [0.0, 2.0], [H, L])
         short = trajectory(LEFT, 100.0, [0.0, 2.0], [H, L[:5]])
-        cases = {
-            "unknown arm": self.request(arm="middle_arm"),
-            "start of 5 values": self.request(start=H[:5]),
-            "NaN goal": self.request(goal=[float("nan")] + G[1:]),
-            "infinite start": self.request(start=[float("inf")] + H[1:]),
-            "NaN start_time": self.request(start_time=float("nan")),
-            "budget -1": self.request(budget=-1.0),
-            "NaN budget": self.request(budget=float("nan")),
-            "unknown planner": self.request(planner="prm"),
-            "unknown sampler": self.request(sampler="gaussian"),
-            "joint of no arm in others": self.request(others=[bogus]),
-            "non-increasing times in others": self.request(others=[stalled]),
-            "others names the planned arm": self.request(others=[itself]),
-            "others mixes two arms": self.request(others=[mixed]),
-            "others point of 5 positions": self.request(others=[short]),
-            "two trajectories of one arm": self.request(others=[good_left, good_left]),
-            "current with unknown joint": self.request(current=joint_state(["bogus_joint"], [0.0])),
-            "current names/positions mismatch": self.request(current=joint_state(LEFT, L[:4])),
-            "current with part of an arm": self.request(current=joint_state(LEFT[:3], L[:3])),
+        empty = trajectory(LEFT, 100.0, [], [])
+        nan_point = trajectory(LEFT, 100.0, [0.0, 2.0], [H, [float("nan")] + L[1:]])
+        beyond = trajectory(LEFT, 100.0, [0.0, 2.0], [H, [4.0] + L[1:]])
+        cases = {  # what: (request, text the error must hold)
+            "unknown arm": (self.request(arm="middle_arm"), "unknown arm 'middle_arm'"),
+            "empty arm name": (self.request(arm=""), "unknown arm ''"),
+            "start of 5 values": (self.request(start=H[:5]), "start has 5 values"),
+            "goal of 7 values": (self.request(goal=G + [0.0]), "goal has 7 values"),
+            "NaN goal": (self.request(goal=[float("nan")] + G[1:]),
+                         "goal: joint right_shoulder_pan_joint is not finite"),
+            "infinite start": (self.request(start=[float("inf")] + H[1:]),
+                               "start: joint right_shoulder_pan_joint is not finite"),
+            "start outside the limits": (self.request(start=[3.5] + H[1:]),
+                                         "start: joint right_shoulder_pan_joint = 3.5"),
+            "goal outside the limits": (self.request(goal=G[:5] + [-4.0]), "goal: joint right_wrist_3_joint = -4"),
+            "NaN start_time": (self.request(start_time=float("nan")), "start_time must be"),
+            "negative start_time": (self.request(start_time=-1.0), "start_time must be"),
+            "budget -1": (self.request(budget=-1.0), "budget must be"),
+            "NaN budget": (self.request(budget=float("nan")), "budget must be"),
+            "infinite budget": (self.request(budget=float("inf")), "budget must be"),
+            "unknown planner": (self.request(planner="prm"), "unknown planner 'prm'"),
+            "unknown sampler": (self.request(sampler="gaussian"), "unknown sampler 'gaussian'"),
+            "joint of no arm in others": (self.request(others=[bogus]),
+                                          "others[0]: trajectory: unknown joint name 'bogus_joint'"),
+            "non-increasing times in others": (self.request(others=[stalled]), "does not increase"),
+            "others names the planned arm": (self.request(others=[itself]), "the arm being planned"),
+            "others mixes two arms": (self.request(others=[mixed]), "mixes the joints of left_arm and right_arm"),
+            "others point of 5 positions": (self.request(others=[short]), "5 positions for 6 joints"),
+            "others without points": (self.request(others=[empty]), "has no points"),
+            "NaN in others": (self.request(others=[nan_point]),
+                              "others[0]: trajectory of left_arm, point 1: joint left_shoulder_pan_joint is not"),
+            "others outside the limits": (self.request(others=[beyond]), "is outside its limits"),
+            "two trajectories of one arm": (self.request(others=[good_left, good_left]),
+                                            "a second trajectory of left_arm"),
+            "current with unknown joint": (self.request(current=joint_state(["bogus_joint"], [0.0])),
+                                           "current: unknown joint name 'bogus_joint'"),
+            "current names/positions mismatch": (self.request(current=joint_state(LEFT, L[:4])),
+                                                 "current has 6 names but 4 positions"),
+            "current with part of an arm": (self.request(current=joint_state(LEFT[:3], L[:3])),
+                                            "give all of them or none"),
+            "NaN in current": (self.request(current=joint_state(LEFT, [float("nan")] + L[1:])),
+                               "current: joint left_shoulder_pan_joint is not finite"),
         }
-        for what, req in cases.items():
+        for what, (req, text) in cases.items():
             res = self.call(req)
-            self.assertNotEqual(res.error, "", what)
+            self.assertIn(text, res.error, what)
             self.assertFalse(res.success, what)
             self.assertEqual(len(res.trajectory.points), 0, what)
             rospy.loginfo("%s -> %s", what, res.error)

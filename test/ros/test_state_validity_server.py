@@ -2,10 +2,12 @@
 """rostest of state_validity_server (launch/state_validity.launch, default two-arm cell, namespace /two_arms).
 
 Covers check_state_validity, check_states, compute_fk, compute_ik and edit_environment, and checks that every
-malformed request is answered with a non-empty `error` (never a crash) and that the server keeps answering.
+malformed request is answered with a non-empty `error` (never a crash) and that the server keeps answering; and the
+~contacts markers (rviz) of the latest check that found contacts.
 """
 import math
 import random
+import time
 import unittest
 
 import rospy
@@ -15,6 +17,7 @@ from multi_arm_planner.msg import EnvironmentObject
 from multi_arm_planner.srv import (CheckStates, CheckStatesRequest, CheckStateValidity, CheckStateValidityRequest,
                                    ComputeFK, ComputeFKRequest, ComputeIK, ComputeIKRequest, EditEnvironment,
                                    EditEnvironmentRequest)
+from visualization_msgs.msg import Marker, MarkerArray
 
 NS = "/two_arms/"
 SERVICE_TIMEOUT = 30.0
@@ -369,7 +372,16 @@ class TestStateValidityServer(unittest.TestCase):
 
     def test_malformed_compute_ik(self):
         good = self.call_fk("left_arm", [0.3, -1.2, 1.0, -0.5, 0.8, 0.1]).pose.pose
-        self.assertEqual(self.call_ik("left_arm", good).error, "")
+        reference = self.call_ik("left_arm", good)
+        self.assertEqual(reference.error, "")
+        o = good.orientation
+        near_unit = make_pose(good.position.x, good.position.y, good.position.z,
+                              *(1.0005 * v for v in (o.w, o.x, o.y, o.z)))
+        normalised = self.call_ik("left_arm", near_unit)
+        self.assertEqual(normalised.error, "", "a quaternion 0.05 % off unit length is normalised")
+        self.assertEqual(normalised.num_solutions, reference.num_solutions)
+        for a, b in zip(normalised.solutions, reference.solutions):
+            self.assertAlmostEqual(a, b, places=9)
         self.assert_ik_error("middle_arm", good, "an unknown arm")
         self.assert_ik_error("", good, "an empty arm name")
         zero = make_pose(good.position.x, good.position.y, good.position.z, 0.0, 0.0, 0.0, 0.0)
@@ -381,6 +393,9 @@ class TestStateValidityServer(unittest.TestCase):
         self.assert_ik_error("left_arm", good, "frame_id left_base_link", frame_id="left_base_link")
         nan_pose = make_pose(float("nan"), good.position.y, good.position.z, o.w, o.x, o.y, o.z)
         self.assert_ik_error("left_arm", nan_pose, "a NaN position")
+        inf_q = make_pose(good.position.x, good.position.y, good.position.z, o.w, float("inf"), o.y, o.z)
+        self.assert_ik_error("left_arm", inf_q, "an infinite quaternion component")
+        self.assert_ik_error("left_arm", good, "a seed outside the limits", seed=[4.0] + HOME_ARM[1:])
         self.assert_ik_error("left_arm", good, "a 5-value seed", seed=HOME_ARM[:5])
         self.assert_ik_error("left_arm", good, "a NaN seed", seed=[float("nan")] + HOME_ARM[1:])
         self.assertEqual(self.call_ik("left_arm", good).error, "")
@@ -425,6 +440,57 @@ class TestStateValidityServer(unittest.TestCase):
                 self.call_edit("remove", make_object("dup_obj", "", []))
         self.assertEqual(self.object_names(self.current_objects()), INITIAL_OBJECTS)
         self.assert_home_valid()
+
+    # ---- ~contacts: the latest contacts for rviz ----
+    def test_contacts_are_published_as_markers(self):
+        received = []
+        sub = rospy.Subscriber(NS + "state_validity_server/contacts", MarkerArray, received.append)
+        try:
+            deadline = time.time() + 10.0
+            while sub.get_num_connections() == 0 and time.time() < deadline:
+                time.sleep(0.02)
+            self.assertGreater(sub.get_num_connections(), 0, "no connection to ~contacts")
+            time.sleep(0.2)  # the latched message of earlier checks, if any, arrives first
+
+            def spheres(msg):
+                return [m for m in msg.markers if m.action != Marker.DELETEALL]
+
+            def wait_for(predicate, what):
+                deadline = time.time() + 5.0
+                while time.time() < deadline:
+                    if received and predicate(received[-1]):
+                        return received[-1]
+                    time.sleep(0.02)
+                self.fail("no ~contacts message with %s (last: %s)" % (what, received[-1] if received else None))
+
+            res = self.call_check(CROSSING)
+            self.assertEqual(res.error, "")
+            self.assertTrue(res.contacts)
+            msg = wait_for(lambda m: len(spheres(m)) == len(res.contacts), "%d spheres" % len(res.contacts))
+            self.assertEqual(msg.markers[0].action, Marker.DELETEALL, "stale spheres of an earlier check stay")
+            for marker, contact in zip(spheres(msg), res.contacts):
+                self.assertEqual(marker.header.frame_id, "world")
+                self.assertEqual((marker.type, marker.action), (Marker.SPHERE, Marker.ADD))
+                p, c = marker.pose.position, contact.position
+                self.assertEqual((p.x, p.y, p.z), (c.x, c.y, c.z))
+                self.assertGreater(marker.scale.x, 0.0)
+                self.assertGreater(marker.color.a, 0.0)
+            self.assertEqual(len({m.id for m in spheres(msg)}), len(res.contacts), "marker ids must be distinct")
+
+            # A malformed request leaves the markers as they are.
+            count = len(received)
+            self.assert_check_error(JOINTS, HOME[:-1], "11 positions for 12 names")
+            # A valid check clears them, once.
+            self.assert_home_valid()
+            msg = wait_for(lambda m: not spheres(m), "no spheres")
+            self.assertEqual(len(received), count + 1, "the malformed request changed the markers")
+            self.assertEqual([m.action for m in msg.markers], [Marker.DELETEALL])
+            self.assertEqual(msg.markers[0].header.frame_id, "world")
+            self.assert_home_valid()
+            time.sleep(0.3)
+            self.assertEqual(len(received), count + 1, "a second valid check published again")
+        finally:
+            sub.unregister()
 
     def test_zz_still_answering_after_malformed(self):
         # unittest runs the tests in name order: this one comes last

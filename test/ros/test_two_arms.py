@@ -242,13 +242,17 @@ class CellTestCase(unittest.TestCase):
     client_name = "test_two_arms_client"
 
     @classmethod
+    def goal_publisher(cls):
+        return rospy.Publisher(NS + "dual_commander/goal_pose", GoalPose, queue_size=100)
+
+    @classmethod
     def setUpClass(cls):
         rospy.init_node(cls.client_name)
         cls.monitor = Monitor()
         cls.status = StatusWatch()
         cls.safety = SafetyWatch()
         cls.rosout = RosoutWatch()
-        cls.goal_pub = rospy.Publisher(NS + "dual_commander/goal_pose", GoalPose, queue_size=100)
+        cls.goal_pub = cls.goal_publisher()
         cls.clear_pub = rospy.Publisher(NS + "dual_commander/clear_queue", Bool, queue_size=10)
         deadline = time.time() + 60
         while time.time() < deadline and not rospy.is_shutdown():

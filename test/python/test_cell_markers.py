@@ -1,0 +1,297 @@
+"""Tests of the rviz markers' logic (multi_arm_planner.cell_markers.CellMarkers), ROS-free: messages are built by hand
+and fed directly, no master."""
+
+import math
+
+import numpy as np
+import pytest
+from multi_arm_planner.msg import CommittedPlan, DualCommanderStatus, GoalPose, GroupCommanderStatus, SafetyStatus
+from visualization_msgs.msg import Marker
+
+from multi_arm_planner.cell_markers import (ARM_COLOURS, ARROW_LENGTH, CONTACT_COLOUR, MAX_GOALS, OUTCOME_COLOURS,
+                                            REWORKED_COLOUR, CellMarkers)
+from multi_arm_planner.goal_input import quaternion_from_matrix
+
+HOME = np.array([0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0])
+OUTER = {"left_arm": np.array([2.3, -1.2, 1.0, -0.8, 1.2, 0.0]),  # the outer sides: never in each other's way
+         "right_arm": np.array([0.8, -1.2, 1.0, -0.8, 1.2, 0.0])}
+CROSSING_LEFT = np.array([0.0, -0.2, 0.0, 0.0, 0.0, 0.0])  # reaches over into the upright right arm
+
+
+def goal_msg(T, assign_to="", frame="world"):
+    g = GoalPose(assign_to=assign_to, priority=1)
+    g.pose.header.frame_id = frame
+    g.pose.pose.position.x, g.pose.pose.position.y, g.pose.pose.position.z = (float(v) for v in T[:3, 3])
+    o = g.pose.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_matrix(T[:3, :3])
+    return g
+
+
+def status_msg(received, goals_lists):
+    """A DualCommanderStatus with `received` and each arm's goals_list ({arm: [entries]})."""
+    msg = DualCommanderStatus(received=received)
+    msg.arms = [GroupCommanderStatus(arm=arm, goals_list=list(entries)) for arm, entries in goals_lists.items()]
+    return msg
+
+
+def plan_msg(cell, arm, waypoints, start=100.0, reworked=()):
+    trajectory = cell.time_parameterize(arm, np.array(waypoints), start_time=start)
+    msg = CommittedPlan(arm=arm, trajectory=trajectory.to_msg(), reworked_start=[a for a, _ in reworked],
+                        reworked_end=[b for _, b in reworked])
+    return msg, trajectory
+
+
+def of(markers, ns):
+    return {m.id: m for m in markers if m.ns == ns}
+
+
+def points(marker):
+    return np.array([[p.x, p.y, p.z] for p in marker.points])
+
+
+def colour(marker):
+    return (marker.color.r, marker.color.g, marker.color.b)
+
+
+@pytest.fixture
+def markers(cell):
+    return CellMarkers(cell)
+
+
+def test_nothing_to_draw_is_a_lone_deleteall_in_the_cell_frame(markers):
+    out = markers.markers()
+    assert len(out) == 1 and out[0].action == Marker.DELETEALL and out[0].header.frame_id == "world"
+
+
+def test_goal_is_an_arrow_along_the_tool_axis_ending_at_the_pose(cell, markers):
+    T = cell.fk("left_arm", OUTER["left_arm"])
+    assert markers.on_goal(goal_msg(T, "left_arm")) == 1
+    arrow = of(markers.markers(), "goals")[1]
+    assert arrow.type == Marker.ARROW and arrow.header.frame_id == "world"
+    start, end = points(arrow)
+    np.testing.assert_allclose(end, T[:3, 3], atol=1e-9)
+    np.testing.assert_allclose((end - start) / ARROW_LENGTH, T[:3, 2], atol=1e-9)
+    label = of(markers.markers(), "goal_labels")[1]
+    assert label.type == Marker.TEXT_VIEW_FACING and label.text == "goal 1: open"
+    assert colour(arrow) == pytest.approx(OUTCOME_COLOURS["open"])
+
+
+def test_outcomes_from_goals_list_colour_the_goals(cell, markers):
+    for arm in ("left_arm", "right_arm"):
+        markers.on_goal(goal_msg(cell.fk(arm, OUTER[arm]), arm))
+    markers.on_status(status_msg(2, {"left_arm": ["1: reached"],
+                                     "right_arm": ["2: discarded (the goal lies in the path of another arm)"]}))
+    out = markers.markers()
+    assert colour(of(out, "goals")[1]) == pytest.approx(OUTCOME_COLOURS["reached"])
+    assert colour(of(out, "goals")[2]) == pytest.approx(OUTCOME_COLOURS["discarded"])
+    assert of(out, "goal_labels")[2].text == "goal 2: discarded"
+
+
+def test_ids_count_on_from_the_status_seen_before_the_first_goal(cell, markers):
+    markers.on_status(status_msg(4, {"left_arm": ["1: reached"]}))
+    assert markers.on_goal(goal_msg(cell.fk("left_arm", HOME))) == 5
+    assert markers.on_goal(goal_msg(cell.fk("right_arm", HOME))) == 6
+    markers.on_status(status_msg(7, {}))  # later statuses do not renumber
+    assert markers.on_goal(goal_msg(cell.fk("right_arm", OUTER["right_arm"]))) == 7
+    assert sorted(of(markers.markers(), "goals")) == [5, 6, 7]
+
+
+def test_goals_without_a_place_in_the_cell_frame_are_counted_but_not_drawn(cell, markers):
+    nan = goal_msg(cell.fk("left_arm", HOME))
+    nan.pose.pose.position.x = float("nan")
+    zero_quaternion = goal_msg(cell.fk("left_arm", HOME))
+    o = zero_quaternion.pose.pose.orientation
+    o.x = o.y = o.z = o.w = 0.0
+    other_frame = goal_msg(cell.fk("left_arm", HOME), frame="camera")
+    assert [markers.on_goal(g) for g in (nan, zero_quaternion, other_frame)] == [1, 2, 3]
+    assert markers.on_goal(goal_msg(cell.fk("left_arm", HOME), frame="/world")) == 4
+    assert list(of(markers.markers(), "goals")) == [4]
+
+
+def test_goals_the_commander_rejects_are_drawn_with_their_outcome(cell, markers):
+    below_ground = np.eye(4)
+    below_ground[:3, 3] = [0.3, 0.3, -0.2]
+    long_quaternion = goal_msg(cell.fk("left_arm", OUTER["left_arm"]))
+    o = long_quaternion.pose.pose.orientation
+    o.x, o.y, o.z, o.w = (3.0 * v for v in (o.x, o.y, o.z, o.w))  # the same rotation, not a unit quaternion
+    markers.on_goal(goal_msg(below_ground))
+    markers.on_goal(long_quaternion)
+    markers.on_status(status_msg(2, {"left_arm": ["1: rejected (below the ground)", "2: rejected (norm 3)"]}))
+    goals = of(markers.markers(), "goals")
+    assert colour(goals[1]) == colour(goals[2]) == pytest.approx(OUTCOME_COLOURS["rejected"])
+    start, end = points(goals[2])  # drawn with the quaternion normalised
+    T = cell.fk("left_arm", OUTER["left_arm"])
+    np.testing.assert_allclose(end, T[:3, 3], atol=1e-9)
+    np.testing.assert_allclose((end - start) / ARROW_LENGTH, T[:3, 2], atol=1e-6)
+
+
+def test_only_the_latest_goals_are_drawn(cell, markers):
+    for _ in range(MAX_GOALS + 5):
+        markers.on_goal(goal_msg(cell.fk("left_arm", HOME)))
+    assert sorted(of(markers.markers(), "goals")) == list(range(6, MAX_GOALS + 6))
+
+
+def test_tool_path_follows_fk_of_the_trajectory(cell, markers):
+    msg, trajectory = plan_msg(cell, "left_arm", [HOME, OUTER["left_arm"]])
+    markers.on_committed(msg)
+    path = of(markers.markers(), "tool_paths")[0]  # left_arm: the cell's first arm
+    assert path.type == Marker.LINE_STRIP and colour(path) == pytest.approx(ARM_COLOURS[0])
+    p = points(path)
+    np.testing.assert_allclose(p[0], cell.fk("left_arm", HOME)[:3, 3], atol=1e-6)
+    np.testing.assert_allclose(p[-1], cell.fk("left_arm", OUTER["left_arm"])[:3, 3], atol=1e-6)
+    # every point is the tool at some instant: sampled uniformly in time over the trajectory
+    times = np.linspace(trajectory.start_time, trajectory.end_time, len(p))
+    expected = np.array([cell.fk("left_arm", trajectory.sample(t))[:3, 3] for t in times])
+    np.testing.assert_allclose(p, expected, atol=1e-9)
+    assert len(p) > 10 and np.max(np.linalg.norm(np.diff(p, axis=0), axis=1)) < 0.05  # dense enough to look smooth
+    assert of(markers.markers(), "reworked") == {}
+
+
+def test_reworked_stretch_is_drawn_over_the_path_in_its_own_colour(cell, markers):
+    msg, trajectory = plan_msg(cell, "right_arm", [HOME, OUTER["right_arm"]], reworked=[(0.2, 0.6)])
+    markers.on_committed(msg)
+    out = markers.markers()
+    path = of(out, "tool_paths")[1]
+    stretch = of(out, "reworked")[0]
+    assert colour(path) == pytest.approx(ARM_COLOURS[1]) and colour(stretch) == pytest.approx(REWORKED_COLOUR)
+    assert stretch.scale.x > path.scale.x  # wider, so it shows over the path
+    s = points(stretch)
+    start = trajectory.start_time
+    np.testing.assert_allclose(s[0], cell.fk("right_arm", trajectory.sample(start + 0.2))[:3, 3], atol=1e-9)
+    np.testing.assert_allclose(s[-1], cell.fk("right_arm", trajectory.sample(start + 0.6))[:3, 3], atol=1e-9)
+
+
+def test_reworked_stretch_is_clipped_to_the_trajectory(cell, markers):
+    msg, trajectory = plan_msg(cell, "right_arm", [HOME, OUTER["right_arm"]],
+                               reworked=[(-1.0, 0.3), (50.0, 60.0)])
+    markers.on_committed(msg)
+    stretches = of(markers.markers(), "reworked")
+    assert list(stretches) == [0]  # the stretch after the end is dropped
+    np.testing.assert_allclose(points(stretches[0])[0], cell.fk("right_arm", HOME)[:3, 3], atol=1e-6)
+
+
+def test_a_new_plan_replaces_the_arms_previous_one(cell, markers):
+    first, _ = plan_msg(cell, "left_arm", [HOME, OUTER["left_arm"]], reworked=[(0.0, 0.5)])
+    second, _ = plan_msg(cell, "left_arm", [OUTER["left_arm"], HOME], start=200.0)
+    other, _ = plan_msg(cell, "right_arm", [HOME, OUTER["right_arm"]])
+    for msg in (first, other, second):
+        markers.on_committed(msg)
+    out = markers.markers()
+    paths = of(out, "tool_paths")
+    assert sorted(paths) == [0, 1] and of(out, "reworked") == {}
+    np.testing.assert_allclose(points(paths[0])[0], cell.fk("left_arm", OUTER["left_arm"])[:3, 3], atol=1e-6)
+
+
+def test_plan_in_any_joint_order(cell, markers):
+    msg, _ = plan_msg(cell, "left_arm", [HOME, OUTER["left_arm"]])
+    reversed_msg, _ = plan_msg(cell, "left_arm", [HOME, OUTER["left_arm"]])
+    reversed_msg.trajectory.joint_names.reverse()
+    for p in reversed_msg.trajectory.points:
+        p.positions, p.velocities, p.accelerations = (list(reversed(v)) for v in
+                                                       (p.positions, p.velocities, p.accelerations))
+    markers.on_committed(msg)
+    expected = points(of(markers.markers(), "tool_paths")[0])
+    markers.on_committed(reversed_msg)
+    np.testing.assert_allclose(points(of(markers.markers(), "tool_paths")[0]), expected, atol=1e-9)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda m: setattr(m, "arm", "middle_arm"), "unknown arm"),
+    (lambda m: setattr(m, "reworked_end", []), "reworked_start has 1 entries"),
+    (lambda m: setattr(m.trajectory, "points", []), "positions must be"),
+    (lambda m: setattr(m.trajectory, "joint_names", [n.replace("left_", "right_") for n in m.trajectory.joint_names]),
+     "are not the joints"),
+])
+def test_malformed_plans_raise(cell, markers, change, message):
+    msg, _ = plan_msg(cell, "left_arm", [HOME, OUTER["left_arm"]], reworked=[(0.1, 0.2)])
+    change(msg)
+    version = markers.version
+    with pytest.raises(ValueError, match=message):
+        markers.on_committed(msg)
+    assert markers.version == version and of(markers.markers(), "tool_paths") == {}
+
+
+def feed_state(cell, markers, q, t):
+    for arm in cell.arms:
+        markers.on_joint_state(cell.arm_joint_names(arm), q[cell.arm_slice(arm)], t)
+
+
+def test_collision_event_draws_the_contacts_of_the_recorded_state(cell, markers):
+    safe = cell.home.copy()
+    crossing = cell.home.copy()
+    crossing[cell.arm_slice("left_arm")] = CROSSING_LEFT
+    feed_state(cell, markers, safe, 10.0)
+    feed_state(cell, markers, crossing, 10.1)
+    feed_state(cell, markers, safe, 10.2)
+    markers.on_safety(SafetyStatus(collisions=0))
+    assert of(markers.markers(), "safety_contacts") == {}
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="left_upper_arm_link / right_upper_arm_link at 10.190"))
+    out = markers.markers()
+    spheres = of(out, "safety_contacts")[0]
+    assert spheres.type == Marker.SPHERE_LIST and colour(spheres) == pytest.approx(CONTACT_COLOUR)
+    expected = [c["point"] for c in cell.check_contacts(crossing)["contacts"]]
+    np.testing.assert_allclose(points(spheres), expected, atol=1e-9)
+    label = of(out, "safety_label")[0]
+    assert label.text == "collision #1: left_upper_arm_link / right_upper_arm_link at 10.190"
+
+
+def test_collision_without_a_state_in_contact_draws_only_the_label(cell, markers):
+    feed_state(cell, markers, cell.home.copy(), 10.0)
+    markers.on_safety(SafetyStatus(collisions=2, last_collision="left_forearm_link / right_forearm_link at 10.000"))
+    out = markers.markers()
+    assert of(out, "safety_contacts") == {}
+    assert of(out, "safety_label")[0].text.startswith("collision #2: ")
+
+
+def test_restarted_monitor_clears_the_contacts(cell, markers):
+    crossing = cell.home.copy()
+    crossing[cell.arm_slice("left_arm")] = CROSSING_LEFT
+    feed_state(cell, markers, crossing, 5.0)
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 5.000"))
+    assert of(markers.markers(), "safety_contacts")
+    markers.on_safety(SafetyStatus(collisions=0))
+    assert of(markers.markers(), "safety_contacts") == {} and of(markers.markers(), "safety_label") == {}
+
+
+def test_states_are_recorded_only_once_every_joint_was_seen(cell, markers):
+    crossing = cell.home.copy()
+    crossing[cell.arm_slice("left_arm")] = CROSSING_LEFT
+    markers.on_joint_state(cell.arm_joint_names("left_arm"), CROSSING_LEFT, 1.0)  # right arm unknown yet
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 1.000"))
+    assert of(markers.markers(), "safety_contacts") == {}
+    with pytest.raises(ValueError, match="2 names and 1 positions"):
+        markers.on_joint_state(["a", "b"], [0.0], 1.0)
+
+
+def test_version_grows_only_when_the_picture_changes(cell, markers):
+    v = markers.version
+    markers.on_status(status_msg(0, {}))
+    assert markers.version == v
+    markers.on_goal(goal_msg(cell.fk("left_arm", HOME)))
+    v = markers.version
+    markers.on_status(status_msg(1, {"left_arm": []}))
+    markers.on_status(status_msg(1, {"left_arm": ["99: reached"]}))  # not a goal this object drew
+    assert markers.version == v
+    markers.on_status(status_msg(1, {"left_arm": ["1: reached"]}))
+    assert markers.version == v + 1
+    markers.on_status(status_msg(1, {"left_arm": ["1: reached"]}))
+    assert markers.version == v + 1
+
+
+def test_every_marker_is_finite_and_in_the_cell_frame(cell, markers):
+    markers.on_goal(goal_msg(cell.fk("left_arm", OUTER["left_arm"])))
+    markers.on_committed(plan_msg(cell, "left_arm", [HOME, OUTER["left_arm"]], reworked=[(0.1, 0.3)])[0])
+    crossing = cell.home.copy()
+    crossing[cell.arm_slice("left_arm")] = CROSSING_LEFT
+    feed_state(cell, markers, crossing, 3.0)
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 3.000"))
+    out = markers.markers()
+    assert {m.ns for m in out[1:]} == {"goals", "goal_labels", "tool_paths", "reworked", "safety_contacts",
+                                       "safety_label"}
+    assert len({(m.ns, m.id) for m in out[1:]}) == len(out) - 1
+    for m in out:
+        assert m.header.frame_id == "world"
+        values = [m.pose.position.x, m.pose.position.y, m.pose.position.z, m.pose.orientation.w, m.scale.x,
+                  m.color.a] + [v for p in m.points for v in (p.x, p.y, p.z)]
+        assert all(math.isfinite(v) for v in values)
+
