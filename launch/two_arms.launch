@@ -10,6 +10,11 @@
   <arg name="goal_timeout" default="0.0"/> <!-- seconds a goal may wait in the queue (0: forever) -->
   <arg name="rework" default="in_process"/> <!-- in_process (pybind11) or service (rework_server) -->
   <arg name="rviz" default="false"/>       <!-- true: rviz with the cell's markers (launch/rviz.launch) -->
+  <arg name="make_way" default="true"/>   <!-- an idle arm in another arm's way goes home -->
+  <arg name="lag_tolerance" default="0.1"/> <!-- s an arm may fall behind its plan before others are protected -->
+
+  <!-- Set to its default so rospy caches it: unset, every rospy log line asks the master (ros/ros_comm#2337). -->
+  <param name="/rosout_disable_topics_generation" value="false"/>
 
   <include file="$(find multi_arm_planner)/launch/state_validity.launch">
     <arg name="config" value="$(arg config)"/>
@@ -29,6 +34,8 @@
       <param name="budget" value="$(arg budget)"/>
       <param name="goal_timeout" value="$(arg goal_timeout)"/>
       <param name="rework" value="$(arg rework)"/>
+      <param name="make_way" value="$(arg make_way)"/>
+      <param name="lag_tolerance" value="$(arg lag_tolerance)"/>
     </node>
   </group>
   <include if="$(arg rviz)" file="$(find multi_arm_planner)/launch/rviz.launch">

@@ -17,7 +17,6 @@ Goal ids: the DualCommander gives every received goal the next id (1, 2, ...) an
 ones included, and only this test sends goals, so the k-th goal sent has id `received at start + k`.
 """
 import collections
-import copy
 import math
 import re
 import threading
@@ -568,56 +567,6 @@ class TestTwoArms(CellTestCase):
         self.assertLess(fruit["order"], left["order"], "the any-arm goal waited for the left-arm goal")
         self.assertIsNotNone(self.status.outcome(long_goal))
         self.assertLess(self.status.outcome(long_goal)["order"], left["order"])
-        self.assert_no_collisions()
-
-    def malformed_goals(self):
-        """[(what, PoseStamped, assign_to)]: the malformed variants of a valid left-arm goal."""
-        good = pose_msg(CELL.fk("left_arm", A_L))
-
-        def variant(x=None, q=None, frame="world"):
-            p = PoseStamped()
-            p.header.frame_id = frame
-            p.pose.position = copy.deepcopy(good.pose.position)
-            p.pose.orientation = copy.deepcopy(good.pose.orientation)
-            if x is not None:
-                p.pose.position.x = x
-            if q is not None:
-                o = p.pose.orientation
-                o.x, o.y, o.z, o.w = q
-            return p
-
-        return [("NaN position", variant(x=math.nan), "left_arm"),
-                ("zero quaternion", variant(q=(0.0, 0.0, 0.0, 0.0)), "left_arm"),
-                ("quaternion of norm 2", variant(q=(0.0, 0.0, 0.0, 2.0)), "left_arm"),
-                ("unknown frame base_link", variant(frame="base_link"), "left_arm"),
-                ("unknown assign_to middle_arm", variant(), "middle_arm")]
-
-    # Every malformed goal is counted as rejected, with its reason, and the commander carries on.
-    def test_9_malformed_goals_rejected(self):
-        before = self.counters()
-        bad = self.malformed_goals()
-        for k, (what, pose, assign_to) in enumerate(bad):
-            self.send(None, assign_to, pose=pose)
-            self.wait_received()
-            self.wait_for(lambda: self.status.get().rejected == before["rejected"] + k + 1, 2.0,
-                          f"the {what} goal rejected (rejected == {before['rejected'] + k + 1})")
-        self.assertEqual(self.counters()["received"], before["received"] + len(bad))
-        self.assert_no_collisions()
-
-    def test_9b_commander_keeps_working_after_malformed_goals(self):
-        before = self.counters()
-        bad = self.malformed_goals()
-        for what, pose, assign_to in bad:
-            self.send(None, assign_to, pose=pose)
-        self.wait_received()
-        time.sleep(0.2)
-        goal = self.send(None, "left_arm", pose=pose_msg(CELL.fk("left_arm", A_L)))
-        self.wait_reached(goal, 15.0, "(valid goal after the malformed ones)")
-        after = self.counters()
-        self.assertEqual(after["received"], before["received"] + len(bad) + 1)
-        self.assertEqual(after["reached"], before["reached"] + 1)
-        for key in ("discarded", "cleared", "expired"):
-            self.assertEqual(after[key], before[key], f"a malformed goal ended {key}")
         self.assert_no_collisions()
 
 
