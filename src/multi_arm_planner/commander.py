@@ -155,10 +155,13 @@ class Commander:
     def dispatch(self, goal, arm):
         goal.arm, goal.attempts = arm, goal.attempts + 1
         goal.planning_started = self.clock()
-        trajectory, result, failure, error = self._plan_and_commit(arm, goal.pose, goal.planning_started)
+        trajectory, result, failure, error = self._plan_and_commit(arm, goal.pose, goal.planning_started,
+                                                                   goal.min_estimate)
         if trajectory is None and error in PERMANENT_ERRORS:
             return self._unfit(goal, arm, failure)
         if trajectory is None:
+            if error == "rework_failed":  # its deadline is the estimate: give the next attempt twice the time
+                goal.min_estimate = min(2.0 * max(result.estimate, goal.min_estimate), self.planner.budget)
             if error in BLOCKED_ERRORS:
                 self._ask_to_make_way(arm, goal)
             # An overrun is a matter of timing, not of the cell: try again at once.
@@ -171,7 +174,7 @@ class Commander:
             return self.finish(goal, "reached", "")
         return self._retry(goal, f"execution failed: {reason}")
 
-    def _plan_and_commit(self, arm, pose, now):
+    def _plan_and_commit(self, arm, target, now, min_estimate=0.0):
         """Plan against a snapshot of the others' committed motions, then commit under the lock (re-checked if
         anything was committed meanwhile). (trajectory, PlanResult, '', '') or (None, PlanResult, why, error code:
         the Planner's, or overrun, or commit_conflict)."""
@@ -179,12 +182,16 @@ class Commander:
         with self._commit_lock:
             snapshot = {n: g.motion() for n, g in self.groups.items() if n != arm}
             version = self._version
-        result = self.planner.plan(arm, group.joints(), pose, snapshot, now=now)
+        result = self.planner.plan(arm, group.joints(), target, snapshot, now=now, min_estimate=min_estimate)
         if result.trajectory is None:
             return None, result, result.reason, result.error
         if result.to_wait < 0:
             return None, result, f"planning took {-result.to_wait:.3f} s longer than estimated", "overrun"
         with self._commit_lock:
+            uncertain = [n for n, g in self.groups.items() if n != arm and not g.position_known()]
+            if uncertain:  # the plan was checked against a timing that is not to be trusted now
+                return None, result, f"{', '.join(uncertain)} fell behind its plan while this one was made", \
+                    "commit_conflict"
             trajectory = result.trajectory
             recheck = self._version != version
             if trajectory.start_time < self.clock() + self.send_lead:
@@ -273,7 +280,7 @@ class Commander:
     def _go_home(self, arm):
         """The make-way move: home, planned and committed like any goal, but no goal of the user's."""
         home = self.cell.home[self.cell.arm_slice(arm)]
-        trajectory, _, failure, _ = self._plan_and_commit(arm, self.cell.fk(arm, home), self.clock())
+        trajectory, _, failure, _ = self._plan_and_commit(arm, home, self.clock())
         if trajectory is None:
             self.log("warn", f"{arm}: cannot make way: {failure}")
             return

@@ -26,6 +26,7 @@ class Goal:
         self.unfit = {}        # arm -> why that arm can never reach this pose
         self.retry_version = -1  # after a refusal: the Commander's commit count then, and when to try again anyway
         self.retry_after = 0.0
+        self.min_estimate = 0.0  # seconds the next attempt's planning estimate gets at least (a rework ran out)
 
     def describe(self):
         where = f" at {[round(float(v), 4) for v in self.pose[:3, 3]]}" if self.pose is not None else ""

@@ -37,7 +37,8 @@ class GroupCommander:
         self.goals_list = []
         self._lock = threading.RLock()  # re-entrant: busy() and _finish() ask available() while holding it
         self._q = None
-        self._q_stamp = 0.0
+        self._q_stamp = 0.0              # when the latest joint state arrived (freshness)
+        self._q_time = 0.0               # when it was true: its header stamp (progress along a trajectory)
         self._trajectory = None          # the committed (and then executed) trajectory
         self._hold = None                # where the controller holds the arm after a motion that succeeded
         self._executing = False
@@ -60,6 +61,8 @@ class GroupCommander:
         with self._lock:
             self._q = np.array([msg.position[index[n]] for n in self.joint_names])
             self._q_stamp = rospy.get_time()
+            # A loaded machine delivers joint states late; the stamp says when the arm was there.
+            self._q_time = msg.header.stamp.to_sec() or self._q_stamp
             if self.status == "unavailable" and self._client.wait_for_server(rospy.Duration(0.001)):
                 self.status = "idle"
 
@@ -89,9 +92,9 @@ class GroupCommander:
             return not self._foreign and not (self._executing and self._late) and not self.overdue()
 
     def measured(self):
-        """(the latest measured joints, the clock time they arrived), or (None, 0)."""
+        """(the latest measured joints, the clock time they were measured: the joint state's stamp), or (None, 0)."""
         with self._lock:
-            return (None if self._q is None else self._q.copy()), self._q_stamp
+            return (None if self._q is None else self._q.copy()), self._q_time
 
     def executing_trajectory(self):
         """The committed trajectory while it is being executed, else None."""

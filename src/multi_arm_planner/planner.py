@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from .cell import NaivePlan
 from .trajectory import Trajectory
 
 PlanResult = collections.namedtuple("PlanResult",
@@ -122,21 +123,27 @@ class Planner:
                 checker.set_parked(other, motion)
         return checker
 
-    def plan(self, arm, start, pose, committed, now=None):
-        """A collision-free trajectory for `arm` from joints `start` to the 4x4 tool `pose`, or the reason not."""
+    def plan(self, arm, start, target, committed, now=None, min_estimate=0.0):
+        """A collision-free trajectory for `arm` from joints `start` to `target` — a 4x4 tool pose, or the arm's
+        joints (the straight move when it is certified, else the naive plan to their tool pose) — or the reason
+        not. `min_estimate`: the planning estimate is at least this (a retry after a rework ran out of time)."""
         timer = self.clock()
         now = timer if now is None else float(now)
         cc = self.collision_checker(arm, committed)                                  # CollisionChecker
-        naive = self.cell.naive_plan(arm, start, pose, 0.0, self.naive_budget)      # NaivePlan
+        target = np.asarray(target, dtype=float)
+        naive = self.straight_naive(arm, start, target, committed) if target.ndim == 1 else None
+        if naive is None:
+            pose = self.cell.fk(arm, target) if target.ndim == 1 else target
+            naive = self.cell.naive_plan(arm, start, pose, 0.0, self.naive_budget)  # NaivePlan
         if not naive.success:
             return PlanResult(None, 0.0, f"naive plan: {naive.reason}", 0, 0.0, self.clock() - timer,
                               error=naive.error)
         rest = naive.trajectory.rest_points()
-        est_time = self.estimator.estimate(len(rest))                                # EstimateReworkTime
+        est_time = max(self.estimator.estimate(len(rest)), float(min_estimate))       # EstimateReworkTime
         naive.trajectory.start_time = now + est_time + self.start_lead              # SetStartTime
         error, reason = self.executable(cc, arm, naive.trajectory, committed)        # Executable
-        if error == "goal_blocked":
-            alternative = self.other_goal(cc, arm, start, pose, naive, committed)
+        if error == "goal_blocked" and target.ndim == 2:
+            alternative = self.other_goal(cc, arm, start, target, naive, committed)
             if alternative is not None:
                 naive, rest, error, reason = alternative, alternative.trajectory.rest_points(), "", ""
         if reason:
@@ -210,27 +217,32 @@ class Planner:
             return "goal_blocked", f"the goal configuration collides with where {', '.join(blockers)} will rest"
         return "", ""
 
+    def straight_naive(self, arm, start, goal, committed, start_time=0.0):
+        """The straight joint move start -> goal as a NaivePlan, when it is certified free of the arm itself, the
+        environment and the other arms where they will rest (the timing is FindCollisions' business); else None."""
+        full = self.cell.home.copy()
+        for other, motion in committed.items():
+            full[self.cell.arm_slice(other)] = motion.positions[-1] if isinstance(motion, Trajectory) else motion
+        sl = self.cell.arm_slice(arm)
+        a, b = full.copy(), full.copy()
+        a[sl], b[sl] = start, goal
+        if not self.cell.check_segment(a, b):
+            return None
+        trajectory = self.cell.time_parameterize(arm, np.array([start, goal]), start_time)
+        return NaivePlan(True, "", "", np.array(goal), True, trajectory, 0.0)
+
     def other_goal(self, cc, arm, start, pose, naive, committed):
         """The naive plan's IK solution collides with where another arm will rest: another solution of the same
         pose that does not, reached by a certified straight move (the naive plan's own choice ignores the other
         arms), as a NaivePlan with the same start time; None when there is none."""
         settle = max([naive.trajectory.end_time] + [m.end_time for m in committed.values()
                                                     if isinstance(m, Trajectory)])
-        full = self.cell.home.copy()
-        for other, motion in committed.items():  # the others where they will rest
-            full[self.cell.arm_slice(other)] = motion.positions[-1] if isinstance(motion, Trajectory) else motion
-        sl = self.cell.arm_slice(arm)
-        a, b = full.copy(), full.copy()
-        a[sl] = start
         for q in self.cell.ik(arm, pose, seed=start):
             if np.abs(q - naive.goal).max() < 1e-6 or not cc.is_valid(arm, q, settle + 1.0):
                 continue
-            b[sl] = q
-            if not self.cell.check_segment(a, b):
-                continue
-            trajectory = self.cell.time_parameterize(arm, np.array([start, q]), naive.trajectory.start_time)
-            if self.executable(cc, arm, trajectory, committed)[0] == "":
-                return naive._replace(goal=q, straight=True, trajectory=trajectory)
+            alternative = self.straight_naive(arm, start, q, committed, naive.trajectory.start_time)
+            if alternative is not None and self.executable(cc, arm, alternative.trajectory, committed)[0] == "":
+                return alternative
         return None
 
     def first_valid_point(self, cc, arm, segments, k, clock_at):

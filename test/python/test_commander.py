@@ -135,6 +135,7 @@ def test_idle_arm_in_the_way_makes_way(setup):
     full[cell.arm_slice("left_arm")] = L_FRONT
     assert cell.check(full)
     left.q = L_FRONT.copy()  # parked in front, idle, nothing queued for it
+    cmd.queue.default_retries = 5  # one attempt is refused; the next may need a rework around the arm going home
     goal = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
     cmd.start()
     assert wait_for(outcomes, 1)
@@ -155,3 +156,13 @@ def test_refused_goal_waits_for_a_change_before_its_next_attempt(setup):
     assert len(attempts) == 2 and not cmd.groups["left_arm"].executed
     from multi_arm_planner.commander import RETRY_PAUSE
     assert attempts[1][0] - attempts[0][0] >= RETRY_PAUSE
+
+
+def test_no_commit_against_an_arm_whose_timing_is_uncertain(setup):
+    cell, cmd, outcomes = setup
+    cmd.groups["left_arm"].position_known = lambda: False  # e.g. it fell behind its plan
+    goal = cmd.submit(cell.fk("right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0]), "right_arm", 0)
+    # The right arm's worker waits while the left arm's position is unknown; a plan made just before is refused.
+    trajectory, _, failure, error = cmd._plan_and_commit("right_arm", goal.pose, time.monotonic())
+    assert trajectory is None and error == "commit_conflict" and "left_arm fell behind its plan" in failure
+    assert cmd.groups["right_arm"].trajectory is None

@@ -143,3 +143,11 @@ def test_a_blocked_ik_choice_gives_way_to_another_solution(cell):
     full[cell.arm_slice("right_arm")] = goal
     assert cell.check(full) and np.abs(goal - naive.goal).max() > 1e-3
     assert np.abs(cell.fk("right_arm", goal) - pose).max() < 1e-6
+
+
+def test_plan_to_joints_ends_exactly_there(cell):
+    # Make-way moves go to the home joint state itself, not to an IK solution of its tool pose.
+    start = np.array([-1.429, -2.151, 0.94, -1.931, 1.429, 1.571])
+    res = Planner(cell).plan("left_arm", start, H, {"right_arm": H}, now=0.0)
+    assert res.reason == ""
+    np.testing.assert_allclose(res.trajectory.positions[-1], H, atol=1e-12)
