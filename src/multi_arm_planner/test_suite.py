@@ -1,0 +1,691 @@
+"""The paper's interactive test suite (section IV): pre-selected poses for the running cell, from a single-arm move
+to a collision during execution, plus random poses; `rosrun multi_arm_planner test_suite`.
+
+The suite drives the cell only through its ROS interface (namespace /two_arms in the default cell): goals go out on
+`dual_commander/goal_pose`; outcomes come from `dual_commander/status` (each arm's goals_list "id: outcome (reason)",
+ids given in order of reception), plans from `dual_commander/committed`, positions from `joint_states`, and the
+independent verdict on collisions from `safety`.
+
+The pre-selected poses are for the default two-arm cell (config/two_arms.yaml; its namespace may differ: --ns).
+
+Layout: `TESTS` is the table of named tests; each is a function of a `RunningTest`, which sends goals through a
+`CellClient`, records what happened to them and the test's checks. `run_selection` runs one test (after bringing
+the arms home) or the complete suite (home, then every test followed by home); after every test the runner checks
+that the safety monitor's collision counter did not rise. Only `CellClient` touches ROS (imported there), so the
+tables, the random pose generator, the menu and the reports load and run without a master.
+"""
+
+import argparse
+import collections
+import json
+import math
+import re
+import sys
+import threading
+import time
+
+import numpy as np
+
+from .goal_input import quaternion_from_matrix
+
+HOME = np.array([0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0])  # every arm upright: the cell's home and start
+GOAL_TIMEOUT = 30.0  # s a goal may take to reach its outcome
+POSITION_TOLERANCE = 1e-3  # m between a reached tool pose and its goal
+ROTATION_TOLERANCE = 0.01  # rad
+JOINT_TOLERANCE = 1e-3  # rad between a reached joint state and the expected one
+STILL_TOLERANCE = 1e-4  # rad an arm that should not move may drift (noise only)
+RANDOM_Z_MIN = 0.15  # m: random tool poses lower than this (near or under the ground) are discarded beforehand
+
+# The pre-selected goals, as joint states sent as the tool poses of their forward kinematics. Each is the IK solution
+# the commander's naive plan picks for its pose from home, and home's from it, so the arms really take these
+# configurations and come back to the home joint state; test/ros/test_test_suite.py checks that, and why each does
+# what its test says, offline.
+SINGLE_RIGHT = np.array([0.8, -1.2, 1.5, -1.5, -1.2, 0.0])       # right arm to its front-right; the left stays home
+SYNC_LEFT = np.array([1.5, -0.9, 1.4, -1.2, 1.0, 0.0])           # left arm reaches down to the front, the right to
+SYNC_RIGHT = np.array([-1.5, -0.9, 1.4, -1.2, -1.0, 0.0])        # the back: ~1.3 s moves, far apart all the way
+# One tool pose both arms can reach: between the bases, 0.4 m in front, 0.3 m high, pointing down.
+MIDDLE = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.4], [0.0, 0.0, -1.0, 0.3], [0.0, 0.0, 0.0, 1.0]])
+# The left arm sweeps out to its front-left (slowed to ~1.9 s by a 3 rad wrist turn) while the right reaches in
+# front of the middle, through where the left's forearm passes: the right's straight move collides with the moving
+# left arm only (neither with it at home nor parked at its goal), so its plan must be reworked.
+CROSS_LEFT = np.array([1.9, -0.6, 0.5, -1.2, -1.57, 3.0])
+CROSS_RIGHT = np.array([-0.83, -2.62, -0.79, 0.53, -0.99, 1.55])
+
+# Rework is randomised and its deadline is the commander's estimate (as low as ~0.13 s), so it may find no path in
+# time; the goal then waits for the left arm and is reached without one. The collision test tries again from home.
+COLLISION_TRIES = 3
+
+ENTRY = re.compile(r"^(\d+): (\w+)(?: \((.*)\))?$")  # a goals_list entry
+REFUSAL = re.compile(r"^\[commander\] goal (\d+): (.*)$")  # the commander's log line of a failed attempt
+
+
+# ---- geometry, homing and random poses (ROS-free) ----------------------------------------------------------------
+def rotation_angle(r1, r2):
+    c = (np.trace(np.asarray(r1).T @ np.asarray(r2)) - 1.0) / 2.0
+    return math.acos(max(-1.0, min(1.0, c)))
+
+
+def pose_error(reached, goal):
+    """(metres, radians) between two 4x4 poses."""
+    return float(np.linalg.norm(reached[:3, 3] - goal[:3, 3])), rotation_angle(reached[:3, :3], goal[:3, :3])
+
+
+def naive_goal(cell, arm, start, pose):
+    """The joint state the commander's naive plan ends in for the 4x4 pose from joints `start` (among the pose's IK
+    solutions, the valid one nearest the start), or None if it finds no plan."""
+    plan = cell.naive_plan(arm, start, pose)
+    return plan.goal if plan.success else None
+
+
+def same_joints(q1, q2):
+    return q1 is not None and float(np.abs(np.asarray(q1) - q2).max()) < JOINT_TOLERANCE
+
+
+def home_route(cell, arm, q, candidates=50):
+    """(joint states whose poses to send `arm` to in order, ending with HOME; whether the arm will end in HOME).
+    Goals are poses, and the home pose has other IK solutions than HOME (in the other shoulder branch, or with the
+    elbow or wrist flipped): from some states one of them is the nearest, and a plain home goal ends there. Then the
+    arm first goes to a via pose near home (joint states drawn around HOME, always the same ones) from whose naive-plan
+    solution -- valid with the other arms at home -- the home pose's nearest solution is HOME."""
+    home_pose = cell.fk(arm, HOME)
+    if same_joints(naive_goal(cell, arm, q, home_pose), HOME):
+        return [HOME], True
+    draws = np.random.default_rng(0)
+    for k in range(candidates):
+        spread = 0.3 + 1.2 * k / candidates  # rad: the nearest to home first
+        via = HOME + draws.uniform(-spread, spread, len(HOME))
+        reached = naive_goal(cell, arm, q, cell.fk(arm, via))
+        if reached is None:
+            continue
+        state = cell.home.copy()
+        state[cell.arm_slice(arm)] = reached
+        if cell.check(state) and same_joints(naive_goal(cell, arm, reached, home_pose), HOME):
+            return [via, HOME], True
+    return [HOME], False
+
+
+def random_goal_pairs(cell, rng, count, z_min=RANDOM_Z_MIN):
+    """`count` random goal pairs {arm: (joint state, 4x4 tool pose)}, one state per arm, drawn uniformly within the
+    joint limits; a draw is discarded when the full-cell state is invalid (self or arm-arm collision, or a link in
+    the ground or base), a tool is lower than z_min, an arm cannot reach its pose from home (naive plan), or could
+    not come back from there to the home joint state (home_route). Returns (pairs, tallies of the discarded draws)."""
+    arms = cell.arms
+    limits = {arm: np.array(cell.joint_limits(arm))[:, :2] for arm in arms}
+    tallies = dict.fromkeys(("drawn", "invalid", "too low", "unreachable", "no way home"), 0)
+    pairs = []
+    while len(pairs) < count:
+        tallies["drawn"] += 1
+        draw = {arm: rng.uniform(limits[arm][:, 0], limits[arm][:, 1]) for arm in arms}
+        full = cell.home.copy()
+        for arm in arms:
+            full[cell.arm_slice(arm)] = draw[arm]
+        if not cell.check(full):
+            tallies["invalid"] += 1
+            continue
+        poses = {arm: cell.fk(arm, draw[arm]) for arm in arms}
+        if min(T[2, 3] for T in poses.values()) < z_min:
+            tallies["too low"] += 1
+            continue
+        reached = {arm: naive_goal(cell, arm, HOME, poses[arm]) for arm in arms}
+        if any(q is None for q in reached.values()):
+            tallies["unreachable"] += 1
+            continue
+        if not all(home_route(cell, arm, reached[arm])[1] for arm in arms):
+            tallies["no way home"] += 1
+            continue
+        pairs.append({arm: (draw[arm], poses[arm]) for arm in arms})
+    return pairs, tallies
+
+
+# ---- the cell through ROS ----------------------------------------------------------------------------------------
+Outcome = collections.namedtuple("Outcome", "arm outcome reason seen")
+Outcome.__doc__ = "A goal's outcome as the status first showed it: the arm, outcome, reason, time.monotonic() seen."
+
+
+class CellClient:
+    """The running cell as the suite sees it: goals out, status, committed plans, joint states and the safety
+    monitor in. Subscriber callbacks only store messages (under one lock); waiting happens in the caller's thread.
+    The caller's node must be initialised (rospy.init_node)."""
+
+    def __init__(self, arm_joints, ns="/two_arms"):
+        """arm_joints: {arm: joint names in order}, from the Cell (not used in callbacks: a Cell is not thread safe)."""
+        import rospy
+        from rosgraph_msgs.msg import Log
+        from sensor_msgs.msg import JointState
+
+        from .msg import CommittedPlan, DualCommanderStatus, GoalPose, SafetyStatus
+
+        self._rospy, self._goal_type = rospy, GoalPose
+        self.ns = ns.rstrip("/") + "/"
+        self.arm_joints = {arm: list(names) for arm, names in arm_joints.items()}
+        self._lock = threading.Lock()
+        self._status = None
+        self._outcomes = {}  # goal id -> Outcome (goals_list keeps only the newest entries: remember them here)
+        self._committed = collections.defaultdict(list)  # goal id -> [CommittedPlan], one per commit
+        self._refusals = collections.defaultdict(list)  # goal id -> why its attempts failed (the commander's log)
+        self._commander_node = self.ns + "dual_commander"
+        self._safety = (None, 0.0)  # (SafetyStatus, time.monotonic() received)
+        self._joints = {arm: collections.deque(maxlen=20000) for arm in arm_joints}  # (stamp, q), ~80 s each
+        self._last_id = None  # id of the last goal this client sent (ids are given in order of reception)
+        self._subs = [rospy.Subscriber(self.ns + "dual_commander/status", DualCommanderStatus, self._on_status,
+                                       queue_size=50),
+                      rospy.Subscriber(self.ns + "dual_commander/committed", CommittedPlan, self._on_committed,
+                                       queue_size=100),
+                      rospy.Subscriber(self.ns + "safety", SafetyStatus, self._on_safety, queue_size=20),
+                      rospy.Subscriber(self.ns + "joint_states", JointState, self._on_joints, queue_size=2000),
+                      rospy.Subscriber("/rosout", Log, self._on_log, queue_size=1000)]
+        self._goal_pub = rospy.Publisher(self.ns + "dual_commander/goal_pose", GoalPose, queue_size=100)
+
+    # -- callbacks
+    def _on_status(self, msg):
+        t = time.monotonic()
+        with self._lock:
+            self._status = msg
+            for arm_status in msg.arms:
+                for entry in arm_status.goals_list:
+                    m = ENTRY.match(entry)
+                    if m and int(m.group(1)) not in self._outcomes:
+                        self._outcomes[int(m.group(1))] = Outcome(arm_status.arm, m.group(2), m.group(3) or "", t)
+
+    def _on_committed(self, msg):
+        with self._lock:
+            self._committed[msg.goal_id].append(msg)
+
+    def _on_log(self, msg):
+        m = REFUSAL.match(msg.msg) if msg.name == self._commander_node else None
+        if m:
+            with self._lock:
+                self._refusals[int(m.group(1))].append(m.group(2))
+
+    def _on_safety(self, msg):
+        with self._lock:
+            self._safety = (msg, time.monotonic())
+
+    def _on_joints(self, msg):
+        names = list(msg.name)
+        for arm, joints in self.arm_joints.items():
+            if set(names) == set(joints):
+                index = {n: i for i, n in enumerate(names)}
+                q = np.array([msg.position[index[n]] for n in joints])
+                with self._lock:
+                    self._joints[arm].append((msg.header.stamp.to_sec(), q))
+                return
+
+    # -- waiting
+    def wait_until(self, predicate, timeout):
+        """predicate()'s first true value, polled until `timeout` s have passed (then its last value)."""
+        deadline = time.monotonic() + timeout
+        while not self._rospy.is_shutdown():
+            value = predicate()
+            if value or time.monotonic() > deadline:
+                return value
+            time.sleep(0.01)
+        return None
+
+    def wait_ready(self, timeout=60.0):
+        """Until the commander reports every arm idle, every arm's joints and the safety monitor have been heard and
+        the connections stand (a committed plan published before its subscription connects would be missed).
+        Returns '' or what is missing."""
+        def missing():
+            with self._lock:
+                status, safety = self._status, self._safety[0]
+                heard = all(self._joints.values())
+            what = []
+            if status is None or any(a.status != "idle" for a in status.arms):
+                what.append("the commander idle")
+            if not heard:
+                what.append("joint states of every arm")
+            if safety is None:
+                what.append("the safety monitor")
+            if self._goal_pub.get_num_connections() == 0 or any(s.get_num_connections() == 0 for s in self._subs):
+                what.append("topic connections")
+            return what
+        if not self.wait_until(lambda: not missing(), timeout):
+            return "waited for " + ", ".join(missing())
+        time.sleep(0.3)  # let the subscriber connections settle both ways
+        self.resync()
+        return ""
+
+    def resync(self, timeout=3.0):
+        """Until the commander has received every goal this client sent; then goal ids continue from its count (so
+        goals sent by others between two tests do not confuse the ids)."""
+        sent = self._last_id or 0
+        self.wait_until(lambda: self.status().received >= sent, timeout)
+        self._last_id = self.status().received
+
+    # -- state
+    def status(self):
+        with self._lock:
+            return self._status
+
+    def counters(self):
+        s = self.status()
+        return {k: getattr(s, k) for k in ("received", "reached", "rejected", "discarded", "cleared", "expired",
+                                           "reworks")}
+
+    def outcome(self, goal_id):
+        with self._lock:
+            return self._outcomes.get(goal_id)
+
+    def committed(self, goal_id):
+        """Every CommittedPlan of a goal so far (one per commit; a retried goal can be committed again)."""
+        with self._lock:
+            return list(self._committed.get(goal_id, ()))
+
+    def refusals(self, goal_id):
+        """Why the goal's attempts failed so far, as the commander logged them (retried or final)."""
+        with self._lock:
+            return list(self._refusals.get(goal_id, ()))
+
+    def safety(self):
+        with self._lock:
+            return self._safety
+
+    def joints(self, arm, after=None):
+        """The arm's latest joint state (numpy), stamped after `after` (ROS time) if given; None if none yet."""
+        with self._lock:
+            latest = self._joints[arm][-1] if self._joints[arm] else None
+        if latest is None or (after is not None and latest[0] <= after):
+            return None
+        return latest[1]
+
+    def joint_history(self, arm, t0, t1):
+        """[(stamp, q)] of the arm between ROS times t0 and t1."""
+        with self._lock:
+            return [(t, q) for t, q in self._joints[arm] if t0 <= t <= t1]
+
+    def now(self):
+        return self._rospy.get_time()
+
+    # -- goals
+    def send(self, arm, pose, priority=0):
+        """Publishes a goal for `arm` ('' for any arm) to reach the 4x4 tool pose in the cell frame; returns its id."""
+        msg = self._goal_type(assign_to=arm, priority=priority)
+        msg.pose.header.frame_id = "world"
+        msg.pose.header.stamp = self._rospy.Time.now()
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in pose[:3, 3])
+        o.x, o.y, o.z, o.w = quaternion_from_matrix(np.asarray(pose)[:3, :3])
+        self._goal_pub.publish(msg)
+        self._last_id += 1
+        return self._last_id
+
+    def wait_outcome(self, goal_id, timeout=GOAL_TIMEOUT):
+        return self.wait_until(lambda: self.outcome(goal_id), timeout)
+
+    def wait_committed(self, goal_id, timeout=GOAL_TIMEOUT):
+        """The goal's first CommittedPlan, or None if it ended (or timed out) without one."""
+        self.wait_until(lambda: self.committed(goal_id) or self.outcome(goal_id), timeout)
+        plans = self.committed(goal_id)
+        return plans[0] if plans else None
+
+    def wait_safety_after(self, t, timeout=3.0):
+        """The first SafetyStatus received after time.monotonic() t (its dense checks lag the motion a little)."""
+        return self.wait_until(lambda: self.safety()[1] > t and self.safety()[0], timeout)
+
+
+# ---- tests -------------------------------------------------------------------------------------------------------
+GoalRecord = collections.namedtuple("GoalRecord", "id arm what outcome outcome_arm reason seconds reworks")
+GoalRecord.__doc__ = ("A goal a test sent: its id, the arm it was assigned to, what it was for; its outcome (None if "
+                      "it timed out), the arm that ended it, the reason, seconds from sending to the outcome, and the "
+                      "reworked stretches of its committed plan (None if it was never committed).")
+
+
+class RunningTest:
+    """One test being run: sends goals, records their outcomes and the test's checks, and echoes both as they come."""
+
+    def __init__(self, test, client, cell, rng, echo, random_pairs):
+        self.test, self.client, self.cell, self.rng, self.echo = test, client, cell, rng, echo
+        self.random_pairs = random_pairs
+        self.goals = []
+        self.checks = []  # (ok, text)
+        self.notes = []
+        self.sent = {}  # goal id -> (arm, what, time.monotonic() sent)
+        self.seconds = 0.0  # how long the test took, set by Suite.run_test
+
+    @property
+    def passed(self):
+        return bool(self.checks) and all(ok for ok, _ in self.checks)
+
+    def note(self, text):
+        self.notes.append(text)
+        self.echo(f"  {text}")
+
+    def check(self, ok, text):
+        self.checks.append((bool(ok), text))
+        self.echo(f"  {'ok  ' if ok else 'FAIL'} {text}")
+        return bool(ok)
+
+    def send(self, arm, pose, what):
+        goal_id = self.client.send(arm, pose)
+        self.sent[goal_id] = (arm, what, time.monotonic())
+        return goal_id
+
+    def send_q(self, arm, q, what):
+        return self.send(arm, self.cell.fk(arm, q), what)
+
+    def wait(self, goal_id):
+        """Waits for the goal's outcome and records it; returns the GoalRecord."""
+        arm, what, sent = self.sent[goal_id]
+        out = self.client.wait_outcome(goal_id)
+        plans = self.client.committed(goal_id)
+        reworks = plans[-1].reworks if plans else None
+        if out is None:
+            record = GoalRecord(goal_id, arm, what, None, "", "", None, reworks)
+            self.echo(f"  goal {goal_id} ({arm or 'any arm'}, {what}): no outcome within {GOAL_TIMEOUT:g} s")
+        else:
+            record = GoalRecord(goal_id, arm, what, out.outcome, out.arm, out.reason, out.seen - sent, reworks)
+            worked = "" if reworks is None else f", {reworks} rework(s)"
+            self.echo(f"  goal {goal_id} {out.arm or arm} ({what}): {out.outcome} after {record.seconds:.2f} s"
+                      + worked + (f": {out.reason}" if out.reason else ""))
+        self.goals.append(record)
+        return record
+
+    def check_reached(self, record):
+        return self.check(record.outcome == "reached" and record.outcome_arm == record.arm,
+                          f"goal {record.id} ({record.what}) reached by {record.arm}"
+                          + ("" if record.outcome == "reached" else f" (it ended {record.outcome}: {record.reason})"))
+
+    def fresh_joints(self, arm):
+        """The arm's joints from a joint state published after now (None if none comes within 2 s)."""
+        since = self.client.now()
+        self.client.wait_until(lambda: self.client.joints(arm, after=since) is not None, 2.0)
+        return self.client.joints(arm, after=since)
+
+    def check_at_pose(self, arm, pose, what):
+        q = self.fresh_joints(arm)
+        if q is None:
+            return self.check(False, f"{arm}: no joint state to check {what}")
+        dp, dr = pose_error(self.cell.fk(arm, q), pose)
+        return self.check(dp < POSITION_TOLERANCE and dr < ROTATION_TOLERANCE,
+                          f"{arm} tool at {what}: {dp * 1e3:.2f} mm, {dr:.4f} rad off")
+
+    def moving_interval(self, arm, t0, t1):
+        """(first, last) ROS time the arm's joints changed between t0 and t1, or None if it never moved."""
+        samples = self.client.joint_history(arm, t0, t1)
+        moving = [t for (t, q), (_, q_prev) in zip(samples[1:], samples) if np.abs(q - q_prev).max() > 1e-7]
+        return (moving[0], moving[-1]) if moving else None
+
+    def home(self, what="home"):
+        """Brings every arm to the home joint state, the arms at once, each along its home_route (a goal at a time);
+        returns {arm: the GoalRecords of its route}."""
+        routes = {}
+        for arm in self.cell.arms:
+            routes[arm], found = home_route(self.cell, arm, self.client.joints(arm))
+            if not found:
+                self.note(f"{arm}: no via pose found from {np.round(self.client.joints(arm), 3).tolist()} that "
+                          f"leads to the home joint state; sending the home pose anyway")
+        records = {arm: [] for arm in routes}
+        for step in range(max(len(r) for r in routes.values())):
+            ids = {arm: self.send_q(arm, r[step], what if step == len(r) - 1 else f"{what}, via pose")
+                   for arm, r in routes.items() if step < len(r)}
+            for arm, goal_id in ids.items():
+                records[arm].append(self.wait(goal_id))
+        return records
+
+    def check_home(self, records):
+        """Every goal of home()'s routes reached and every arm in the home joint state."""
+        for arm, route in records.items():
+            if all([self.check_reached(r) for r in route]):  # a list: every goal checked, not up to the first miss
+                q = self.fresh_joints(arm)
+                self.check(same_joints(q, HOME), f"{arm} in the home joint state: "
+                                               f"{'no joint state' if q is None else np.round(q, 4).tolist()}")
+
+
+def home_test(run):
+    run.check_home(run.home())
+
+
+def single_arm_test(run):
+    t0 = run.client.now()
+    still = {arm: run.client.joints(arm) for arm in run.cell.arms if arm != "right_arm"}  # every other arm
+    record = run.wait(run.send_q("right_arm", SINGLE_RIGHT, "front-right pose"))
+    if run.check_reached(record):
+        run.check_at_pose("right_arm", run.cell.fk("right_arm", SINGLE_RIGHT), "the goal")
+    for arm, q0 in still.items():
+        drift = max((np.abs(q - q0).max() for _, q in run.client.joint_history(arm, t0, run.client.now())),
+                    default=0.0)
+        run.check(drift < STILL_TOLERANCE, f"{arm} stayed where it was (moved at most {drift:.2g} rad)")
+
+
+def synchronized_test(run):
+    t0 = run.client.now()
+    left = run.send_q("left_arm", SYNC_LEFT, "down in front")
+    right = run.send_q("right_arm", SYNC_RIGHT, "down behind")
+    records = [run.wait(left), run.wait(right)]
+    for record, q in zip(records, (SYNC_LEFT, SYNC_RIGHT)):
+        if run.check_reached(record):
+            run.check_at_pose(record.arm, run.cell.fk(record.arm, q), "the goal")
+        run.check(record.reworks == 0, f"{record.arm}'s plan needed no rework (nothing in its way): "
+                                       f"{record.reworks} rework(s)")
+    intervals = {arm: run.moving_interval(arm, t0, run.client.now()) for arm in ("left_arm", "right_arm")}
+    if not run.check(all(intervals.values()), f"both arms moved: {intervals}"):
+        return
+    (l0, l1), (r0, r1) = intervals["left_arm"], intervals["right_arm"]
+    overlap, shorter = min(l1, r1) - max(l0, r0), min(l1 - l0, r1 - r0)
+    run.check(overlap >= 0.5 * shorter, f"the two motions overlap in time: {overlap:.2f} s of the shorter "
+                                        f"{shorter:.2f} s (at least half)")
+
+
+def end_poses_conflict_test(run):
+    left = run.send("left_arm", MIDDLE, "the middle pose")
+    # The left arm's plan is committed before the right goal arrives, so the right arm plans against it.
+    left_plan = run.client.wait_committed(left)
+    if not run.check(left_plan is not None, f"goal {left}: the left arm's plan committed"):
+        return
+    right = run.send("right_arm", MIDDLE, "the same middle pose")
+    left_record, right_record = run.wait(left), run.wait(right)
+    run.check_reached(left_record)
+    refusals = run.client.refusals(right)
+    run.check(any("left_arm" in r for r in refusals),
+              f"goal {right} (the right arm to where the left arm rests) refused with a reason naming left_arm: "
+              f"{refusals[0] if refusals else 'no refusal in the commander log'}")
+    plans = run.client.committed(right)
+    if right_record.outcome == "reached":  # it waited until the left arm had made way (gone home)
+        points = left_plan.trajectory.points
+        arrived = left_plan.trajectory.header.stamp.to_sec() + (points[-1].time_from_start.to_sec() if points else 0)
+        start = plans[0].trajectory.header.stamp.to_sec() if plans else math.nan
+        run.check(start >= arrived, f"the right arm set off only after the left arm had arrived: "
+                                    f"{start - arrived:.2f} s after, at attempt {plans[0].attempt if plans else '-'}")
+    else:
+        run.check(right_record.outcome == "discarded" and right_record.reason,
+                  f"goal {right} discarded with its reason: {right_record.outcome} ({right_record.reason})")
+        run.check(not plans, "no plan was committed for the refused goal")
+
+
+def collision_during_execution_test(run):
+    for attempt in range(1, COLLISION_TRIES + 1):
+        if attempt > 1:
+            run.note(f"the right arm's Rework failed within its budget ({failed[0]}), so its goal waited for the left "
+                     f"arm and was reached unreworked; again from home ({attempt} of {COLLISION_TRIES})")
+            run.check_home(run.home("home before trying again"))
+        before = run.client.counters()["reworks"]
+        left = run.send_q("left_arm", CROSS_LEFT, "sweep to the front-left")
+        # The right goal must be planned while the left arm's sweep is committed (and starting): wait for that commit.
+        run.check(run.client.wait_committed(left) is not None, f"goal {left}: the left arm's sweep committed")
+        right = run.send_q("right_arm", CROSS_RIGHT, "reach across the left arm's path")
+        records = [run.wait(left), run.wait(right)]
+        for record, q in zip(records, (CROSS_LEFT, CROSS_RIGHT)):
+            if run.check_reached(record):
+                run.check_at_pose(record.arm, run.cell.fk(record.arm, q), "the goal")
+        right_plans = run.client.committed(right)
+        failed = [r for r in run.client.refusals(right) if r.startswith("rework failed")]
+        if any(p.reworks > 0 for p in right_plans) or not failed:
+            break
+    stretches = [f"{a:.2f}-{b:.2f} s" for p in right_plans for a, b in zip(p.reworked_start, p.reworked_end)]
+    run.check(any(p.reworks > 0 for p in right_plans),
+              f"the right arm's plan was reworked around the moving left arm: {stretches or 'no rework'}")
+    run.client.wait_until(lambda: run.client.counters()["reworks"] > before, 2.0)  # the status comes at 10 Hz
+    after = run.client.counters()["reworks"]
+    run.check(after > before, f"the commander's reworks counter rose: {before} -> {after}")
+
+
+def random_poses_test(run):
+    pairs, tallies = random_goal_pairs(run.cell, run.rng, run.random_pairs)
+    run.note(f"{len(pairs)} random pair(s): {tallies['drawn']} joint-state draws, discarded {tallies['invalid']} "
+             f"invalid (collision, in the ground), {tallies['too low']} with a tool below z = {RANDOM_Z_MIN} m, "
+             f"{tallies['unreachable']} out of reach, {tallies['no way home']} with no way back home")
+    for k, pair in enumerate(pairs):
+        if k:
+            run.check_home(run.home("home before the next pair"))
+        ids = {arm: run.send(arm, T, f"random pose {k + 1}") for arm, (_, T) in pair.items()}
+        for arm, goal_id in ids.items():
+            record = run.wait(goal_id)
+            if record.outcome == "reached":
+                run.check_at_pose(arm, pair[arm][1], f"random pose {k + 1}")
+            else:  # the commander may refuse a goal in conflict with the other arm, but must say why
+                run.check(record.outcome == "discarded" and record.reason,
+                          f"goal {goal_id} not reached: refused with a reason ({record.outcome}: {record.reason})")
+
+
+SuiteTest = collections.namedtuple("SuiteTest", "name title run")
+TESTS = [
+    SuiteTest("home", "Starting position (home)", home_test),
+    SuiteTest("single_arm", "Single-arm move", single_arm_test),
+    SuiteTest("synchronized", "Synchronized move, no collisions", synchronized_test),
+    SuiteTest("end_poses_conflict", "End poses in conflict", end_poses_conflict_test),
+    SuiteTest("collision_during_execution", "Collision during trajectory execution", collision_during_execution_test),
+    SuiteTest("random_poses", "Random poses", random_poses_test),
+]
+BY_NAME = {t.name: t for t in TESTS}
+
+
+# ---- running and reporting ---------------------------------------------------------------------------------------
+class Suite:
+    def __init__(self, client, cell, rng, echo=print, random_pairs=2):
+        self.client, self.cell, self.rng, self.echo = client, cell, rng, echo
+        self.random_pairs = random_pairs
+
+    def run_test(self, test):
+        """Runs one test and then checks the safety monitor saw no new collision; returns the RunningTest."""
+        self.echo(f"== {test.name}: {test.title} ==")
+        self.client.resync()
+        run = RunningTest(test, self.client, self.cell, self.rng, self.echo, self.random_pairs)
+        started = time.monotonic()
+        safety_before = self.client.safety()[0]
+        try:
+            test.run(run)
+        except Exception as e:  # a broken test fails, and the suite goes on with the next one
+            run.check(False, f"the test raised {e!r}")
+        safety = self.client.wait_safety_after(time.monotonic() + 0.2)
+        if safety is None:
+            run.check(False, "no message from the safety monitor after the test")
+        else:
+            run.check(safety.collisions == safety_before.collisions,
+                      f"safety monitor: no new collision ({safety.collisions} since its start"
+                      + (f", last {safety.last_collision}" if safety.last_collision else "")
+                      + f"; min arm-arm distance ever {safety.min_arm_arm_distance_ever:.3f} m)")
+        run.seconds = time.monotonic() - started
+        self.echo(f"  {'PASSED' if run.passed else 'FAILED'} in {run.seconds:.1f} s")
+        return run
+
+    def run_selection(self, name):
+        """'all': the complete suite (home, then every test followed by home); 'home'; or one test after home.
+        Returns the RunningTests."""
+        if name == "all":
+            runs = [self.run_test(BY_NAME["home"])]
+            for test in TESTS[1:]:
+                runs += [self.run_test(test), self.run_test(BY_NAME["home"])]
+        elif name == "home":
+            runs = [self.run_test(BY_NAME["home"])]
+        else:
+            runs = [self.run_test(BY_NAME["home"]), self.run_test(BY_NAME[name])]
+        failed = [r.test.name for r in runs if not r.passed]
+        self.echo(f"{len(runs) - len(failed)} passed, {len(failed)} failed" + (f": {', '.join(failed)}" if failed
+                                                                                 else ""))
+        return runs
+
+
+def report(runs):
+    """The runs as JSON-able dicts (for --report)."""
+    return [{"name": r.test.name, "title": r.test.title, "passed": r.passed, "seconds": r.seconds,
+             "goals": [g._asdict() for g in r.goals], "checks": [{"ok": ok, "text": t} for ok, t in r.checks],
+             "notes": r.notes} for r in runs]
+
+
+MENU_CHOICES = ["all"] + [t.name for t in TESTS]  # menu number -> selection
+
+
+def menu_text():
+    lines = ["", "Test suite -- choose a test:", "  0  Complete suite"]
+    lines += [f"  {k}  {t.title}" for k, t in enumerate(TESTS, start=1)]
+    return "\n".join(lines + ["  q  Quit"])
+
+
+def parse_choice(text):
+    """A menu answer -> a selection name ('all' or a test's name), 'quit', or None if not understood."""
+    text = text.strip().lower()
+    if text in ("q", "quit", "exit"):
+        return "quit"
+    if text.isdigit() and int(text) < len(MENU_CHOICES):
+        return MENU_CHOICES[int(text)]
+    return text if text in MENU_CHOICES else None
+
+
+def interactive(suite, read=input, echo=print):
+    """The menu until q or end of input; returns every RunningTest."""
+    runs = []
+    while True:
+        echo(menu_text())
+        try:
+            answer = read("choice> ")
+        except EOFError:
+            echo("")
+            return runs
+        choice = parse_choice(answer)
+        if choice == "quit":
+            return runs
+        if choice is None:
+            echo(f"not a choice: {answer.strip()!r}")
+            continue
+        runs += suite.run_selection(choice)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(
+        prog="test_suite", description="Interactive test suite of the running cell (start it first, e.g. "
+                                       "roslaunch multi_arm_planner two_arms.launch). Without --run: a menu.")
+    parser.add_argument("--run", metavar="NAME", choices=MENU_CHOICES,
+                        help="run the test NAME (see --list; after bringing the arms home) or 'all' (the complete "
+                             "suite) without prompts; exit code 1 if an expectation failed")
+    parser.add_argument("--list", action="store_true", help="list the tests and exit")
+    parser.add_argument("--ns", default="/two_arms", help="the cell's namespace (default /two_arms)")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the random poses (default: a new one)")
+    parser.add_argument("--random-pairs", type=int, default=2, help="goal pairs of the random poses test (default 2)")
+    parser.add_argument("--report", metavar="FILE", help="write every test's goals and checks to FILE as JSON")
+    args = parser.parse_args(argv)
+    if args.list:
+        print("all: Complete suite (home, then every test followed by home)")
+        for t in TESTS:
+            print(f"{t.name}: {t.title}")
+        return 0
+    if args.random_pairs < 1:
+        parser.error("--random-pairs must be at least 1")
+
+    import rosgraph
+    import rospy
+
+    from .cell import Cell
+
+    if not rosgraph.is_master_online():  # rospy.init_node would wait for one forever
+        print(f"test_suite: no ROS master at {rosgraph.get_master_uri()}; start the cell first, e.g. roslaunch "
+              f"multi_arm_planner two_arms.launch", file=sys.stderr)
+        return 1
+    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**31)
+    rospy.init_node("test_suite", anonymous=True)
+    cell = Cell.load()
+    client = CellClient({arm: cell.arm_joint_names(arm) for arm in cell.arms}, args.ns)
+    print(f"test_suite: waiting for the cell in {client.ns} ...", flush=True)
+    missing = client.wait_ready()
+    if missing:
+        print(f"test_suite: the cell is not up ({missing}); start it first, e.g. roslaunch multi_arm_planner "
+              f"two_arms.launch", file=sys.stderr)
+        return 1
+    print(f"test_suite: random poses seed {seed}", flush=True)
+    suite = Suite(client, cell, np.random.default_rng(seed), echo=lambda line: print(line, flush=True),
+                  random_pairs=args.random_pairs)
+    runs = suite.run_selection(args.run) if args.run else interactive(suite, echo=suite.echo)
+    if args.report:
+        with open(args.report, "w") as f:
+            json.dump({"seed": seed, "tests": report(runs)}, f, indent=2)
+    return 0 if all(r.passed for r in runs) else 1

@@ -1,0 +1,297 @@
+#!/usr/bin/python3
+"""rostest of the interactive test suite (scripts/test_suite, multi_arm_planner.test_suite) against the whole cell
+(launch/two_arms.launch, namespace /two_arms).
+
+* Offline (ROS-free, the suite's module and the Planner on the default cell): every pre-selected goal is the IK
+  solution the commander's naive plan picks from home and leads straight back home; the collision pair's naive moves
+  collide only while the left arm moves; both arms reach the middle pose but not together; the synchronized moves
+  never meet;
+  random pairs are valid, above the ground and lead home; the menu's answers.
+* `test_suite --list`.
+* `test_suite --run all --seed SEED --report FILE`: exit code 0, every test of the complete suite in order and passed,
+  and this test's own witness (the status' goals_list, dual_commander/committed, /two_arms/safety) agreeing: every
+  goal's outcome as reported, the synchronized plans overlapping in time, the conflicting goal waiting or refused,
+  the collision test's right-arm plan reworked and the reworks counter up, zero collisions.
+* The menu from stdin: with the left arm parked away, "1\\nq\\n" brings both arms to the home joint state.
+"""
+import collections
+import json
+import os
+import re
+import subprocess
+import tempfile
+import threading
+import time
+import unittest
+
+import numpy as np
+import rospy
+import rostest
+
+from multi_arm_planner import Cell
+from multi_arm_planner.goal_input import quaternion_from_matrix
+from multi_arm_planner.msg import CommittedPlan, DualCommanderStatus, GoalPose, SafetyStatus
+from multi_arm_planner.planner import Planner
+from multi_arm_planner.test_suite import (CROSS_LEFT, CROSS_RIGHT, HOME, MIDDLE, RANDOM_Z_MIN, SINGLE_RIGHT,
+                                          SYNC_LEFT, SYNC_RIGHT, home_route, naive_goal, parse_choice,
+                                          random_goal_pairs, same_joints)
+
+NS = "/two_arms/"
+CELL = Cell.load()  # main thread only (a Cell is not thread safe)
+SEED = 2021  # the complete suite's random poses, fixed so that a failure can be replayed with --seed
+SUITE_ORDER = ["home", "single_arm", "home", "synchronized", "home", "end_poses_conflict", "home",
+               "collision_during_execution", "home", "random_poses", "home"]
+ENTRY = re.compile(r"^(\d+): (\w+)(?: \((.*)\))?$")
+
+
+def full_state(**arms):
+    q = CELL.home.copy()
+    for arm, q_arm in arms.items():
+        q[CELL.arm_slice(arm)] = q_arm
+    return q
+
+
+def interval(plan):
+    """(start, end) ROS time of a CommittedPlan's trajectory."""
+    start = plan.trajectory.header.stamp.to_sec()
+    return start, start + plan.trajectory.points[-1].time_from_start.to_sec()
+
+
+class Witness:
+    """This test's own view of the cell: every goal's first outcome in a goals_list, every committed plan, the latest
+    status and safety messages."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.status = None
+        self.outcomes = {}  # goal id -> (arm, outcome, reason)
+        self.committed = collections.defaultdict(list)
+        self.safety = (None, 0.0)
+        self.subs = [rospy.Subscriber(NS + "dual_commander/status", DualCommanderStatus, self._on_status),
+                     rospy.Subscriber(NS + "dual_commander/committed", CommittedPlan, self._on_committed,
+                                      queue_size=100),
+                     rospy.Subscriber(NS + "safety", SafetyStatus, self._on_safety)]
+
+    def _on_status(self, msg):
+        with self.lock:
+            self.status = msg
+            for s in msg.arms:
+                for entry in s.goals_list:
+                    m = ENTRY.match(entry)
+                    if m and int(m.group(1)) not in self.outcomes:
+                        self.outcomes[int(m.group(1))] = (s.arm, m.group(2), m.group(3) or "")
+
+    def _on_committed(self, msg):
+        with self.lock:
+            self.committed[msg.goal_id].append(msg)
+
+    def _on_safety(self, msg):
+        with self.lock:
+            self.safety = (msg, time.monotonic())
+
+    def get(self, what, *key):
+        with self.lock:
+            value = getattr(self, what)
+            return value.get(*key) if key else value
+
+
+class TestTestSuite(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("test_test_suite")
+        cls.witness = Witness()
+        cls.goal_pub = rospy.Publisher(NS + "dual_commander/goal_pose", GoalPose, queue_size=10)
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            s = cls.witness.get("status")
+            if (s is not None and all(a.status == "idle" for a in s.arms) and cls.witness.get("safety")[0]
+                    and cls.goal_pub.get_num_connections() > 0
+                    and all(sub.get_num_connections() > 0 for sub in cls.witness.subs)):
+                break
+            time.sleep(0.1)
+        else:
+            raise RuntimeError("the cell did not come up within 60 s")
+        time.sleep(0.3)
+
+    def wait_for(self, predicate, timeout, what):
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            value = predicate()
+            if value:
+                return value
+            time.sleep(0.02)
+        self.fail(f"timed out after {timeout} s waiting for {what}")
+
+    def run_suite(self, *args, stdin=None):
+        """rosrun multi_arm_planner test_suite ARGS; returns the CompletedProcess (its output also goes to ours)."""
+        proc = subprocess.run(["rosrun", "multi_arm_planner", "test_suite", *args], input=stdin, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, timeout=180)
+        how = " ".join(args) if args else f"(the menu, stdin {stdin!r})"
+        print(f"---- test_suite {how}: exit code {proc.returncode} ----\n{proc.stdout}", flush=True)
+        return proc
+
+    def assert_no_collisions(self):
+        t = time.monotonic()
+        msg = self.wait_for(lambda: self.witness.get("safety")[1] > t + 0.2 and self.witness.get("safety")[0], 5.0,
+                            "a safety message")
+        self.assertEqual(msg.collisions, 0, f"the safety monitor saw collisions, last {msg.last_collision!r}")
+        self.assertEqual(msg.last_collision, "")
+
+    # ---- offline: the pre-selected poses do what their tests say -------------------------------------------------
+    def test_0a_preselected_goals_are_what_the_commander_reaches_and_lead_home(self):
+        for arm, q in (("right_arm", SINGLE_RIGHT), ("left_arm", SYNC_LEFT), ("right_arm", SYNC_RIGHT),
+                       ("left_arm", CROSS_LEFT), ("right_arm", CROSS_RIGHT)):
+            reached = naive_goal(CELL, arm, HOME, CELL.fk(arm, q))
+            self.assertTrue(same_joints(reached, q), f"{arm} to {q.tolist()} ends in {reached}")
+        for arm in CELL.arms:
+            reached = naive_goal(CELL, arm, HOME, MIDDLE)
+            self.assertIsNotNone(reached, f"{arm} cannot reach the middle pose from home")
+            self.assertTrue(same_joints(naive_goal(CELL, arm, reached, CELL.fk(arm, HOME)), HOME), arm)
+        for arm, q in (("right_arm", SINGLE_RIGHT), ("left_arm", SYNC_LEFT), ("right_arm", SYNC_RIGHT),
+                       ("left_arm", CROSS_LEFT), ("right_arm", CROSS_RIGHT)):
+            self.assertTrue(same_joints(naive_goal(CELL, arm, q, CELL.fk(arm, HOME)), HOME), f"{arm} from {q}")
+
+    def test_0b_collision_pair_collides_only_while_the_left_arm_moves(self):
+        planner = Planner(CELL, "birrt")
+        left = CELL.naive_plan("left_arm", HOME, CELL.fk("left_arm", CROSS_LEFT), 100.0)
+        self.assertTrue(left.success, left.reason)
+        for what, left_motion in (("at home", HOME), ("parked at its goal", CROSS_LEFT)):
+            right = CELL.naive_plan("right_arm", HOME, CELL.fk("right_arm", CROSS_RIGHT), 100.0)
+            checker = planner.collision_checker("right_arm", {"left_arm": left_motion})
+            self.assertTrue(checker.is_trajectory_valid("right_arm", right.trajectory),
+                            f"the right arm's move collides with the left arm {what}")
+        for delay in (0.0, 0.25, 0.5):  # the right arm's move planned up to 0.5 s after the left's
+            right = CELL.naive_plan("right_arm", HOME, CELL.fk("right_arm", CROSS_RIGHT), 100.0 + delay)
+            checker = planner.collision_checker("right_arm", {"left_arm": left.trajectory})
+            self.assertFalse(checker.is_trajectory_valid("right_arm", right.trajectory),
+                             f"starting {delay} s after the left arm, the right arm's move misses it")
+
+    def test_0c_middle_pose_reachable_by_both_arms_but_not_together(self):
+        left_at_middle = naive_goal(CELL, "left_arm", HOME, MIDDLE)
+        right_at_middle = naive_goal(CELL, "right_arm", HOME, MIDDLE)
+        self.assertFalse(CELL.check(full_state(left_arm=left_at_middle, right_arm=right_at_middle)))
+        refused = Planner(CELL, "birrt").plan("right_arm", HOME, MIDDLE, {"left_arm": left_at_middle}, now=100.0)
+        self.assertIsNone(refused.trajectory, "the right arm planned to where the left arm rests")
+        self.assertIn("left_arm", refused.reason)
+
+    def test_0d_synchronized_moves_never_meet(self):
+        self.assertTrue(CELL.check(full_state(left_arm=SYNC_LEFT, right_arm=SYNC_RIGHT)))
+        planner = Planner(CELL, "birrt")
+        left = CELL.naive_plan("left_arm", HOME, CELL.fk("left_arm", SYNC_LEFT), 100.0)
+        for delay in (0.0, 0.25, 0.5):
+            right = CELL.naive_plan("right_arm", HOME, CELL.fk("right_arm", SYNC_RIGHT), 100.0 + delay)
+            checker = planner.collision_checker("right_arm", {"left_arm": left.trajectory})
+            self.assertTrue(checker.is_trajectory_valid("right_arm", right.trajectory), f"{delay} s later")
+
+    def test_0e_random_pairs_are_valid_above_ground_and_lead_home(self):
+        pairs, tallies = random_goal_pairs(CELL, np.random.default_rng(7), 5)
+        self.assertEqual(len(pairs), 5)
+        self.assertEqual(tallies["drawn"] - 5, sum(v for k, v in tallies.items() if k != "drawn"), tallies)
+        for pair in pairs:
+            self.assertTrue(CELL.check(full_state(**{arm: q for arm, (q, _) in pair.items()})))
+            for arm, (q, pose) in pair.items():
+                limits = np.array(CELL.joint_limits(arm))[:, :2]
+                self.assertTrue(np.all(q >= limits[:, 0]) and np.all(q <= limits[:, 1]))
+                self.assertGreaterEqual(pose[2, 3], RANDOM_Z_MIN)
+                np.testing.assert_allclose(CELL.fk(arm, q), pose, atol=1e-12)
+                self.assertTrue(home_route(CELL, arm, naive_goal(CELL, arm, HOME, pose))[1])
+
+    def test_0f_menu_answers(self):
+        self.assertEqual([parse_choice(a) for a in ("0", "1", "5", " 6\n", "single_arm", "all", "q", "7", "x", "")],
+                         ["all", "home", "collision_during_execution", "random_poses", "single_arm", "all", "quit",
+                          None, None, None])
+
+    # ---- the script against the running cell ---------------------------------------------------------------------
+    def test_1_list(self):
+        proc = self.run_suite("--list")
+        self.assertEqual(proc.returncode, 0, proc.stderr)
+        self.assertEqual([line.split(":")[0] for line in proc.stdout.splitlines()],
+                         ["all", "home", "single_arm", "synchronized", "end_poses_conflict",
+                          "collision_during_execution", "random_poses"])
+
+    def test_2_complete_suite(self):
+        reworks_before = self.witness.get("status").reworks
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "report.json")
+            proc = self.run_suite("--run", "all", "--seed", str(SEED), "--report", path)
+            with open(path) as f:
+                tests = json.load(f)["tests"]
+        self.assertEqual(proc.returncode, 0, proc.stderr[-2000:])
+        self.assertEqual(proc.stdout.strip().splitlines()[-1], f"{len(SUITE_ORDER)} passed, 0 failed")
+        self.assertEqual([t["name"] for t in tests], SUITE_ORDER)
+        time.sleep(0.3)  # the last goals' entries reach the witness with the next status
+        for t in tests:
+            failed = [c["text"] for c in t["checks"] if not c["ok"]]
+            self.assertTrue(t["passed"] and not failed, f"{t['name']}: {failed}")
+            self.assertTrue(any(c["text"].startswith("safety monitor: no new collision") for c in t["checks"]),
+                            t["name"])
+            for g in t["goals"]:
+                self.assertEqual(self.witness.get("outcomes", g["id"])[:2], (g["outcome_arm"], g["outcome"]),
+                                 f"{t['name']}: goal {g['id']} as the status showed it")
+        by_name = {t["name"]: t["goals"] for t in tests if t["name"] != "home"}
+
+        (single,) = by_name["single_arm"]
+        self.assertEqual((single["arm"], single["outcome"]), ("right_arm", "reached"))
+
+        plans = [self.witness.get("committed", g["id"]) for g in by_name["synchronized"]]
+        self.assertEqual([(g["arm"], g["outcome"]) for g in by_name["synchronized"]],
+                         [("left_arm", "reached"), ("right_arm", "reached")])
+        self.assertTrue(all(len(p) == 1 and p[0].reworks == 0 for p in plans), plans)
+        (l0, l1), (r0, r1) = interval(plans[0][0]), interval(plans[1][0])
+        self.assertGreater(min(l1, r1) - max(l0, r0), 0.5 * min(l1 - l0, r1 - r0), "the planned motions' overlap")
+
+        left, right = by_name["end_poses_conflict"]
+        self.assertEqual(left["outcome"], "reached")
+        right_plans = self.witness.get("committed", right["id"])
+        if right["outcome"] == "reached":  # waited for the left arm to make way
+            self.assertGreater(right_plans[0].attempt, 1, "the right goal was not refused first")
+            left_arrival = interval(self.witness.get("committed", left["id"])[0])[1]
+            self.assertGreaterEqual(interval(right_plans[0])[0], left_arrival, "the right arm set off too early")
+        else:
+            self.assertEqual(right["outcome"], "discarded")
+            self.assertEqual(right_plans, [])
+
+        # The last try's pair (a try whose Rework failed within its budget is repeated from home).
+        left, right = [g for g in by_name["collision_during_execution"] if not g["what"].startswith("home")][-2:]
+        self.assertEqual([left["outcome"], right["outcome"]], ["reached", "reached"])
+        self.assertTrue(any(p.reworks > 0 for p in self.witness.get("committed", right["id"])),
+                        "the collision test's right-arm plan was not reworked")
+        self.assertGreater(self.witness.get("status").reworks, reworks_before)
+
+        randoms = [g for g in by_name["random_poses"] if g["what"].startswith("random pose")]
+        self.assertEqual(len(randoms), 4)  # two pairs
+        for g in randoms:
+            self.assertIn(g["outcome"], ("reached", "discarded"), g)
+        self.assert_no_collisions()
+
+    def test_3_menu_from_stdin(self):
+        # The left arm parked away from home first, so that "1" (home) really moves it.
+        received = self.witness.get("status").received
+        goal = GoalPose(assign_to="left_arm")
+        pose = CELL.fk("left_arm", SYNC_LEFT)
+        goal.pose.header.frame_id = "world"
+        p, o = goal.pose.pose.position, goal.pose.pose.orientation
+        p.x, p.y, p.z = pose[:3, 3]
+        o.x, o.y, o.z, o.w = quaternion_from_matrix(pose[:3, :3])
+        self.goal_pub.publish(goal)
+        arm, outcome, _ = self.wait_for(lambda: self.witness.get("outcomes", received + 1), 20.0, "the parking goal")
+        self.assertEqual((arm, outcome), ("left_arm", "reached"))
+
+        proc = self.run_suite(stdin="1\nq\n")
+        self.assertEqual(proc.returncode, 0, proc.stderr[-2000:])
+        for line in ("  0  Complete suite", "  1  Starting position (home)", "  q  Quit",
+                     "== home: Starting position (home) ==", "1 passed, 0 failed"):
+            self.assertIn(line, proc.stdout)
+        self.assertEqual(proc.stdout.count("choice> "), 2)  # asked again after the test, then quit
+        time.sleep(0.3)
+        status = self.witness.get("status")
+        self.assertGreater(status.received, received + 1, "the menu sent no goal")
+        for goal_id in range(received + 2, status.received + 1):
+            self.assertEqual(self.witness.get("outcomes", goal_id)[1], "reached", f"goal {goal_id}")
+        for s in status.arms:
+            self.assertTrue(same_joints(np.array(s.joint_positions), HOME), f"{s.arm}: {list(s.joint_positions)}")
+        self.assert_no_collisions()
+
+
+if __name__ == "__main__":
+    rostest.rosrun("multi_arm_planner", "interactive_test_suite", TestTestSuite)
