@@ -12,6 +12,8 @@
     <node pkg="multi_arm_planner" type="state_validity_server" name="state_validity_server" output="screen"
           required="$(arg required)">
       <param name="backend" value="$(arg backend)"/>
+      <!-- Launching the cell starts from the configuration's environment; a restarted node keeps the edits. -->
+      <param name="environment" value=""/>
     </node>
     <!-- OMPL rework of one arm's move around the others' trajectories (service rework); mirrors the environment
          from state_validity_server's latched topic environment. -->

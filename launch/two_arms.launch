@@ -11,7 +11,7 @@
   <arg name="rework" default="in_process"/> <!-- in_process (pybind11) or service (rework_server) -->
   <arg name="rviz" default="false"/>       <!-- true: rviz with the cell's markers (launch/rviz.launch) -->
   <arg name="make_way" default="true"/>   <!-- an idle arm in another arm's way goes home -->
-  <arg name="lag_tolerance" default="0.1"/> <!-- s an arm may fall behind its plan before others are protected -->
+  <arg name="lag_tolerance" default="0.05"/> <!-- s an arm may fall behind its plan before others are protected -->
 
   <!-- Set to its default so rospy caches it: unset, every rospy log line asks the master (ros/ros_comm#2337). -->
   <param name="/rosout_disable_topics_generation" value="false"/>

@@ -2,8 +2,8 @@
 
 ROS-free: groups are objects with `name`, `busy()`, `position_known()` (False while nobody can say where along
 its path the arm will be), `joints()`, `measured()` ((joints, time seen)), `motion()` (the committed Trajectory, or
-the joints when the arm rests), `executing_trajectory()`, `commit(trajectory)`, `execute(trajectory)` (blocking;
-returns (ok, reason)), `retime(trajectory)` and `stop(reason)`. One worker thread per arm
+the joints when the arm rests), `executing_trajectory()`, `commit(trajectory)`, `execute(trajectory, on_sent)`
+(blocking; calls on_sent() once the goal is sent; returns (ok, reason)), `retime(trajectory)` and `stop(reason)`. One worker thread per arm
 takes goals from the shared queue, so both arms plan and move at once and a goal waiting for a busy arm never
 blocks goals the other arm could take.
 
@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from .execution_monitor import ExecutionMonitor, endangered
+from .execution_monitor import LAG_TOLERANCE, ExecutionMonitor, endangered
 from .planner import Planner
 from .trajectory import Trajectory
 
@@ -34,9 +34,10 @@ WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 
 class Commander:
     def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.05,
-                 on_commit=None, on_refused=None, make_way=True, lag_tolerance=0.1):
-        """`on_commit(arm, goal, trajectory, plan_result)` after each commit and `on_refused(arm, goal, reason)`
-        after each failed attempt observe the commander (visualization, recording); they must not block."""
+                 on_commit=None, on_refused=None, make_way=True, lag_tolerance=LAG_TOLERANCE):
+        """`on_commit(arm, goal, trajectory, plan_result)` after each commit (goal None: a make-way move home) and
+        `on_refused(arm, goal, reason)` after each failed attempt observe the commander (visualization, recording);
+        they must not block."""
         self.cell = cell
         self.groups = {g.name: g for g in groups}
         self.planner = planner if isinstance(planner, Planner) else Planner(cell, planner)
@@ -166,10 +167,11 @@ class Commander:
                 self._ask_to_make_way(arm, goal)
             # An overrun is a matter of timing, not of the cell: try again at once.
             return self._retry(goal, failure, pause=error != "overrun")
-        self.on_commit(arm, goal, trajectory, result)
-        self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
-                         f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
-        ok, reason = self.groups[arm].execute(trajectory)
+        def sent():
+            self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
+                             f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
+            self.on_commit(arm, goal, trajectory, result)
+        ok, reason = self.groups[arm].execute(trajectory, on_sent=sent)
         if ok:
             return self.finish(goal, "reached", "")
         return self._retry(goal, f"execution failed: {reason}")
@@ -280,12 +282,15 @@ class Commander:
     def _go_home(self, arm):
         """The make-way move: home, planned and committed like any goal, but no goal of the user's."""
         home = self.cell.home[self.cell.arm_slice(arm)]
-        trajectory, _, failure, _ = self._plan_and_commit(arm, home, self.clock())
+        trajectory, result, failure, _ = self._plan_and_commit(arm, home, self.clock())
         if trajectory is None:
             self.log("warn", f"{arm}: cannot make way: {failure}")
             return
-        self.log("info", f"{arm}: making way, home in {trajectory.end_time - self.clock():.2f} s")
-        ok, reason = self.groups[arm].execute(trajectory)
+
+        def sent():
+            self.log("info", f"{arm}: making way, home in {trajectory.end_time - self.clock():.2f} s")
+            self.on_commit(arm, None, trajectory, result)
+        ok, reason = self.groups[arm].execute(trajectory, on_sent=sent)
         if not ok:
             self.log("warn", f"{arm}: making way failed: {reason}")
 

@@ -21,6 +21,7 @@ from std_msgs.msg import Bool
 
 from .commander import Commander
 from .environment_mirror import EnvironmentMirror, apply_environment
+from .execution_monitor import LAG_TOLERANCE
 from .goal_input import RejectionLog, matrix_from_transform, obstacles_from, pose_from_goal
 from .goal_queue import GoalQueue
 from .group_commander import GroupCommander
@@ -35,7 +36,7 @@ GOALS_LIST_KEPT = 50  # entries of each arm's goals_list kept (the status shows 
 
 class DualCommander:
     def __init__(self, cell, planner="birrt", budget=1.0, retries=5, capacity=1000, goal_timeout=0.0,
-                 estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, lag_tolerance=0.1):
+                 estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, lag_tolerance=LAG_TOLERANCE):
         self.cell = cell
         self.frame = cell.config.get("frame", "world")
         self.goal_timeout = float(goal_timeout)
@@ -108,10 +109,12 @@ class DualCommander:
             return None
 
     def _on_commit(self, arm, goal, trajectory, result):
-        msg = CommittedPlan(goal_id=goal.id, arm=arm, trajectory=trajectory.to_msg(), reworks=result.reworks,
-                            reworked_start=[a for a, _ in result.reworked], reworked_end=[b for _, b in result.reworked],
-                            planning_started=rospy.Time.from_sec(goal.planning_started),
-                            planning_time=result.planning_time, estimate=result.estimate, attempt=goal.attempts)
+        started = goal.planning_started if goal else trajectory.start_time - result.estimate - result.planning_time
+        msg = CommittedPlan(goal_id=goal.id if goal else 0, arm=arm, trajectory=trajectory.to_msg(),
+                            reworks=result.reworks, reworked_start=[a for a, _ in result.reworked],
+                            reworked_end=[b for _, b in result.reworked], planning_started=rospy.Time.from_sec(started),
+                            planning_time=result.planning_time, estimate=result.estimate,
+                            attempt=goal.attempts if goal else 0)
         msg.header.stamp = rospy.Time.now()
         self._committed.publish(msg)
 

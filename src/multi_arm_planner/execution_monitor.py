@@ -15,7 +15,7 @@ import numpy as np
 
 from .trajectory import Trajectory
 
-LAG_TOLERANCE = 0.1      # s behind the plan before the plans that relied on its timing are re-checked
+LAG_TOLERANCE = 0.05     # s behind the plan before the plans that relied on its timing are re-checked
 RATES = (0.0, 0.25, 0.5, 1.0)  # how a late arm may go on from where it is: stopped, slowed, full speed
 SAMPLE_STEP = 0.005      # s between the samples progress is located on
 AT_POINT = 2e-4          # rad: a measured state this close to a sample is there (encoder noise is less)

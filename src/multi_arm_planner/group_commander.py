@@ -169,10 +169,11 @@ class GroupCommander:
             self._executing = True
             self.status = "waiting"
 
-    def execute(self, trajectory):
+    def execute(self, trajectory, on_sent=None):
         """Sends the committed trajectory (header.stamp = its absolute start) and blocks until the controller is
         done: (True, '') when it reached the end, else (False, why). A failed motion's committed trajectory is
-        truncated to where the arm really is, so nobody plans against a motion that will not happen."""
+        truncated to where the arm really is, so nobody plans against a motion that will not happen. `on_sent()`
+        runs once the goal is on its way: anything else waits until then, as the goal must beat its start time."""
         done = threading.Event()
         goal = FollowJointTrajectoryGoal()
         goal.trajectory = trajectory.to_msg()
@@ -190,6 +191,8 @@ class GroupCommander:
         with self._lock:
             self._own_goals.append(handle.comm_state_machine.action_goal.goal_id.id)
             self._handle, self._stop_reason = handle, ""
+        if on_sent is not None:
+            on_sent()
         while not done.wait(timeout=0.05):
             lost = self._controller_lost(trajectory)
             if lost:

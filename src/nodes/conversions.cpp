@@ -208,4 +208,27 @@ trajectory_msgs::JointTrajectory trajectoryToMsg(const core::Trajectory& traj, c
   return msg;
 }
 
+void applyEnvironment(core::CollisionScene& scene, const std::vector<core::EnvironmentObject>& wanted) {
+  const auto same_shape = [](const core::EnvironmentObject& a, const core::EnvironmentObject& b) {
+    return std::string(a.shape.typeName()) == b.shape.typeName() && a.shape.dimensions() == b.shape.dimensions();
+  };
+  std::vector<std::string> drop;
+  for (const auto& have : scene.objects()) {
+    bool keep = false;
+    for (const auto& w : wanted) keep = keep || (w.name == have.name && same_shape(w, have));
+    if (!keep) drop.push_back(have.name);
+  }
+  for (const auto& name : drop) scene.removeObject(name);
+  for (const auto& w : wanted) {
+    bool present = false;
+    for (const auto& have : scene.objects()) {
+      if (have.name != w.name) continue;
+      present = true;
+      if (!have.pose.isApprox(w.pose, 1e-12)) scene.moveObject(w.name, w.pose);
+      break;
+    }
+    if (!present) scene.addObject(w);
+  }
+}
+
 }  // namespace multi_arm_planner

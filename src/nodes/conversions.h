@@ -60,4 +60,9 @@ core::Trajectory trajectoryFromMsg(const trajectory_msgs::JointTrajectory& msg, 
 /// ros::Time (negative or beyond 2^32 s).
 trajectory_msgs::JointTrajectory trajectoryToMsg(const core::Trajectory& trajectory, const core::ArmModel& arm);
 
+/// Makes `scene` hold exactly `wanted`, diffed by name: kept objects are moved (not re-added: the configuration's
+/// objects the arms stand on keep their "mounted" status), objects whose shape changed are replaced, the others
+/// added or removed. The nodes that keep a scene of the cell's environment (a mirror, a restart) all use it.
+void applyEnvironment(core::CollisionScene& scene, const std::vector<core::EnvironmentObject>& wanted);
+
 }  // namespace multi_arm_planner

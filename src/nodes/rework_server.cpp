@@ -40,10 +40,6 @@ Eigen::VectorXd armVector(const std::vector<double>& values, const core::ArmMode
   return Eigen::Map<const Eigen::VectorXd>(values.data(), values.size());
 }
 
-bool sameShape(const core::EnvironmentObject& a, const core::EnvironmentObject& b) {
-  return std::string(a.shape.typeName()) == b.shape.typeName() && a.shape.dimensions() == b.shape.dimensions();
-}
-
 }  // namespace
 
 class ReworkServer {
@@ -59,29 +55,15 @@ class ReworkServer {
   }
 
  private:
-  // Replaces the scene's objects with the received list. Objects are diffed by name (kept, moved, replaced, added,
-  // removed) rather than rebuilt: the configuration's objects the arms stand on keep their "mounted" status, as
-  // they do in state_validity_server's scene. Applied to a copy, so a bad message leaves the mirror as it was.
+  // Replaces the scene's objects with the received list (applyEnvironment), on a copy, so a bad message leaves the
+  // mirror as it was.
   void onEnvironment(const Environment::ConstPtr& msg) {
     if (msg->version == environment_version_) return;
     try {
       std::vector<core::EnvironmentObject> wanted;
       for (const auto& o : msg->objects) wanted.push_back(objectFromMsg(o));
       auto next = scene_->clone();
-      for (const auto& have : next->objects()) {
-        bool keep = false;
-        for (const auto& w : wanted) keep = keep || (w.name == have.name && sameShape(w, have));
-        if (!keep) next->removeObject(have.name);
-      }
-      for (const auto& w : wanted) {
-        bool present = false;
-        for (const auto& have : next->objects()) {
-          if (have.name != w.name) continue;
-          present = true;
-          if (!have.pose.isApprox(w.pose, 1e-12)) next->moveObject(w.name, w.pose);
-        }
-        if (!present) next->addObject(w);
-      }
+      applyEnvironment(*next, wanted);
       scene_ = std::move(next);
       environment_version_ = msg->version;
       ROS_INFO_STREAM("rework_server: environment version " << environment_version_ << ", " << msg->objects.size()

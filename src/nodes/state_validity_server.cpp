@@ -11,6 +11,7 @@
 #include <multi_arm_planner/ComputeIK.h>
 #include <multi_arm_planner/EditEnvironment.h>
 #include <multi_arm_planner/Environment.h>
+#include <xmlrpcpp/XmlRpcException.h>
 
 #include <memory>
 
@@ -24,7 +25,8 @@ class StateValidityServer {
  public:
   StateValidityServer(ros::NodeHandle& nh, ros::NodeHandle& pnh, std::shared_ptr<const core::CellModel> model,
                       const std::string& backend)
-      : model_(model), scene_(model, core::makeBackend(backend)), order_(*model) {
+      : model_(model), scene_(model, core::makeBackend(backend)), order_(*model), pnh_(pnh) {
+    restoreEnvironment();
     services_.push_back(nh.advertiseService("check_state_validity", &StateValidityServer::checkState, this));
     services_.push_back(nh.advertiseService("check_states", &StateValidityServer::checkStates, this));
     services_.push_back(nh.advertiseService("compute_fk", &StateValidityServer::computeFk, this));
@@ -150,6 +152,7 @@ class StateValidityServer {
       }
       res.success = true;
       ROS_INFO_STREAM("environment: " << req.operation << " " << req.object.name);
+      saveEnvironment();
       publishEnvironment();
     } catch (const std::exception& e) {
       res.success = false;
@@ -157,6 +160,64 @@ class StateValidityServer {
     }
     for (const auto& o : scene_.objects()) res.objects.push_back(objectToMsg(o));
     return true;
+  }
+
+  // The environment outlives a restart of this node: every edit is kept on the parameter server (~environment, a
+  // list of {name, type, dimensions, pose: [x, y, z, qx, qy, qz, qw]}), and a restarted node takes it up again.
+  // state_validity.launch sets it to "" so that launching the cell starts from the configuration.
+  void saveEnvironment() {
+    XmlRpc::XmlRpcValue list;
+    list.setSize(0);
+    int i = 0;
+    for (const auto& o : scene_.objects()) {
+      const EnvironmentObject m = objectToMsg(o);
+      XmlRpc::XmlRpcValue entry, dims, pose;
+      entry["name"] = m.name;
+      entry["type"] = m.type;
+      dims.setSize(static_cast<int>(m.dimensions.size()));
+      for (std::size_t k = 0; k < m.dimensions.size(); ++k) dims[static_cast<int>(k)] = m.dimensions[k];
+      entry["dimensions"] = dims;
+      const double p[7] = {m.pose.position.x,    m.pose.position.y,    m.pose.position.z,   m.pose.orientation.x,
+                           m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w};
+      pose.setSize(7);
+      for (int k = 0; k < 7; ++k) pose[k] = p[k];
+      entry["pose"] = pose;
+      list[i++] = entry;
+    }
+    pnh_.setParam("environment", list);
+  }
+
+  static double number(XmlRpc::XmlRpcValue& v) {
+    if (v.getType() == XmlRpc::XmlRpcValue::TypeDouble) return static_cast<double>(v);
+    if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) return static_cast<int>(v);
+    throw std::invalid_argument("a number was expected");
+  }
+
+  void restoreEnvironment() {
+    XmlRpc::XmlRpcValue list;
+    if (!pnh_.getParam("environment", list) || list.getType() != XmlRpc::XmlRpcValue::TypeArray) return;
+    try {
+      std::vector<core::EnvironmentObject> objects;
+      for (int i = 0; i < list.size(); ++i) {
+        EnvironmentObject m;
+        m.name = static_cast<std::string>(list[i]["name"]);
+        m.type = static_cast<std::string>(list[i]["type"]);
+        for (int k = 0; k < list[i]["dimensions"].size(); ++k) m.dimensions.push_back(number(list[i]["dimensions"][k]));
+        XmlRpc::XmlRpcValue& p = list[i]["pose"];
+        if (p.size() != 7) throw std::invalid_argument("pose must be [x, y, z, qx, qy, qz, qw]");
+        m.pose.position.x = number(p[0]), m.pose.position.y = number(p[1]), m.pose.position.z = number(p[2]);
+        m.pose.orientation.x = number(p[3]), m.pose.orientation.y = number(p[4]);
+        m.pose.orientation.z = number(p[5]), m.pose.orientation.w = number(p[6]);
+        objects.push_back(objectFromMsg(m));
+      }
+      applyEnvironment(scene_, objects);
+      ROS_INFO_STREAM("state_validity_server: environment of " << objects.size()
+                                                               << " objects taken up from ~environment");
+    } catch (const XmlRpc::XmlRpcException& e) {  // a wrong type somewhere in the list (not a std::exception)
+      throw std::runtime_error("~environment is malformed: " + e.getMessage());
+    } catch (const std::exception& e) {
+      throw std::runtime_error(std::string("~environment is malformed: ") + e.what());
+    }
   }
 
   void publishEnvironment() {
@@ -175,6 +236,7 @@ class StateValidityServer {
   std::vector<ros::ServiceServer> services_;
   ros::Publisher environment_pub_;
   ros::Publisher contacts_pub_;
+  ros::NodeHandle pnh_;
   bool contacts_shown_ = false;  // the last published contact markers were not a DELETEALL alone
 };
 

@@ -50,8 +50,10 @@ class FakeGroup:
     def commit(self, trajectory):
         self.trajectory = trajectory
 
-    def execute(self, trajectory):
+    def execute(self, trajectory, on_sent=None):
         self._busy.set()
+        if on_sent is not None:
+            on_sent()
         time.sleep(0.01)
         self.q = trajectory.positions[-1].copy()
         self.executed.append(trajectory)

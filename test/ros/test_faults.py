@@ -8,6 +8,8 @@
   other arm working, and takes the arm back (its goal reached) once a controller runs again.
 * The commander restarted while an arm moves: the new one waits for the motion it did not send to end before it
   plans the other arm against it.
+* state_validity_server and rework_server restarted: the commander keeps checking in-process meanwhile, and the
+  restarted server takes up the edited environment.
 """
 import subprocess
 import time
@@ -16,8 +18,12 @@ import numpy as np
 import rosnode
 import rospy
 import rostest
+from geometry_msgs.msg import Point, Pose, Quaternion
 
-from test_two_arms import A_R, C_CUT, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status
+from multi_arm_planner.msg import Environment, EnvironmentObject
+from multi_arm_planner.srv import CheckStateValidity, EditEnvironment
+
+from test_two_arms import A_R, C_CUT, CELL, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status
 
 LEFT_SIM = NS + "left_arm_controller_sim"
 
@@ -107,6 +113,30 @@ class TestFaults(CellTestCase):
                         f"the right arm moved at {min(right_moves) if right_moves else None} while the left arm still "
                         f"moved until {left_end}; {out}")
         set_lateness(1.0, 0.0)
+        self.assert_no_collisions()
+
+
+    def test_4_servers_restarted(self):
+        post = EnvironmentObject(name="post", type="box", dimensions=[0.1, 0.1, 1.0],
+                                 pose=Pose(position=Point(0.0, -1.5, 0.5), orientation=Quaternion(0, 0, 0, 1)))
+        edit = rospy.ServiceProxy(NS + "edit_environment", EditEnvironment)
+        self.assertTrue(edit(operation="add", object=post).success)
+        rosnode.kill_nodes([NS + "state_validity_server", NS + "rework_server"])
+        time.sleep(1.0)
+        # While the servers are down the commander goes on checking in-process: nothing goes unchecked.
+        self.wait_reached(self.send_q("right_arm", A_R), 20.0, "(with the servers down)")
+        for node in ("state_validity_server", "rework_server"):
+            self.processes.append(subprocess.Popen(["rosrun", "multi_arm_planner", node, f"__name:={node}",
+                                                    "__ns:=/two_arms"]))
+        rospy.wait_for_service(NS + "check_state_validity", timeout=30.0)
+        rospy.wait_for_service(NS + "rework", timeout=30.0)
+        # The restarted server took up the edited environment, and says so on its latched topic.
+        environment = rospy.wait_for_message(NS + "environment", Environment, timeout=10.0)
+        self.assertIn("post", [o.name for o in environment.objects])
+        check = rospy.ServiceProxy(NS + "check_state_validity", CheckStateValidity)
+        answer = check(joint_names=list(CELL.joint_names), positions=list(CELL.home))
+        self.assertTrue(answer.valid and answer.error == "", answer)
+        self.assertTrue(edit(operation="remove", object=EnvironmentObject(name="post")).success)
         self.assert_no_collisions()
 
 
