@@ -6,6 +6,7 @@ reads the arm models and base poses)."""
 
 import math
 import os
+import re
 
 import yaml
 
@@ -71,6 +72,11 @@ def parse(text):
         for key in ("name", "model", "prefix", "base_xyz", "base_rpy", "home"):
             if key not in arm:
                 raise CellConfigError(f"{where}: missing '{key}'")
+        # They become link, joint and topic names, and URDF text.
+        for key, pattern in (("name", r"[A-Za-z][A-Za-z0-9_]*"), ("prefix", r"[A-Za-z0-9_]*")):
+            if not isinstance(arm[key], str) or not re.fullmatch(pattern, arm[key]):
+                raise CellConfigError(f"{where}.{key}: {arm[key]!r} must be letters, digits and underscores"
+                                      + (", starting with a letter" if key == "name" else ""))
         if arm["name"] in names or arm["prefix"] in prefixes:
             raise CellConfigError(f"{where}: arm names and prefixes must be unique")
         names.add(arm["name"])

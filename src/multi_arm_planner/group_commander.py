@@ -239,7 +239,8 @@ class GroupCommander:
     def status_msg(self, current_goal=""):
         msg = GroupCommanderStatus()
         msg.arm = self.name
-        msg.status = self.status
+        # Recomputed here: an idle arm whose joint states stopped is unavailable even if nothing else happened.
+        msg.status = "unavailable" if self.status == "idle" and not self.available() else self.status
         msg.is_moving = self.status == "moving"
         msg.goals_list = list(self.goals_list[-50:])
         msg.current_pose = self.current_pose()

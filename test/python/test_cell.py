@@ -114,6 +114,14 @@ def test_home_outside_joint_limits_is_rejected(default_config, write_config):
         Cell.load(write_config(default_config))
 
 
+@pytest.mark.parametrize("key, value", [("prefix", 'left"/><link name="x'), ("name", "left arm"), ("name", "")])
+def test_arm_names_and_prefixes_that_would_break_names_or_the_urdf_are_rejected(default_config, write_config,
+                                                                                key, value):
+    default_config["arms"][0][key] = value
+    with pytest.raises(ValueError, match=f"arms\\[0\\].{key}"):
+        Cell.load(write_config(default_config))
+
+
 # --- forward kinematics ---------------------------------------------------------------------------
 @pytest.mark.parametrize("arm", ["left_arm", "right_arm"])
 def test_fk_at_home_and_zero_matches_contract(cell, arm):
