@@ -33,7 +33,7 @@ WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 
 
 class Commander:
-    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.05,
+    def __init__(self, cell, groups, planner, queue, clock, log=None, rng=None, on_outcome=None, send_lead=0.1,
                  on_commit=None, on_refused=None, make_way=True, lag_tolerance=LAG_TOLERANCE):
         """`on_commit(arm, goal, trajectory, plan_result)` after each commit (goal None: a make-way move home) and
         `on_refused(arm, goal, reason)` after each failed attempt observe the commander (visualization, recording);

@@ -94,7 +94,7 @@ class Planner:
     """Plan (Fig. 1). `committed` maps every other arm to its committed Trajectory or its parked joints."""
 
     def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0,
-                 reworker=None, start_lead=0.1):
+                 reworker=None, start_lead=0.15):
         """`reworker(checker, arm, start, start_time, goal, planner, budget, committed)` returns a ReworkResult;
         the default runs the C++ Rework in-process (rework_client.ServiceReworker goes through the service).
         `start_lead`: seconds between the end of planning (the estimate) and the trajectory's start, for sending

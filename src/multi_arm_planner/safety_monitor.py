@@ -7,8 +7,9 @@ namespace (`/two_arms` in the default cell):
 
 * `joint_states` (sensor_msgs/JointState; each message may carry any subset of the cell's joints, e.g. one arm's):
   the latest position of every cell joint is kept. Until every joint has been seen the monitor waits (and says so
-  once). From then on EVERY message is checked: the full-cell state of the latest positions goes through
-  `Cell.check_contacts` and `Cell.clearance`. A collision (contacts, or invalid while within the limits) is an
+  once). From then on every message is checked, at an aligned time: the arms publish separately, so the full-cell
+  state is taken at the oldest latest stamp (joints quiet for STALE hold their last value), each joint interpolated
+  from its own messages, and goes through `Cell.check_contacts` and `Cell.clearance`. A collision (contacts, or invalid while within the limits) is an
   event of type "joint-state": logged as an ERROR with the bodies, depth and time, counted, and remembered as
   `last_collision` ("body_a / body_b at t", the deepest contact). Events, not messages, are counted: a collision
   that persists over consecutive messages is one event until a collision-free state clears it. A state merely
@@ -54,6 +55,8 @@ MAX_WINDOW = 10.0  # s: a longer gap between dense checks (a stalled process) on
 PRUNE_MARGIN = 1.0  # s a finished trajectory is kept past the checked window (a late REJECTED status can revive
 #                     the goal it had replaced)
 MAX_EVENTS = 1000  # events kept in SafetyMonitor.events (all are counted)
+STALE = 0.1  # s: a joint not heard of for this long holds its last value rather than hold back the checks
+HISTORY = 128  # joint_states messages kept per joint for interpolation (~1 s at 125 Hz)
 _REJECTED, _RECALLED = 5, 8  # actionlib_msgs/GoalStatus
 
 Event = collections.namedtuple("Event", "number kind time body_a body_b depth contacts")
@@ -100,6 +103,9 @@ class SafetyMonitor:
         self._slices = {arm: cell.arm_slice(arm) for arm in cell.arms}
         self._q = np.full(len(self.joint_names), np.nan)
         self._seen = np.zeros(len(self.joint_names), dtype=bool)
+        self._stamp = np.full(len(self.joint_names), -np.inf)  # when each joint's latest value was true
+        self._history = [collections.deque(maxlen=HISTORY) for _ in self.joint_names]  # (t, value) per joint
+        self._aligned_until = -np.inf  # joint states are checked at aligned times up to here
         self._said_waiting = False
         self._unknown_names = set()
         self._bad_messages = set()
@@ -157,11 +163,14 @@ class SafetyMonitor:
             self._unknown_names.update(unknown)
             self.log.warning(f"safety_monitor: ignoring joints {unknown}, not joints of the cell")
         was_ready = self.ready
+        t = float(t)
         for name, value in zip(names, values):
             i = self._index.get(name)
             if i is not None:
                 self._q[i] = value
                 self._seen[i] = True
+                self._stamp[i] = t
+                self._history[i].append((t, value))
         if not self.ready:
             self.say_waiting()
             return None
@@ -169,10 +178,29 @@ class SafetyMonitor:
             self.log.info(f"safety_monitor: every joint seen; monitoring {len(self.joint_names)} joints")
             if self._checked_until is None:
                 self._checked_until = float(t)
-        return self._check_joint_state(float(t))
+        return self._check_joint_state(t)
+
+    def aligned_state(self, t):
+        """(time, full-cell state) at which every arm's position is known from its joint states: the arms publish
+        separately and a loaded machine delays some messages, so pairing each arm's *latest* message would pair
+        states of different instants. The time is the oldest latest stamp among joints heard of within STALE of
+        t (one that went quiet, e.g. a dead controller, holds its last value); each joint is interpolated there
+        from its own recent messages. (None, None) when that time was checked already."""
+        fresh = self._stamp >= t - STALE
+        at = float(self._stamp[fresh].min()) if fresh.any() else t
+        if at <= self._aligned_until:
+            return None, None
+        q = self._q.copy()
+        for i in np.nonzero(fresh)[0]:
+            times, values = zip(*self._history[i])
+            q[i] = np.interp(at, times, values)
+        return at, q
 
     def _check_joint_state(self, t):
-        q = self._q
+        t, q = self.aligned_state(t)
+        if q is None:
+            return None
+        self._aligned_until = t
         result = self.cell.check_contacts(q)
         clearance = self.cell.clearance(q)
         self.min_arm_arm = float(clearance["arm_arm"])

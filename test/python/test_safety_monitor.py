@@ -330,3 +330,26 @@ def test_parameters_validated(cell, tmp_path):
     with pytest.raises(SystemExit, match="bad.yaml"):
         load_cell(str(bad))
     assert load_cell().arms == ["left_arm", "right_arm"]
+
+
+def test_arms_are_paired_at_the_same_instant_not_by_their_latest_messages(monitor, cell):
+    """The right arm leaves as the left arm comes in; the right arm's message for that instant arrives after the
+    left's. Pairing the latest messages would see the left arm in the right arm's old place; at the same instant
+    they never meet."""
+    right_away = np.array([0.8, -1.2, 1.0, -0.8, 1.2, 0.0])
+    left_in = np.array([-0.203, -0.867, 0.152, -2.956, 2.821, -1.815])  # where the right arm is at home
+    both = cell.home.copy()
+    both[cell.arm_slice("left_arm")] = left_in
+    assert not cell.check(both)                       # left in, right at home: collide
+    both[cell.arm_slice("right_arm")] = right_away
+    assert cell.check(both)                           # left in, right away: free
+    right, left = cell.arm_joint_names("right_arm"), cell.arm_joint_names("left_arm")
+    home_right = arm_q(cell, "right_arm", cell.home)
+    events = [monitor.on_joint_state(right, home_right, 0.98), monitor.on_joint_state(left, home_left(cell), 0.98),
+              monitor.on_joint_state(left, left_in, 1.00),   # before the right arm's message of 1.00
+              monitor.on_joint_state(right, right_away, 1.00)]
+    assert events == [None] * 4 and monitor.status().collisions == 0
+    # A real collision at one instant is still seen.
+    assert monitor.on_joint_state(right, home_right, 1.02) is None  # the left arm's 1.02 is not in yet
+    assert monitor.on_joint_state(left, left_in, 1.02) is not None
+    assert monitor.status().collisions == 1
