@@ -10,17 +10,22 @@
   plans the other arm against it.
 * state_validity_server and rework_server restarted: the commander keeps checking in-process meanwhile, and the
   restarted server takes up the edited environment.
+* The commander's motion preempted by another client's goal: it ends where the arm stopped, the arm is waited for
+  while the other motion runs, and the goal is reached afterwards.
 """
 import subprocess
 import time
 
+import actionlib
 import numpy as np
 import rosnode
 import rospy
 import rostest
 from geometry_msgs.msg import Point, Pose, Quaternion
+from trajectory_msgs.msg import JointTrajectoryPoint
 
-from multi_arm_planner.msg import Environment, EnvironmentObject
+from multi_arm_planner.msg import (Environment, EnvironmentObject, FollowJointTrajectoryAction,
+                                   FollowJointTrajectoryGoal)
 from multi_arm_planner.srv import CheckStateValidity, EditEnvironment
 
 from test_two_arms import A_R, C_CUT, CELL, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status
@@ -137,6 +142,36 @@ class TestFaults(CellTestCase):
         answer = check(joint_names=list(CELL.joint_names), positions=list(CELL.home))
         self.assertTrue(answer.valid and answer.error == "", answer)
         self.assertTrue(edit(operation="remove", object=EnvironmentObject(name="post")).success)
+        self.assert_no_collisions()
+
+
+    def test_5_motion_preempted_by_another_client(self):
+        # Someone else's goal preempts the commander's on the left controller (as a teach pendant or another
+        # program would): the commander's motion ends where the arm stopped, nobody plans against the rest of it,
+        # the arm is waited for while the other motion runs, and the goal is then taken up again and reached.
+        self.wait_reached(self.send_q("left_arm", LONG_FROM), 15.0, "(left to the long move's start)")
+        self.wait_idle()
+        set_lateness(0.3, 0.0)
+        time.sleep(0.3)
+        goal = self.send_q("left_arm", LONG_TO)
+        self.wait_busy("left_arm", goal)
+        self.wait_for(lambda: np.abs(self.monitor.joints("left_arm") - LONG_FROM).max() > 0.2, 10.0,
+                      "the left arm under way")
+        other = actionlib.SimpleActionClient(NS + "left_arm_controller/follow_joint_trajectory",
+                                             FollowJointTrajectoryAction)
+        self.assertTrue(other.wait_for_server(rospy.Duration(5.0)))
+        here = self.monitor.joints("left_arm")
+        hold = FollowJointTrajectoryGoal()
+        hold.trajectory.joint_names = list(CELL.arm_joint_names("left_arm"))
+        hold.trajectory.points = [JointTrajectoryPoint(positions=list(here), velocities=[0.0] * 6,
+                                                       time_from_start=rospy.Duration(2.0))]
+        other.send_goal(hold)
+        self.wait_for(lambda: self.rosout.matching(f"goal {goal}: execution failed"), 10.0,
+                      "the commander's motion ending when it was preempted")
+        self.wait_for(lambda: self.rosout.matching("did not send"), 5.0, "the other client's motion noticed")
+        set_lateness(1.0, 0.0)
+        self.assertTrue(other.wait_for_result(rospy.Duration(15.0)))
+        self.wait_reached(goal, 40.0, "(the preempted goal, taken up again)")
         self.assert_no_collisions()
 
 
