@@ -284,6 +284,8 @@ class TestRviz(unittest.TestCase):
                                for t, nodes in master.getSystemState()[1]), 60, "rviz subscribing cell_markers")
         # the commander and cell_markers both number the goals: both must hear them
         self._wait(lambda: self.goal_pub.get_num_connections() >= 2, 30, "goal_pose subscribers")
+        # cell_markers numbers goals from the status it saw before the first one (10 Hz): let it see one.
+        time.sleep(1.0)
         with self.lock:
             first = self.status.received + 1
         ids = {}
