@@ -3,9 +3,9 @@
 ROS-free: groups are objects with `name`, `busy()`, `position_known()` (False while nobody can say where along
 its path the arm will be), `joints()`, `measured()` ((joints, time seen)), `motion()` (the committed Trajectory, or
 the joints when the arm rests), `executing_trajectory()`, `commit(trajectory)`, `execute(trajectory, on_sent)`
-(blocking; calls on_sent() once the goal is sent; returns (ok, reason)), `retime(trajectory)` and `stop(reason)`. One worker thread per arm
-takes goals from the shared queue, so both arms plan and move at once and a goal waiting for a busy arm never
-blocks goals the other arm could take.
+(blocking; calls on_sent() once the goal is sent; returns (ok, reason)), `retime(trajectory)` and `stop(reason)`.
+One worker thread per arm takes goals from the shared queue, so both arms plan and move at once and a goal waiting
+for a busy arm never blocks goals the other arm could take.
 
 Concurrency rule: `_commit_lock` guards every arm's committed motion and `_version`. Planning runs outside it on a
 snapshot; the commit re-checks the plan if anything was committed meanwhile, so two plans are never both
@@ -167,6 +167,7 @@ class Commander:
                 self._ask_to_make_way(arm, goal)
             # An overrun is a matter of timing, not of the cell: try again at once.
             return self._retry(goal, failure, pause=error != "overrun")
+
         def sent():
             self.log("info", f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
                              f"{result.reworks} rework(s), starts in {trajectory.start_time - self.clock():.3f} s")
@@ -248,7 +249,7 @@ class Commander:
                     if isinstance(m, Trajectory) and m.start_time < now:
                         m = m.progressed(now - m.start_time, now)  # from now on (the rest is past)
                     motions[other] = m
-            hit = endangered(self.cell, arm, futures, motions, self.planner.rest_is_free)
+            hit = endangered(self.planner, arm, futures, motions)
             why = f"{arm} is {progress.lag:.2f} s behind its plan"
             for other in hit:
                 self.groups[other].stop(f"{why} and could reach it")
@@ -273,16 +274,17 @@ class Commander:
         for name, group in self.groups.items():
             if name == arm or group.busy() or self.current[name] is not None:
                 continue
-            home = self.cell.home[self.cell.arm_slice(name)]
-            if float(np.abs(group.joints() - home).max()) > HOME_TOLERANCE:
+            if float(np.abs(group.joints() - self._home(name)).max()) > HOME_TOLERANCE:
                 self._make_way.add(name)
                 self.log("info", f"goal {goal.id} for {arm}: asking the idle {name} to make way (go home)")
         self._notify()
 
+    def _home(self, arm):
+        return self.cell.home[self.cell.arm_slice(arm)]
+
     def _go_home(self, arm):
         """The make-way move: home, planned and committed like any goal, but no goal of the user's."""
-        home = self.cell.home[self.cell.arm_slice(arm)]
-        trajectory, result, failure, _ = self._plan_and_commit(arm, home, self.clock())
+        trajectory, result, failure, _ = self._plan_and_commit(arm, self._home(arm), self.clock())
         if trajectory is None:
             self.log("warn", f"{arm}: cannot make way: {failure}")
             return

@@ -93,28 +93,19 @@ class ExecutionMonitor:
         return out
 
 
-def endangered(cell, late_arm, futures, motions, rest_is_free):
+def endangered(planner, late_arm, futures, motions):
     """The arms whose remaining committed motion (`motions`: arm -> Trajectory from now, or joints when parked)
-    could meet the late arm going on as any of `futures`. `rest_is_free(checker, arm, trajectory, committed)` is
-    the Planner's check of an arm's rest after its motion ends."""
+    could meet the late arm going on as any of `futures`, judged as the Planner judges a plan: its
+    CollisionChecker over the other arms, and its check of the rest after the motion ends."""
     hit = []
     for arm, motion in motions.items():
         if arm == late_arm or not isinstance(motion, Trajectory):
             continue
+        others = {o: m for o, m in motions.items() if o not in (arm, late_arm)}
         for _, future in futures:
-            checker = cell.state_checker()
-            committed = {}
-            for other, m in motions.items():
-                if other in (arm, late_arm):
-                    continue
-                committed[other] = m
-            committed[late_arm] = future
-            for other, m in committed.items():
-                if isinstance(m, Trajectory):
-                    checker.set_trajectory(other, m)
-                else:
-                    checker.set_parked(other, m)
-            if not (checker.is_trajectory_valid(arm, motion) and rest_is_free(checker, arm, motion, committed)):
+            committed = dict(others, **{late_arm: future})
+            checker = planner.collision_checker(arm, committed)
+            if not (checker.is_trajectory_valid(arm, motion) and planner.rest_is_free(checker, arm, motion, committed)):
                 hit.append(arm)
                 break
     return hit

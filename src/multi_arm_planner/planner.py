@@ -19,9 +19,9 @@ PlanResult = collections.namedtuple("PlanResult",
 PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its absolute start time, the seconds "
                       "left to wait before it starts (negative: planning overran its estimate), why it failed, how "
                       "many stretches were reworked, the estimate, the time planning took, and the reworked "
-                      "stretches as (start, end) seconds after the trajectory's start; error says which part failed: the "
-                      "naive plan's error code (see Cell.naive_plan) or one of start_blocked, goal_blocked, "
-                      "rework_failed, rest_blocked; '' on success.")
+                      "stretches as (start, end) seconds after the trajectory's start; error says which part "
+                      "failed: the naive plan's error code (see Cell.naive_plan) or one of start_blocked, "
+                      "goal_blocked, rework_failed, rest_blocked; '' on success.")
 
 
 REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
@@ -71,6 +71,11 @@ def _piece(trajectory, i, j):
     sl = slice(i, j + 1)
     return Trajectory(trajectory.joint_names, trajectory.times[sl] - t0, trajectory.positions[sl],
                       trajectory.start_time + t0, trajectory.velocities[sl], trajectory.accelerations[sl])
+
+
+def _settle_time(trajectory, committed):
+    """When every motion has ended: the end of `trajectory` or of the latest committed trajectory of the others."""
+    return max([trajectory.end_time] + [m.end_time for m in committed.values() if isinstance(m, Trajectory)])
 
 
 def _concatenate(pieces):
@@ -196,8 +201,7 @@ class Planner:
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,
         until every committed motion has ended."""
-        settle = max([m.end_time for o, m in committed.items() if o != arm and isinstance(m, Trajectory)],
-                     default=trajectory.end_time)
+        settle = _settle_time(trajectory, {o: m for o, m in committed.items() if o != arm})
         if settle <= trajectory.end_time:
             return True
         goal = trajectory.positions[-1]
@@ -211,8 +215,7 @@ class Planner:
         start, goal = naive.positions[0], naive.positions[-1]
         if not cc.is_valid(arm, start, naive.start_time):
             return "start_blocked", "the start configuration collides with another arm when the trajectory would start"
-        settle = max([naive.end_time] + [m.end_time for m in committed.values() if isinstance(m, Trajectory)])
-        if not cc.is_valid(arm, goal, settle + 1.0):
+        if not cc.is_valid(arm, goal, _settle_time(naive, committed) + 1.0):
             blockers = [o for o, m in committed.items() if o != arm]
             return "goal_blocked", f"the goal configuration collides with where {', '.join(blockers)} will rest"
         return "", ""
@@ -235,8 +238,7 @@ class Planner:
         """The naive plan's IK solution collides with where another arm will rest: another solution of the same
         pose that does not, reached by a certified straight move (the naive plan's own choice ignores the other
         arms), as a NaivePlan with the same start time; None when there is none."""
-        settle = max([naive.trajectory.end_time] + [m.end_time for m in committed.values()
-                                                    if isinstance(m, Trajectory)])
+        settle = _settle_time(naive.trajectory, committed)
         for q in self.cell.ik(arm, pose, seed=start):
             if np.abs(q - naive.goal).max() < 1e-6 or not cc.is_valid(arm, q, settle + 1.0):
                 continue

@@ -9,11 +9,11 @@ namespace (`/two_arms` in the default cell):
   the latest position of every cell joint is kept. Until every joint has been seen the monitor waits (and says so
   once). From then on every message is checked, at an aligned time: the arms publish separately, so the full-cell
   state is taken at the oldest latest stamp (joints quiet for STALE hold their last value), each joint interpolated
-  from its own messages, and goes through `Cell.check_contacts` and `Cell.clearance`. A collision (contacts, or invalid while within the limits) is an
-  event of type "joint-state": logged as an ERROR with the bodies, depth and time, counted, and remembered as
-  `last_collision` ("body_a / body_b at t", the deepest contact). Events, not messages, are counted: a collision
-  that persists over consecutive messages is one event until a collision-free state clears it. A state merely
-  outside the joint limits is not a collision (a warning, once per episode).
+  from its own messages, and goes through `Cell.check_contacts` and `Cell.clearance`. A collision (contacts, or
+  invalid while within the limits) is an event of type "joint-state": logged as an ERROR with the bodies, depth and
+  time, counted, and remembered as `last_collision` ("body_a / body_b at t", the deepest contact). Events, not
+  messages, are counted: a collision that persists over consecutive messages is one event until a collision-free
+  state clears it. A state merely outside the joint limits is not a collision (a warning, once per episode).
 * `<arm>_controller/follow_joint_trajectory/goal` (FollowJointTrajectoryActionGoal) for every arm of the cell:
   the trajectories being executed, read with `Trajectory.from_msg` (header.stamp = the absolute start, 0 = when
   received) and spliced from the arm's latest joint state as the controllers do (joint_trajectory_controller:

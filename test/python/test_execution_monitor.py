@@ -59,10 +59,10 @@ def test_a_late_arm_endangers_the_arm_that_planned_on_its_timing(cell):
     assert p.lag == pytest.approx(0.5, abs=0.05) and p.at < 0.05  # a min-jerk start barely moves at first
     futures = monitor.futures("left_arm", left, p, now)
     assert [rate for rate, _ in futures] == [0.0, 0.25, 0.5, 1.0]
-    assert endangered(cell, "left_arm", futures, {"right_arm": right}, planner.rest_is_free) == ["right_arm"]
+    assert endangered(planner, "left_arm", futures, {"right_arm": right}) == ["right_arm"]
     # Had left kept to its plan (at full speed from where the plan has it now), right would be safe.
     on_time = [(1.0, left.progressed(now, now))]
-    assert endangered(cell, "left_arm", on_time, {"right_arm": right}, planner.rest_is_free) == []
+    assert endangered(planner, "left_arm", on_time, {"right_arm": right}) == []
 
 
 def test_progressed_is_the_same_spline_cut_and_stretched(cell):
