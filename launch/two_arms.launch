@@ -9,6 +9,8 @@
   <arg name="budget" default="1.0"/>      <!-- planning budget per goal (s) -->
   <arg name="goal_timeout" default="0.0"/> <!-- seconds a goal may wait in the queue (0: forever) -->
   <arg name="rework" default="in_process"/> <!-- in_process (pybind11) or service (rework_server) -->
+  <arg name="sampler" default="uniform"/>  <!-- Rework's samples: uniform, or influential (the paper's: first
+                                                three joints sampled, the wrists taken from the goal) -->
   <arg name="rviz" default="false"/>       <!-- true: rviz with the cell's markers (launch/rviz.launch) -->
   <arg name="make_way" default="true"/>   <!-- an idle arm in another arm's way goes home -->
   <arg name="lag_tolerance" default="0.05"/> <!-- s an arm may fall behind its plan before others are protected -->
@@ -34,6 +36,7 @@
       <param name="budget" value="$(arg budget)"/>
       <param name="goal_timeout" value="$(arg goal_timeout)"/>
       <param name="rework" value="$(arg rework)"/>
+      <param name="sampler" value="$(arg sampler)"/>
       <param name="make_way" value="$(arg make_way)"/>
       <param name="lag_tolerance" value="$(arg lag_tolerance)"/>
     </node>

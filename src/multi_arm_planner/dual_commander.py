@@ -1,8 +1,9 @@
 """The DualCommander node (paper IV-A/B): the Commander behind ROS topics.
 
-Subscribes ~goal_pose (GoalPose) and ~clear_queue (std_msgs/Bool), publishes ~status (DualCommanderStatus) at
-10 Hz; one GroupCommander per arm of the cell; every received goal ends in exactly one outcome (reached,
-rejected, discarded, cleared, expired), visible in the counters, the log and the status.
+Subscribes ~goal_pose (GoalPose) and ~clear_queue (std_msgs/Bool), serves ~submit_goal (SubmitGoal: the same as
+~goal_pose, answering the goal's id), publishes ~status (DualCommanderStatus) at 10 Hz and ~events (GoalEvent) as
+things happen; one GroupCommander per arm of the cell; every received goal ends in exactly one outcome (reached,
+rejected, discarded, cleared, expired), visible in the events, the counters, the log and the status.
 
 Goals are validated as they arrive (goal_input.pose_from_goal: values, quaternion, frame through tf, assign_to, a
 tool point inside an obstacle or below the ground) and rejected at once with the reason; a full queue rejects too.
@@ -22,28 +23,33 @@ from std_msgs.msg import Bool
 from .commander import Commander
 from .environment_mirror import EnvironmentMirror, apply_environment
 from .execution_monitor import LAG_TOLERANCE
+from . import goal_events as ev
 from .goal_input import RejectionLog, matrix_from_transform, obstacles_from, pose_from_goal
 from .goal_queue import GoalQueue
 from .group_commander import GroupCommander
 from .module_log import ModuleLog
-from .msg import CommittedPlan, DualCommanderStatus, GoalPose
+from .msg import DualCommanderStatus, GoalEvent, GoalPose
 from .planner import Planner, ReworkTimeEstimator
 from .rework_client import ServiceReworker
+from .srv import SubmitGoal, SubmitGoalResponse
 
-OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")
 GOALS_LIST_KEPT = 50  # entries of each arm's goals_list kept (the status shows them all)
+# Events waiting to be sent to a slow subscriber before rospy drops the oldest: a burst of 10,000 goals makes two
+# each (received, rejected).
+EVENT_QUEUE = 50000
 
 
 class DualCommander:
     def __init__(self, cell, planner="birrt", budget=1.0, retries=5, capacity=1000, goal_timeout=0.0,
-                 estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, lag_tolerance=LAG_TOLERANCE):
+                 estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, lag_tolerance=LAG_TOLERANCE,
+                 sampler="uniform"):
         self.cell = cell
         self.frame = cell.config.get("frame", "world")
         self.goal_timeout = float(goal_timeout)
         log_dir = log_dir or os.path.join(os.environ.get("ROS_HOME", os.path.expanduser("~/.ros")), "multi_arm_planner")
         self.log = ModuleLog(log_dir)
         self._log = self.log.for_module("dual_commander")
-        self.counters = dict.fromkeys(("received",) + OUTCOMES, 0)
+        self.counters = dict.fromkeys(("received",) + ev.OUTCOMES, 0)
         self._counters_lock = threading.Lock()  # goals end in the subscriber's thread and in every arm's worker
         self._obstacles = obstacles_from(cell.objects())  # replaced whole when the environment changes
         self._tf = tf2_ros.Buffer()
@@ -55,14 +61,15 @@ class DualCommander:
             raise ValueError(f"rework must be in_process or service, got {rework!r}")
         reworker = ServiceReworker(cell) if rework == "service" else None
         self.planner = Planner(cell, planner, budget, ReworkTimeEstimator(scale=estimate_scale), clock=rospy.get_time,
-                               reworker=reworker)
+                               reworker=reworker, sampler=sampler)
+        self._events = rospy.Publisher("~events", GoalEvent, queue_size=EVENT_QUEUE)
         self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
-                                   log=self.log.for_module("commander"), on_outcome=self._outcome,
-                                   on_commit=self._on_commit, make_way=make_way, lag_tolerance=lag_tolerance)
+                                   log=self.log.for_module("commander"), on_event=self._on_event, make_way=make_way,
+                                   lag_tolerance=lag_tolerance)
         self._joint_states = rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=50)
         self._status = rospy.Publisher("~status", DualCommanderStatus, queue_size=10)
-        self._committed = rospy.Publisher("~committed", CommittedPlan, queue_size=100)
         self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=None)
+        self._submit = rospy.Service("~submit_goal", SubmitGoal, self._on_submit)
         self._clear = rospy.Subscriber("~clear_queue", Bool, self._on_clear, queue_size=10)
         self._timer = rospy.Timer(rospy.Duration(0.1), self._publish_status)
         self._environment = EnvironmentMirror(self._on_environment, self.log.for_module("environment"))
@@ -88,18 +95,21 @@ class DualCommander:
             g.on_joint_state(msg)
 
     def _on_goal(self, msg):
+        """A goal from ~goal_pose or ~submit_goal: checked, then queued or rejected with the reason; the Goal."""
         with self._counters_lock:
             self.counters["received"] += 1
-        queue = self.commander.queue
-        pose, reason = pose_from_goal(msg, self.frame, self.cell.arms, self._resolve_frame, self._obstacles)
-        if pose is None or queue.full():
-            goal = queue.new_goal(pose, msg.assign_to, msg.priority, rospy.get_time())
-            goal.outcome = "rejected"
-            goal.reason = reason or f"queue full ({queue.capacity} goals waiting)"
-            self._outcome(goal)
+        pose, code, reason = pose_from_goal(msg, self.frame, self.cell.arms, self._resolve_frame, self._obstacles)
+        goal = self.commander.submit(pose, msg.assign_to, msg.priority, message=msg,
+                                     rejection=None if pose is not None else (code, reason))
+        if goal.outcome == ev.REJECTED:
             self._rejections.rejected(goal)
-            return
-        self.commander.submit(pose, msg.assign_to, msg.priority).msg = msg
+        return goal
+
+    def _on_submit(self, req):
+        goal = self._on_goal(req.goal)
+        rejected = goal.outcome == ev.REJECTED
+        return SubmitGoalResponse(goal_id=goal.id, accepted=not rejected,
+                                  reason_code=goal.reason_code if rejected else "", reason=goal.reason if rejected else "")
 
     def _resolve_frame(self, frame):
         """cell_T_frame from tf (its latest transform), or None when tf cannot resolve the frame."""
@@ -108,15 +118,23 @@ class DualCommander:
         except tf2_ros.TransformException:
             return None
 
-    def _on_commit(self, arm, goal, trajectory, result):
-        started = goal.planning_started if goal else trajectory.start_time - result.estimate - result.planning_time
-        msg = CommittedPlan(goal_id=goal.id if goal else 0, arm=arm, trajectory=trajectory.to_msg(),
-                            reworks=result.reworks, reworked_start=[a for a, _ in result.reworked],
-                            reworked_end=[b for _, b in result.reworked], planning_started=rospy.Time.from_sec(started),
-                            planning_time=result.planning_time, estimate=result.estimate,
-                            attempt=goal.attempts if goal else 0)
-        msg.header.stamp = rospy.Time.now()
-        self._committed.publish(msg)
+    def _on_event(self, event):
+        """A GoalEvent from the commander: published, and an outcome counted and listed in the goals_list."""
+        if event.final and event.goal is not None:
+            self._outcome(event.goal)
+        msg = GoalEvent(goal_id=event.goal_id, event=event.event, arm=event.arm, attempt=event.attempt,
+                        priority=event.priority, reason_code=event.reason_code, reason=event.reason,
+                        planning_time=event.planning_time, estimate=event.estimate, reworks=event.reworks,
+                        reworked_start=[a for a, _ in event.reworked], reworked_end=[b for _, b in event.reworked])
+        msg.header.stamp = rospy.Time.from_sec(event.stamp)
+        received = getattr(event.goal, "msg", None)
+        if received is not None:
+            msg.goal = received
+        if event.start_time:
+            msg.start_time, msg.end_time = rospy.Time.from_sec(event.start_time), rospy.Time.from_sec(event.end_time)
+        if event.trajectory is not None:
+            msg.trajectory = event.trajectory.to_msg()
+        self._events.publish(msg)
 
     def _on_clear(self, msg):
         if msg.data:
@@ -146,8 +164,7 @@ class DualCommander:
         return GoalPose(pose=received.pose if received else None, assign_to=goal.assign_to, priority=goal.priority)
 
     def _publish_status(self, _event=None):
-        for goal in self.commander.queue.expire(rospy.get_time(), self.goal_timeout):
-            self.commander.finish(goal, "expired", goal.reason)
+        self.commander.expire(self.goal_timeout)
         self._rejections.flush()
         msg = DualCommanderStatus()
         msg.header.stamp = rospy.Time.now()

@@ -15,30 +15,32 @@ GROUND_Z = 0.0         # the cell's floor: no tool point below it
 
 
 def pose_from_goal(msg, cell_frame, arms, resolve_frame=None, obstacles=()):
-    """(pose 4x4, '') or (None, reason). resolve_frame(frame_id) -> 4x4 cell_T_frame or None, for tf frames;
-    `obstacles` (see `Obstacle`) are the environment objects no tool point may lie inside."""
+    """(pose 4x4, '', '') or (None, code, reason), code one of unknown_arm, malformed, unknown_frame, placement.
+    resolve_frame(frame_id) -> 4x4 cell_T_frame or None, for tf frames; `obstacles` (see `Obstacle`) are the
+    environment objects no tool point may lie inside."""
     if msg.assign_to and msg.assign_to not in arms:
-        return None, f"unknown assign_to {msg.assign_to!r} (expected '' or one of {', '.join(arms)})"
+        return None, "unknown_arm", f"unknown assign_to {msg.assign_to!r} (expected '' or one of {', '.join(arms)})"
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     values = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
     if not all(math.isfinite(v) for v in values):
-        return None, "pose has a NaN or infinite value"
+        return None, "malformed", "pose has a NaN or infinite value"
     norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
     if norm < 1e-9:
-        return None, "pose orientation is a zero quaternion"
+        return None, "malformed", "pose orientation is a zero quaternion"
     if abs(norm - 1.0) > UNIT_TOLERANCE:
-        return None, f"pose orientation quaternion has norm {norm:.4g}, expected 1"
+        return None, "malformed", f"pose orientation quaternion has norm {norm:.4g}, expected 1"
     pose = matrix_from_pose(msg.pose.pose)
     frame = msg.pose.header.frame_id.lstrip("/")
     if frame not in ("", cell_frame):
         to_cell = resolve_frame(frame) if resolve_frame else None
         if to_cell is None:
-            return None, f"unknown frame_id {msg.pose.header.frame_id!r} (use {cell_frame!r} or a frame tf knows)"
+            return None, "unknown_frame", \
+                f"unknown frame_id {msg.pose.header.frame_id!r} (use {cell_frame!r} or a frame tf knows)"
         pose = to_cell @ pose
     blocked = placement_error(pose[:3, 3], obstacles)
     if blocked:
-        return None, blocked
-    return pose, ""
+        return None, "placement", blocked
+    return pose, "", ""
 
 
 def placement_error(point, obstacles):

@@ -24,9 +24,11 @@ class Goal:
         self.arm = ""          # the arm that took it (last attempt)
         self.attempts = 0
         self.unfit = {}        # arm -> why that arm can never reach this pose
-        self.retry_version = -1  # after a refusal: the Commander's commit count then, and when to try again anyway
-        self.retry_after = 0.0
+        self.reason_code = ""  # why the last attempt failed, machine-readable
+        self.waiting_for = None  # after a refusal: what must change before the next attempt (see Commander._ready)
         self.min_estimate = 0.0  # seconds the next attempt's planning estimate gets at least (a rework ran out)
+        self.planning_started = 0.0
+        self.msg = None        # the GoalPose as received
 
     def describe(self):
         where = f" at {[round(float(v), 4) for v in self.pose[:3, 3]]}" if self.pose is not None else ""
@@ -74,6 +76,15 @@ class GoalQueue:
                     del self._items[i]
                     return goal
         return None
+
+    def remove(self, goal):
+        """Takes `goal` out of the queue; False when it is not there (any more)."""
+        with self._lock:
+            for i, (_, _, g) in enumerate(self._items):
+                if g is goal:
+                    del self._items[i]
+                    return True
+        return False
 
     def retry(self, goal, reason):
         """A failed attempt: requeued with one retry less, or with lower priority and fresh retries, or discarded

@@ -14,14 +14,15 @@ from .cell import NaivePlan
 from .trajectory import Trajectory
 
 PlanResult = collections.namedtuple("PlanResult",
-                                    "trajectory to_wait reason reworks estimate planning_time reworked error",
-                                    defaults=((), ""))
+                                    "trajectory to_wait reason reworks estimate planning_time reworked error naive",
+                                    defaults=((), "", None))
 PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its absolute start time, the seconds "
                       "left to wait before it starts (negative: planning overran its estimate), why it failed, how "
                       "many stretches were reworked, the estimate, the time planning took, and the reworked "
                       "stretches as (start, end) seconds after the trajectory's start; error says which part "
                       "failed: the naive plan's error code (see Cell.naive_plan) or one of start_blocked, "
-                      "goal_blocked, rework_failed, rest_blocked; '' on success.")
+                      "goal_blocked, rework_failed, rest_blocked; '' on success. naive: the naive trajectory the plan "
+                      "started from (None when there was none), e.g. to judge whether another arm is in its way.")
 
 
 REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
@@ -99,22 +100,26 @@ class Planner:
     """Plan (Fig. 1). `committed` maps every other arm to its committed Trajectory or its parked joints."""
 
     def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0,
-                 reworker=None, start_lead=0.15):
-        """`reworker(checker, arm, start, start_time, goal, planner, budget, committed)` returns a ReworkResult;
+                 reworker=None, start_lead=0.15, sampler="uniform"):
+        """`reworker(checker, arm, start, start_time, goal, planner, budget, committed, sampler)` returns a
+        ReworkResult;
         the default runs the C++ Rework in-process (rework_client.ServiceReworker goes through the service).
         `start_lead`: seconds between the end of planning (the estimate) and the trajectory's start, for sending
         it to the controller."""
         if planner not in ("rrt", "rrt_star", "birrt", "birrt_star"):
             raise ValueError(f"unknown planner {planner!r} (expected rrt, rrt_star, birrt or birrt_star)")
+        if sampler not in ("uniform", "influential"):
+            raise ValueError(f"unknown sampler {sampler!r} (expected uniform or influential)")
         self.cell = cell
+        self.sampler = sampler
         self.planner = planner
         self.budget = float(budget)
         self.start_lead = float(start_lead)
         self.naive_budget = float(naive_budget)
         self.estimator = estimator or ReworkTimeEstimator()
         self.clock = clock
-        self.reworker = reworker or (lambda cc, arm, start, t, goal, planner, budget, committed:
-                                     cc.rework(arm, start, t, goal, planner, budget))
+        self.reworker = reworker or (lambda cc, arm, start, t, goal, planner, budget, committed, sampler:
+                                     cc.rework(arm, start, t, goal, planner, budget, sampler))
 
     def collision_checker(self, arm, committed):
         """CollisionChecker: the cell as the other arms will move, for `arm`."""
@@ -152,7 +157,8 @@ class Planner:
             if alternative is not None:
                 naive, rest, error, reason = alternative, alternative.trajectory.rest_points(), "", ""
         if reason:
-            return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error)
+            return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error,
+                              naive=naive.trajectory)
         pieces, reworked, reworks, checks, check_time, rework_time = [], [], 0, 0, 0.0, 0.0
         segments = [_piece(naive.trajectory, a, b) for a, b in zip(rest, rest[1:])]
         k, clock_at = 0, naive.trajectory.start_time
@@ -176,13 +182,14 @@ class Planner:
             left = min(self.budget, est_time) - (t - timer) - REWORK_MARGIN
             if left <= 0.002:
                 return PlanResult(None, 0.0, f"no time left for a rework within the estimate of {est_time:.3f} s",
-                                  reworks, est_time, t - timer, error="rework_failed")
-            r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed)  # Rework
+                                  reworks, est_time, t - timer, error="rework_failed", naive=naive.trajectory)
+            r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed,  # Rework
+                              self.sampler)
             rework_time += self.clock() - t
             reworks += 1
             if not r.success:
                 return PlanResult(None, 0.0, f"rework failed: {r.reason}", reworks, est_time, self.clock() - timer,
-                                  error="rework_failed")
+                                  error="rework_failed", naive=naive.trajectory)
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits
             # (checked whole by the rework); nothing to adapt.
             pieces.append(r.trajectory)                                               # Extend
@@ -193,10 +200,11 @@ class Planner:
         result = _concatenate(pieces) if pieces else naive.trajectory
         if not self.rest_is_free(cc, arm, result, committed):
             return PlanResult(None, 0.0, "the goal lies in the path of another arm's motion after arrival", reworks,
-                              est_time, self.clock() - timer, error="rest_blocked")
+                              est_time, self.clock() - timer, error="rest_blocked", naive=naive.trajectory)
         elapsed = self.clock() - timer
         self.estimator.update(checks, check_time, reworks, rework_time)               # UpdateEstimate
-        return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed, tuple(reworked))
+        return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed, tuple(reworked),
+                          naive=naive.trajectory)
 
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,

@@ -11,7 +11,8 @@ from .trajectory import Trajectory
 
 
 class ServiceReworker:
-    """Callable as the Planner's reworker: (checker, arm, start, start_time, goal, planner, budget, committed)."""
+    """Callable as the Planner's reworker: (checker, arm, start, start_time, goal, planner, budget, committed,
+    sampler)."""
 
     def __init__(self, cell, service="rework", timeout=5.0):
         self.cell = cell
@@ -19,9 +20,9 @@ class ServiceReworker:
         self._call = rospy.ServiceProxy(service, Rework, persistent=True)
         self._name = service
 
-    def __call__(self, checker, arm, start, start_time, goal, planner, budget, committed):
+    def __call__(self, checker, arm, start, start_time, goal, planner, budget, committed, sampler="uniform"):
         req = ReworkRequest(arm=arm, start=list(start), start_time=float(start_time), goal=list(goal),
-                            planner=planner, sampler="uniform", budget=float(budget))
+                            planner=planner, sampler=sampler, budget=float(budget))
         req.current = JointState()
         for other, motion in committed.items():
             if other == arm:

@@ -1,4 +1,5 @@
-"""Dispatch and SelectGroup with simulated GroupCommanders (no ROS): concurrency, priority, retries, outcomes."""
+"""Dispatch and SelectGroup with simulated GroupCommanders (no ROS): every goal's one outcome, clearing, making way
+(only when it frees the goal), waiting for a change after a refusal, selection in priority order, the events."""
 
 import threading
 import time
@@ -20,6 +21,13 @@ class FakeGroup:
         self.trajectory = None
         self.executed = []
         self._busy = threading.Event()
+        self.planning = False
+
+    def set_planning(self, planning):
+        self.planning = planning
+
+    def start_due(self):
+        return False
 
     def busy(self):
         return self._busy.is_set()
@@ -66,10 +74,23 @@ def setup():
     cell = Cell.load()
     clock = time.monotonic
     groups = [FakeGroup(cell, a, clock) for a in cell.arms]
-    outcomes = []
-    cmd = Commander(cell, groups, "birrt", GoalQueue(retries=2), clock, on_outcome=outcomes.append)
+    outcomes, events = [], []
+
+    def on_event(event):
+        events.append(event)
+        if event.final and event.goal is not None:
+            outcomes.append(event.goal)
+    cmd = Commander(cell, groups, "birrt", GoalQueue(retries=2), clock, on_event=on_event)
+    cmd.events = events
     yield cell, cmd, outcomes
     cmd.stop()
+
+
+def wait_until(predicate, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return predicate()
 
 
 def wait_for(outcomes, n, timeout=20.0):
@@ -125,6 +146,9 @@ L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625,
                     1.2, 0.0])
 # The right arm's goal there collides with the left arm at L_FRONT, not at home.
 R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])
+# No IK solution of this right-arm configuration's tool pose is free of the left arm at home, nor at L_FRONT.
+RIGHT_INTO_LEFT_BOTH = np.array([-0.12085348606679602, -2.5554210466071097, 0.29372262675324423, 2.6479068374926396,
+                                 0.39535099354976255, 1.5325330310960839])
 # No IK solution of this right-arm configuration's tool pose is free of the left arm at home.
 RIGHT_INTO_LEFT_HOME = np.array([2.3319360529022024, -1.411364414375902, 0.3883619165708305, -0.6304785570600169,
                                  0.7094312605625182, -1.9060718714386216])
@@ -146,18 +170,74 @@ def test_idle_arm_in_the_way_makes_way(setup):
     assert [np.abs(t.positions[-1] - home).max() < 1e-6 for t in left.executed] == [True]
 
 
-def test_refused_goal_waits_for_a_change_before_its_next_attempt(setup):
+def test_a_goal_nothing_will_unblock_is_discarded_without_spending_its_retries(setup):
     cell, cmd, outcomes = setup
-    attempts = []
-    cmd.on_refused = lambda arm, goal, reason: attempts.append((time.monotonic(), reason))
     goal = cmd.submit(cell.fk("right_arm", RIGHT_INTO_LEFT_HOME), "right_arm", 0)
     cmd.start()
     assert wait_for(outcomes, 1)
-    # The left arm is home already, so it does not make way: the goal is refused until its retries run out.
-    assert goal.outcome == "discarded" and "will rest" in goal.reason
-    assert len(attempts) == 2 and not cmd.groups["left_arm"].executed
-    from multi_arm_planner.commander import RETRY_PAUSE
-    assert attempts[1][0] - attempts[0][0] >= RETRY_PAUSE
+    # The left arm is home already and idle with nothing to do, so it does not make way and nothing will move it:
+    # retrying against an unchanged cell would give the same answer, so the goal ends after one attempt.
+    refused = [e for e in cmd.events if e.event == "refused"]
+    assert goal.outcome == "discarded" and "will rest" in goal.reason and "nothing in the cell" in goal.reason
+    assert len(refused) == 1 and refused[0].reason_code == "goal_blocked" and not cmd.groups["left_arm"].executed
+    assert not [e for e in cmd.events if e.event == "make_way"]
+
+
+def test_make_way_only_when_it_frees_the_goal(setup):
+    cell, cmd, outcomes = setup
+    left = cmd.groups["left_arm"]
+    left.q = L_FRONT.copy()  # parked in front, idle; the goal collides with the left arm at home too
+    goal = cmd.submit(cell.fk("right_arm", RIGHT_INTO_LEFT_BOTH), "right_arm", 0)
+    cmd.start()
+    assert wait_for(outcomes, 1)
+    assert goal.outcome == "discarded", goal.reason
+    assert not left.executed and not [e for e in cmd.events if e.event == "make_way"]
+
+
+def test_a_refused_goal_is_tried_again_when_the_blocking_arm_moves(setup):
+    cell, cmd, outcomes = setup
+    left = cmd.groups["left_arm"]
+    left.q = L_FRONT.copy()
+    cmd.make_way = False  # the left arm stays in the way until a goal of its own moves it
+    blocked = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 1)
+    assert cmd.select("right_arm") is blocked
+    cmd.dispatch(blocked, "right_arm")
+    cmd.current["right_arm"] = None
+    assert blocked.outcome == "" and blocked.retries == 1 and blocked.waiting_for is not None  # one retry spent
+    mover = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 0)
+    # Nothing about the left arm has changed yet: the blocked goal is not tried again, the left arm's goal goes.
+    assert cmd.select("right_arm") is None
+    cmd.start()
+    assert wait_for(outcomes, 2)
+    assert mover.outcome == "reached" and blocked.outcome == "reached", blocked.reason
+    assert len([e for e in cmd.events if e.event == "refused"]) == 1
+
+
+def test_selection_follows_priority_not_chance(setup):
+    cell, cmd, outcomes = setup
+    # Two any-arm goals: the higher one is taken first, by the arm that reaches it soonest; never a lower goal
+    # by an arm that could have taken the higher one.
+    low = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "", 0)
+    high = cmd.submit(reachable(cell, "right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0]), "", 5)
+    first = cmd.select("left_arm")
+    assert first is low  # the high goal lies on the right arm's side: the right arm reaches it sooner
+    assert cmd.select("right_arm") is high
+    cmd.current = dict.fromkeys(cmd.groups)
+    cmd.queue.put(low), cmd.queue.put(high)
+    cmd.current["right_arm"] = object()  # the right arm is busy: the high goal goes to the free left arm
+    assert cmd.select("left_arm") is high
+
+
+def test_every_event_of_a_goal_in_order(setup):
+    cell, cmd, outcomes = setup
+    cmd.start()
+    goal = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 1)
+    assert wait_for(outcomes, 1)
+    kinds = [e.event for e in cmd.events if e.goal_id == goal.id]
+    assert kinds == ["received", "queued", "planned", "committed", "reached"], kinds
+    committed = next(e for e in cmd.events if e.event == "committed")
+    assert committed.trajectory is not None and committed.start_time == committed.trajectory.start_time
+    assert committed.attempt == 1 and committed.arm == "left_arm" and committed.planning_time > 0
 
 
 def test_no_commit_against_an_arm_whose_timing_is_uncertain(setup):
