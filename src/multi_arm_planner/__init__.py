@@ -8,8 +8,9 @@ ROS-free public API (see docs/architecture.md for the map of the package):
 """
 
 from .cell import Cell, NaivePlan, ReworkResult  # noqa: F401
+from .cell_client import CellClient  # noqa: F401  (imports rospy only when one is made)
 from .cell_config import CellConfigError  # noqa: F401
 from .state_checker import StateChecker  # noqa: F401
 from .trajectory import Trajectory  # noqa: F401
 
-__all__ = ["Cell", "CellConfigError", "NaivePlan", "ReworkResult", "StateChecker", "Trajectory"]
+__all__ = ["Cell", "CellClient", "CellConfigError", "NaivePlan", "ReworkResult", "StateChecker", "Trajectory"]

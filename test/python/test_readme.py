@@ -17,7 +17,9 @@ Fenced blocks by info string:
   topic) and every topic and service the running nodes have under /two_arms must be in those tables.
 * ```yaml whose first line is `# /path/file.yaml`: written to that path before the bash blocks run (the bash blocks
   use it) and loaded with `Cell.load` on its own.
-* ```python: run with /usr/bin/python3; the objects it builds are then checked (the Rework succeeded, ...).
+* ```python: run with /usr/bin/python3; the objects it builds are then checked (the Rework succeeded, ...). A block
+  whose first line starts with `# with the cell running` is run against the running cell after the bash blocks,
+  in their environment, and must print the outcome its comments promise (`reached`).
 * ```console: commands this test must not run (they build, run for minutes, or need a display or real arms). Each
   must match an entry of ELSEWHERE, which names who runs it instead, and that entry's evidence must be present:
   - `make demo`: the acceptance entry point, run by `make demo` itself; `test_demo.py` runs the same `scripts/demo`
@@ -372,8 +374,11 @@ def test_the_configuration_example_is_a_valid_cell(tmp_path):
     assert '<link name="middle_tool0">' in urdf and 'name="middle_base_mount_joint"' in urdf
 
 
+LIVE_PYTHON = "# with the cell running"
+
+
 def test_the_python_example_runs():
-    (block,) = blocks_of("python")
+    (block,) = [b for b in blocks_of("python") if not b.text.startswith(LIVE_PYTHON)]
     checks = """
 assert cell.arms == ["left_arm", "right_arm"] and len(cell.joint_names) == 12
 assert cell.check(cell.home) and not cell.check(q) and len(valid) == 1000
@@ -499,6 +504,12 @@ class Shell:
         assert proc.returncode == 0, f"{line}\nexit {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
         self.check_effect(line, words, proc.stdout, before)
 
+    def run_python(self, text):
+        proc = subprocess.run(["bash", "-c", self.script(f"{PYTHON} - <<'PYTHON_EOF'\n{text}\nPYTHON_EOF")],
+                              env=self.env, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, f"the live python block\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+        assert proc.stdout.startswith("reached"), proc.stdout[-3000:]
+
     def fill_queue(self, n):
         proc = subprocess.run([PYTHON, "-c", FILL_QUEUE, str(n)], env=self.env, capture_output=True, text=True,
                               timeout=60)
@@ -507,9 +518,7 @@ class Shell:
 
     def check_effect(self, line, words, out, before):
         if line.startswith("rostopic pub") and "dual_commander/goal_pose" in line:
-            goal = before["received"] + 1
-            self.wait_status(lambda s: any(f"{goal}: reached" in a["goals_list"] for a in s["arms"]),
-                             f"goal {goal} reached", timeout=60.0)
+            self.wait_status(lambda s: s["reached"] > before["reached"], "the goal reached", timeout=60.0)
         elif line.startswith("rostopic pub") and "dual_commander/clear_queue" in line:
             self.wait_status(lambda s: s["cleared"] > before["cleared"] and not s["queue"], "the queue cleared")
             self.wait_status(lambda s: all(a["status"] == "idle" for a in s["arms"]), "the arms idle again")
@@ -607,6 +616,10 @@ def test_the_readme_commands_work_on_a_running_cell(tmp_path):
                             shell.run(command)
                             ran += 1
                 shell.wait_cell()
+                for block in blocks_of("python"):
+                    if block.text.startswith(LIVE_PYTHON):
+                        shell.run_python(block.text)
+                        ran += 1
                 shell.check_interface()
                 assert ran >= 15
             finally:
