@@ -6,11 +6,16 @@ where it will be: `status` (idle, planning, waiting, moving, unavailable), wheth
 against (`position_known`), and the motion the other arms must plan against (`motion`). Times are seconds on the
 cell's clock, from the `clock` callable. Thread safe: every method takes the tracker's lock.
 
+The commander may commit an arm's next motion while the current one runs (it starts where and when the current one
+ends): the committed motions form a queue, executed in order; the head is the one being executed.
+
 `group_commander.GroupCommander` is the thin actionlib adapter around it."""
 
 import threading
 
 import numpy as np
+
+from .trajectory import concatenate
 
 HOLD_TOLERANCE = 0.05  # rad: a measured state this close to the held point is that point, arriving late
 OVERDUE_TOLERANCE = 0.05  # s past a trajectory's end before an arm still executing it counts as overdue
@@ -30,10 +35,9 @@ class ArmTracker:
         self._server = False      # the controller's action server answers
         self._foreign = ()        # running goals someone else sent (e.g. a commander before a restart)
         self._planning = False
-        self._trajectory = None   # the committed (and then executed) trajectory
-        self._executing = False
-        self._started = False     # its start time has come and been reported
-        self._late = False        # the running motion fell behind its plan: its timing is not to be trusted
+        self._queue = []          # committed motions not finished yet: [trajectory, tag, sent], the head first
+        self._started = False     # the head's start time has come and been reported
+        self._late = False        # the head fell behind its plan: its timing is not to be trusted
         self._hold = None         # where the controller holds the arm after a motion that succeeded
         self._stop_reason = ""
 
@@ -62,28 +66,37 @@ class ArmTracker:
         with self._lock:
             self._planning = bool(planning)
 
-    def commit(self, trajectory):
-        """The commander committed `trajectory`: from now on it is what the others plan against."""
+    def commit(self, trajectory, tag=None):
+        """The commander committed `trajectory` (`tag`: what it is for, returned with it): it is executed after
+        the motions committed before it, and from now on it is what the others plan against."""
         with self._lock:
-            self._hold = None
-            self._trajectory = trajectory
-            self._executing = True
-            self._started = False
-            self._late = False
-            self._stop_reason = ""
+            if not self._queue:
+                self._hold = None
+                self._started = self._late = False
+                self._stop_reason = ""
+            self._queue.append([trajectory, tag, False])
 
     def retime(self, trajectory):
         """The arm is late: `trajectory` is its real progress from now on; until this motion ends nobody plans
-        against it anew."""
+        against it anew. Motions committed after it relied on its timing: they are dropped, [(trajectory, tag)]
+        returned."""
         with self._lock:
-            if self._executing:
-                self._trajectory = trajectory
-                self._late = True
+            if not self._queue:
+                return []
+            self._queue[0][0] = trajectory
+            self._late = True
+            return self.drop_after_head()
+
+    def drop_after_head(self):
+        """Drops the motions committed after the head (its timing changed): [(trajectory, tag)]."""
+        with self._lock:
+            dropped, self._queue[1:] = self._queue[1:], []
+            return [tuple(m[:2]) for m in dropped]
 
     def request_stop(self, reason):
         """Marks the running motion as stopped for `reason`; False when nothing runs."""
         with self._lock:
-            if not self._executing:
+            if not self._queue:
                 return False
             self._stop_reason = reason
             return True
@@ -93,20 +106,27 @@ class ArmTracker:
             return self._stop_reason
 
     def finish(self, ok):
-        """The controller is done with the motion: on success the arm rests at its last point (the controller
-        holds it exactly); otherwise the arm stays where it is, and nobody plans against a motion that will not
-        happen any more."""
+        """The controller is done with the head motion: on success the arm rests at its last point (the
+        controller holds it exactly) until the next one starts; otherwise the arm stays where it is, and the motions
+        committed after it are dropped (they start where it would have ended). Returns the dropped ones,
+        [(trajectory, tag)]."""
         with self._lock:
-            if ok and self._trajectory is not None:
-                self._hold = np.array(self._trajectory.positions[-1], dtype=float)
-            if not ok:
-                self._trajectory = None
-            self._executing = self._late = self._started = False
+            if not self._queue:
+                return []
+            head = self._queue.pop(0)[0]
+            dropped = []
+            if ok:
+                self._hold = np.array(head.positions[-1], dtype=float)
+            else:
+                dropped, self._queue = [tuple(m[:2]) for m in self._queue], []
+            self._started = self._late = False
+            self._stop_reason = ""
+            return dropped
 
     def start_due(self):
-        """True once, when the executing trajectory's start time has come (the arm starts moving)."""
+        """True once per motion, when the head trajectory's start time has come (the arm starts moving)."""
         with self._lock:
-            if self._executing and not self._started and self.clock() >= self._trajectory.start_time:
+            if self._queue and not self._started and self.clock() >= self._queue[0][0].start_time:
                 self._started = True
                 return True
             return False
@@ -131,32 +151,37 @@ class ArmTracker:
         """idle, planning, waiting (a committed motion not started yet), moving (from its start time until the
         controller reports its end) or unavailable."""
         with self._lock:
-            if self._executing:
-                return "moving" if self.clock() >= self._trajectory.start_time else "waiting"
+            if self._queue:
+                return "moving" if self.clock() >= self._queue[0][0].start_time else "waiting"
             if not self.available():
                 return "unavailable"
             return "planning" if self._planning else "idle"
 
     def executing(self):
         with self._lock:
-            return self._executing
+            return bool(self._queue)
+
+    def queued(self):
+        """How many committed motions are not finished (the executing one included)."""
+        with self._lock:
+            return len(self._queue)
 
     def busy(self):
         with self._lock:
-            return self._executing or not self.available()
+            return bool(self._queue) or not self.available()
 
     def overdue(self):
         """True while the arm is still executing after its trajectory should have ended (it started late or runs
         slow): until the controller reports, nobody knows where along its path it is."""
         with self._lock:
-            return self._executing and self.clock() > self._trajectory.end_time + OVERDUE_TOLERANCE
+            return bool(self._queue) and self.clock() > self._queue[0][0].end_time + OVERDUE_TOLERANCE
 
     def position_known(self):
         """False while nobody can say where along its path the arm will be: a motion this commander did not send
         runs, the running motion fell behind its plan (re-timed: its timing is a guess), or the arm runs past its
         trajectory's end. An arm whose controller died counts as known: it stays where it was last seen."""
         with self._lock:
-            return not self._foreign and not (self._executing and self._late) and not self.overdue()
+            return not self._foreign and not (self._queue and self._late) and not self.overdue()
 
     def measured(self):
         """(the latest measured joints, the time they were measured: the joint state's stamp), or (None, 0)."""
@@ -164,9 +189,33 @@ class ArmTracker:
             return (None if self._q is None else self._q.copy()), self._q_time
 
     def executing_trajectory(self):
-        """The committed trajectory while it is being executed, else None."""
+        """The head committed trajectory (being executed, or about to be sent), else None."""
         with self._lock:
-            return self._trajectory if self._executing else None
+            return self._queue[0][0] if self._queue else None
+
+    def head(self):
+        """(trajectory, tag) of the head motion, or None."""
+        with self._lock:
+            return tuple(self._queue[0][:2]) if self._queue else None
+
+    def mark_sent(self):
+        """The head motion's goal is on its way to the controller."""
+        with self._lock:
+            if self._queue:
+                self._queue[0][2] = True
+
+    def head_sent(self):
+        with self._lock:
+            return bool(self._queue) and self._queue[0][2]
+
+    def horizon(self):
+        """Where and when the arm is free for a new motion: (joints, time) at the end of its last committed motion,
+        or (where it is, None) when nothing is committed."""
+        with self._lock:
+            if self._queue:
+                last = self._queue[-1][0]
+                return np.array(last.positions[-1], dtype=float), last.end_time
+            return self.joints(), None
 
     def joints(self):
         """Where the arm is. After a successful motion the controller holds its last point exactly; the latest
@@ -180,9 +229,11 @@ class ArmTracker:
             return self._q.copy()
 
     def motion(self):
-        """What the other arms must plan against: the committed trajectory until it ends, then where the arm is
-        (home until a joint state has been heard)."""
+        """What the other arms must plan against: the committed trajectories, one after the other (the arm holds
+        between them), until the last ends; then where the arm is (home until a joint state has been heard)."""
         with self._lock:
-            if self._trajectory is not None and self._trajectory.end_time > self.clock():
-                return self._trajectory
+            now = self.clock()
+            pending = [m[0] for m in self._queue if m[0].end_time > now]
+            if pending:
+                return pending[0] if len(pending) == 1 else concatenate(pending)
             return self.joints() if self._q is not None else self._home.copy()

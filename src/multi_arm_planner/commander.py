@@ -1,15 +1,20 @@
 """The paper's Commander (II-C): Dispatch (Fig. 2) and SelectGroup over GroupCommanders, concurrently.
 
-ROS-free: groups are objects with `name`, `busy()`, `position_known()` (False while nobody can say where along
-its path the arm will be), `joints()`, `measured()` ((joints, time seen)), `motion()` (the committed Trajectory, or
-the joints when the arm rests), `executing_trajectory()`, `commit(trajectory)`, `execute(trajectory, on_sent)`
-(blocking; calls on_sent() once the goal is sent; returns (ok, reason)), `retime(trajectory)`, `stop(reason)`,
-`set_planning(flag)` and `start_due()` (True once when its committed trajectory's start time has come).
+ROS-free: a group is an arm with the `arm_tracker.ArmTracker` interface (status, committed motions, horizon,
+position_known, motion, ...) plus `execute(trajectory, on_sent)` (blocking: sends the goal, calls on_sent() once it
+is on its way, returns (ok, reason) when the controller is done) and `stop(reason)` — group_commander.GroupCommander
+for ROS.
 
-SelectGroup is decided once, centrally, in priority order (`select`): whenever an arm is free, the waiting goals
-are walked from the highest priority down, each given to the free arm among those that may take it that reaches it
-soonest; a goal whose arms are all busy waits for the first of them to finish, and no lower goal takes its place
-on them. One worker thread per arm plans and executes what it is given, so both arms plan and move at once.
+SelectGroup is decided once, centrally, in priority order (`select`): whenever an arm can take work, the waiting
+goals are walked from the highest priority down, each given to the arm, among those that may take it, that can
+finish it soonest — where and when each arm will be free after what it has committed, plus the fastest move from
+there; a goal whose best arm cannot take work yet waits for it, and no lower goal takes its place on it.
+
+Pipelining: an arm that executes a motion already plans its next goal, to start where and when the current motion
+ends (as soon as the controller's result and the next goal can travel: measured latencies, not guesses). Per arm,
+one worker thread plans and commits (the committed motions queue in the arm's tracker) and one executor thread
+sends them to the controller in order, so both arms plan and move at once and an arm with work never waits for its
+own planning.
 
 Everything that happens to a goal is one `goal_events.GoalEvent` passed to `on_event` (and a log line for people).
 
@@ -24,6 +29,7 @@ import numpy as np
 
 from . import goal_events as ev
 from .execution_monitor import LAG_TOLERANCE, ExecutionMonitor, endangered
+from .latency import Latency
 from .planner import Planner
 from .trajectory import Trajectory
 
@@ -33,12 +39,15 @@ PERMANENT_ERRORS = ("unreachable", "outside_limits", "goal_in_collision")
 BLOCKED_ERRORS = ("goal_blocked", "rework_failed", "rest_blocked", "start_blocked")
 HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
 WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
+PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
 
 
 class Commander:
-    def __init__(self, cell, groups, planner, queue, clock, log=None, on_event=None, send_lead=0.1, make_way=True,
-                 lag_tolerance=LAG_TOLERANCE):
-        """`on_event(GoalEvent)` observes the commander (the node publishes it); it must not block."""
+    def __init__(self, cell, groups, planner, queue, clock, log=None, on_event=None, make_way=True,
+                 lag_tolerance=LAG_TOLERANCE, delivery=None, result_delay=None):
+        """`on_event(GoalEvent)` observes the commander (the node publishes it); it must not block. `delivery`: the
+        measured latency of a goal to a controller, `result_delay`: of a controller's result after a trajectory's
+        end (latency.Latency; the groups feed them)."""
         self.cell = cell
         self.groups = {g.name: g for g in groups}
         self.planner = planner if isinstance(planner, Planner) else Planner(cell, planner)
@@ -46,7 +55,8 @@ class Commander:
         self.clock = clock
         self.log = log or (lambda level, msg: None)
         self.on_event = on_event or (lambda event: None)
-        self.send_lead = float(send_lead)  # seconds a committed trajectory's start must leave for sending it
+        self.delivery = delivery or Latency(initial=0.05)
+        self.result_delay = result_delay or Latency(initial=0.05)
         self._commit_lock = threading.Lock()
         self._select_lock = threading.Lock()
         self._version = 0                                    # any commit, re-timing or environment change
@@ -56,10 +66,9 @@ class Commander:
         self._stop = False
         self._threads = []
         self.current = {name: None for name in self.groups}   # goal each arm works on
-        self._executing = {name: None for name in self.groups}  # goal whose trajectory each arm executes
         self.make_way = bool(make_way)  # an idle arm parked in another arm's way goes home when that frees a goal
         self._make_way = {}             # arm asked to go home -> the goal it makes way for
-        self._homing = set()            # arms going home to make way
+        self._homing = {}               # arms going home to make way -> the goal they make way for
         self.monitor = ExecutionMonitor(lag_tolerance)
         self.reworks = 0
         # SelectGroup's kinematics run while the workers plan in `cell` (a Cell is not thread safe): its own copy.
@@ -120,9 +129,10 @@ class Commander:
     # --- workers ------------------------------------------------------------------------------------------
     def start(self):
         for name in self.groups:
-            t = threading.Thread(target=self._work, args=(name,), name=f"commander-{name}", daemon=True)
-            t.start()
-            self._threads.append(t)
+            for target, role in ((self._work, "planning"), (self._execute, "executing")):
+                t = threading.Thread(target=target, args=(name,), name=f"commander-{name}-{role}", daemon=True)
+                t.start()
+                self._threads.append(t)
         t = threading.Thread(target=self._watch, name="commander-progress", daemon=True)
         t.start()
         self._threads.append(t)
@@ -138,8 +148,16 @@ class Commander:
             self._wake.notify_all()
 
     def free_arms(self):
+        """The arms that can take work now: available, not planning, not making way, with room for a next motion
+        and a known timing."""
         return [n for n, g in self.groups.items()
-                if not g.busy() and self.current[n] is None and n not in self._homing]
+                if g.available() and self.current[n] is None and n not in self._homing and g.queued() < PIPELINE
+                and g.position_known()]
+
+    def working_on(self, arm):
+        """The goal `arm` plans or executes now (None when idle or making way)."""
+        head = self.groups[arm].head()
+        return self.current[arm] or (head[1] if head else None)
 
     def _work(self, arm):
         group = self.groups[arm]
@@ -147,15 +165,13 @@ class Commander:
             goal = None
             # An arm whose position along its path nobody can tell is nothing to plan against: wait for it.
             others_known = all(g.position_known() for n, g in self.groups.items() if n != arm)
-            if not group.busy() and others_known:
+            if others_known:
                 goal = self.select(arm)
                 for_goal = self._take_make_way(arm) if goal is None else None
                 if for_goal is not None:
-                    try:
-                        self._go_home(arm, for_goal)
-                    finally:
-                        self._homing.discard(arm)
-                        self._notify()
+                    if not self._go_home(arm, for_goal):
+                        self._homing.pop(arm, None)
+                    self._notify()
                     continue
             if goal is None:
                 with self._wake:
@@ -174,10 +190,10 @@ class Commander:
     # --- SelectGroup --------------------------------------------------------------------------------------
     def select(self, arm):
         """SelectGroup, decided centrally: the goal `arm` is to work on now, taken from the queue, or None. The
-        ready goals are walked in priority order; each goes to the free arm, among those that may take it, that
-        can reach it soonest (`reach_cost`); a goal whose arms are all busy keeps them for itself, so that the first
-        of them to finish takes it, not a lower goal. Goals refused until something changes are skipped, and
-        those nothing will change any more are discarded."""
+        ready goals are walked in priority order; each goes to the arm, among those that may take it, that can
+        finish it soonest (`finish_time`); a goal whose best arm cannot take work now waits for it, so that no lower
+        goal takes its place. Goals refused until something changes are skipped, and those nothing will change any
+        more are discarded."""
         with self._select_lock:
             free = set(self.free_arms())
             if arm not in free:
@@ -191,20 +207,22 @@ class Commander:
                                     code=goal.reason_code)
             spoken = set()  # arms given (or kept for) a goal higher in the queue
             for goal in ready:
-                candidates = [goal.assign_to] if goal.assign_to else [a for a in self.groups if a not in goal.unfit]
-                open_arms = [a for a in candidates if a in free and a not in spoken]
-                if not open_arms:
-                    spoken.update(candidates)  # they are busy: this goal waits for the first to finish
+                candidates = [a for a in ([goal.assign_to] if goal.assign_to else self.groups)
+                              if a not in goal.unfit and a not in spoken and self.groups[a].available()]
+                if not candidates:
+                    continue
+                if len(candidates) == 1:
+                    best = candidates[0]
                 else:
-                    best = min(open_arms, key=lambda a: (self.reach_cost(a, goal), list(self.groups).index(a)))
-                    if best == arm:
-                        if not self.queue.remove(goal):
-                            return None
-                        self.current[arm] = goal
-                        self._make_way.pop(arm, None)
-                        return goal
-                    spoken.add(best)
-                if free <= spoken:
+                    best = min(candidates, key=lambda a: (self.finish_time(a, goal), list(self.groups).index(a)))
+                if best == arm:
+                    if not self.queue.remove(goal):
+                        return None
+                    self.current[arm] = goal
+                    self._make_way.pop(arm, None)
+                    return goal
+                spoken.add(best)  # given to it, or kept for it until it can take work
+                if arm in spoken:
                     return None
             return None
 
@@ -212,18 +230,20 @@ class Commander:
         """The goal `arm` was asked to make way for (it is then homing), or None."""
         with self._select_lock:
             for_goal = self._make_way.pop(arm, None)
-            if for_goal is not None:
-                self._homing.add(arm)
-            return for_goal
+            if for_goal is not None and self.groups[arm].queued() == 0:
+                self._homing[arm] = for_goal
+                return for_goal
+            return None
 
-    def reach_cost(self, arm, goal):
-        """Seconds `arm` needs to reach the goal from where it is: the fastest straight joint move to the nearest of
-        its IK solutions (inf when it has none)."""
-        q = self.groups[arm].joints()
+    def finish_time(self, arm, goal):
+        """When `arm` could have reached the goal: where and when it is free after what it has committed, plus the
+        fastest straight joint move from there to the nearest of the pose's IK solutions (inf when it has none)."""
+        q, free_at = self.groups[arm].horizon()
         solutions = self._kinematics.ik(arm, goal.pose, seed=q)
         if not solutions:
             return float("inf")
-        return min(self._kinematics.time_parameterize(arm, np.array([q, s])).duration for s in solutions[:4])
+        move = min(self._kinematics.time_parameterize(arm, np.array([q, s])).duration for s in solutions[:4])
+        return max(free_at or 0.0, self.clock()) + move
 
     def _ready(self, goal):
         """A refused goal waits until what blocked it changes: an arm's committed motion (a commit, a motion that
@@ -243,51 +263,45 @@ class Commander:
 
     # --- Dispatch (Fig. 2) --------------------------------------------------------------------------------
     def dispatch(self, goal, arm):
+        """Plans the goal for `arm` from where and when the arm will be free, and commits it (its executor sends
+        it); a failed attempt goes back to the queue."""
         goal.arm, goal.attempts = arm, goal.attempts + 1
         goal.planning_started = self.clock()
         self.groups[arm].set_planning(True)
-        trajectory, result, failure, error = self._plan_and_commit(arm, goal.pose, goal.planning_started,
-                                                                   goal.min_estimate, goal)
+        trajectory, result, failure, error = self._plan_and_commit(arm, goal.pose, goal.min_estimate, goal)
         self.groups[arm].set_planning(False)
-        if trajectory is None and error in PERMANENT_ERRORS:
+        if trajectory is not None:
+            return
+        if error in PERMANENT_ERRORS:
             return self._unfit(goal, arm, error, failure, result)
-        if trajectory is None:
-            pause = error in BLOCKED_ERRORS
-            if error == "rework_failed" and goal.min_estimate < self.planner.budget:
-                # Its deadline was the estimate: the next attempt gets twice the time, at once.
-                goal.min_estimate = min(2.0 * max(result.estimate, goal.min_estimate), self.planner.budget)
-                pause = False
-            if error in BLOCKED_ERRORS:
-                self._ask_to_make_way(arm, goal, result)
-            # An overrun or a lost commit race is a matter of timing, not of the cell: try again at once.
-            return self._retry(goal, error, failure, pause=pause, result=result)
+        pause = error in BLOCKED_ERRORS
+        if error == "rework_failed" and goal.min_estimate < self.planner.budget:
+            # Its deadline was the estimate: the next attempt gets twice the time, at once.
+            goal.min_estimate = min(2.0 * max(result.estimate, goal.min_estimate), self.planner.budget)
+            pause = False
+        if error in BLOCKED_ERRORS:
+            self._ask_to_make_way(arm, goal, result)
+        # An overrun or a lost commit race is a matter of timing, not of the cell: try again at once.
+        return self._retry(goal, error, failure, pause=pause, result=result)
 
-        def sent():
-            self._executing[arm] = goal
-            self.emit(ev.COMMITTED, goal, f"{arm}: goal {goal.id} planned in {result.planning_time * 1e3:.1f} ms, "
-                                          f"{result.reworks} rework(s), starts in "
-                                          f"{trajectory.start_time - self.clock():.3f} s", **_plan_fields(result),
-                      start_time=trajectory.start_time, end_time=trajectory.end_time, trajectory=trajectory,
-                      reworked=result.reworked)
-        ok, reason = self.groups[arm].execute(trajectory, on_sent=sent)
-        self._motion_ended(arm)
-        if ok:
-            return self.finish(goal, ev.REACHED, "")
-        self.emit(ev.FAILED, goal, f"goal {goal.id}: execution failed: {reason}", "warn",
-                  reason_code="stopped" if reason.startswith("stopped") else "execution_failed",
-                  reason=f"execution failed: {reason}")
-        # Not the cell's doing (a stop, a controller fault): tried again as soon as an arm is free.
-        return self._retry(goal, "", f"execution failed: {reason}", pause=False, refused=False)
+    def pipeline_gap(self):
+        """Seconds between the end of an arm's motion and the start of its next: its controller's result must come
+        back and the next goal reach the controller (measured)."""
+        return self.result_delay.bound() + self.delivery.bound()
 
-    def _plan_and_commit(self, arm, target, now, min_estimate=0.0, goal=None):
-        """Plan against a snapshot of the others' committed motions, then commit under the lock (re-checked if
-        anything was committed meanwhile). (trajectory, PlanResult, '', '') or (None, PlanResult, why, error code:
-        the Planner's, or overrun, or commit_conflict)."""
+    def _plan_and_commit(self, arm, target, min_estimate=0.0, goal=None):
+        """Plan from the arm's horizon (where and when it is free) against a snapshot of the others' committed
+        motions, then commit under the lock (re-checked if anything was committed meanwhile). (trajectory,
+        PlanResult, '', '') or (None, PlanResult, why, error code: the Planner's, or overrun, or commit_conflict)."""
         group = self.groups[arm]
+        now = self.clock()
         with self._commit_lock:
             snapshot = {n: g.motion() for n, g in self.groups.items() if n != arm}
             version = self._version
-        result = self.planner.plan(arm, group.joints(), target, snapshot, now=now, min_estimate=min_estimate)
+            start, free_at = group.horizon()
+        earliest = None if free_at is None else free_at + self.pipeline_gap()
+        result = self.planner.plan(arm, start, target, snapshot, now=now, min_estimate=min_estimate,
+                                   earliest_start=earliest)
         if result.trajectory is None:
             return None, result, result.reason, result.error
         if goal is not None:
@@ -299,32 +313,119 @@ class Commander:
             if uncertain:  # the plan was checked against a timing that is not to be trusted now
                 return None, result, f"{', '.join(uncertain)} fell behind its plan while this one was made", \
                     "commit_conflict"
+            q_now, free_now = group.horizon()
+            if free_now != free_at or not np.allclose(q_now, start, atol=HOME_TOLERANCE):
+                return None, result, f"{arm}'s own motion changed while this plan was made", "commit_conflict"
             trajectory = result.trajectory
-            recheck = self._version != version
-            if trajectory.start_time < self.clock() + self.send_lead:
-                # The goal must reach the controller before it starts (a late goal is spliced from where the arm
-                # is, which is not what was checked): start a little later, and check that timing.
-                trajectory.start_time = self.clock() + self.send_lead
-                recheck = True
-            if recheck:
-                now_committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
-                checker = self.planner.collision_checker(arm, now_committed)
-                if not (checker.is_trajectory_valid(arm, trajectory)
-                        and self.planner.rest_is_free(checker, arm, trajectory, now_committed)):
-                    return None, result, "the plan conflicts with what was committed while it was made", \
-                        "commit_conflict"
-            group.commit(trajectory)
+            if not self._keep_in_time(arm, trajectory, self._version != version):
+                return None, result, "the plan conflicts with what was committed while it was made", \
+                    "commit_conflict"
+            group.commit(trajectory, goal)
             self._version += 1
             self._arm_version[arm] += 1
             self.reworks += result.reworks
+        self.emit(ev.COMMITTED, goal, f"{arm}: {'goal %d' % goal.id if goal else 'home'} planned in "
+                                      f"{result.planning_time * 1e3:.1f} ms, {result.reworks} rework(s), starts in "
+                                      f"{trajectory.start_time - self.clock():.3f} s", arm=arm, **_plan_fields(result),
+                  start_time=trajectory.start_time, end_time=trajectory.end_time, trajectory=trajectory,
+                  reworked=result.reworked)
+        self._notify()
         return trajectory, result, "", ""
 
-    def _motion_ended(self, arm):
-        """The arm's motion is over (reached, failed or stopped): goals waiting on it may go."""
-        with self._commit_lock:
-            self._arm_version[arm] += 1
-            self._executing[arm] = None
-        self._notify()
+    def _keep_in_time(self, arm, trajectory, recheck):
+        """Under the commit lock: the goal must reach the controller before the trajectory starts (a late goal is
+        spliced from where the arm is, which is not what was checked), so a start too soon moves later; a moved
+        start — or `recheck` (something was committed since the plan was checked) — is checked again against the
+        others' committed motions. False when it no longer holds."""
+        soonest = self.clock() + self.delivery.bound()
+        if trajectory.start_time < soonest:
+            trajectory.start_time = soonest
+            recheck = True
+        if not recheck:
+            return True
+        committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
+        checker = self.planner.collision_checker(arm, committed)
+        return checker.is_trajectory_valid(arm, trajectory) and \
+            self.planner.rest_is_free(checker, arm, trajectory, committed)
+
+    # --- execution ----------------------------------------------------------------------------------------
+    def _execute(self, arm):
+        """The arm's executor: sends its committed motions to the controller in order, each once the one before
+        has ended (the controller holds the last point meanwhile), and gives every motion its outcome."""
+        group = self.groups[arm]
+        while not self._stop:
+            head = group.head()
+            if head is None or group.head_sent():
+                with self._wake:
+                    self._wake.wait(timeout=0.05)
+                continue
+            trajectory, goal = head
+            dropped, on_time = [], True
+            with self._commit_lock:
+                if trajectory.start_time < self.clock() + self.delivery.bound():
+                    # The result of the motion before came late: it starts later, checked again, and what was to
+                    # follow it (timed after its old end) goes back to the queue.
+                    dropped = group.drop_after_head()
+                    on_time = self._keep_in_time(arm, trajectory, False)
+                    if not on_time:
+                        dropped += group.finish(False)
+                    self._arm_version[arm] += 1
+                    self._version += 1
+            if not on_time:
+                self._motion_failed(arm, goal, "commit_conflict", "its start came before its goal could be sent, "
+                                    "and starting later conflicts with the other arms")
+            self._requeue_dropped(dropped)
+            if not on_time:
+                continue
+            group.mark_sent()
+            try:
+                ok, reason = group.execute(trajectory)
+            except Exception as e:  # a bug must not kill the arm's executor: the motion fails with the reason
+                self.log("error", f"{arm}: execution raised {e!r}")
+                ok, reason = False, f"internal error: {e}"
+            with self._commit_lock:
+                dropped = group.finish(ok)
+                self._arm_version[arm] += 1
+            if ok:
+                self._motion_reached(arm, goal)
+            else:
+                self._motion_failed(arm, goal, "stopped" if reason.startswith("stopped") else "execution_failed",
+                                    f"execution failed: {reason}")
+            self._requeue_dropped(dropped)
+            self._notify()
+
+    def _motion_reached(self, arm, goal):
+        if arm in self._homing and goal is None:
+            self._homing.pop(arm, None)
+        if goal is None:
+            self.emit(ev.REACHED, None, arm=arm)
+        else:
+            self.finish(goal, ev.REACHED, "")
+
+    def _motion_failed(self, arm, goal, code, reason):
+        if goal is None:
+            self._homing.pop(arm, None)
+            self.emit(ev.FAILED, None, f"{arm}: making way failed: {reason}", "warn", arm=arm, reason_code=code,
+                      reason=reason)
+            return
+        self.emit(ev.FAILED, goal, f"goal {goal.id}: {reason}", "warn", arm=arm, reason_code=code, reason=reason)
+        # Not the cell's doing (a stop, a controller fault): tried again as soon as an arm is free.
+        self._retry(goal, code, reason, pause=False, refused=False)
+
+    def _requeue_dropped(self, dropped):
+        """Motions that were to follow one that failed or was re-timed start where it would have ended: their
+        goals go back to the queue, no retry spent (they were never tried)."""
+        for _, goal in dropped:
+            if goal is None:
+                continue
+            self.emit(ev.FAILED, goal, f"goal {goal.id}: dropped: the motion before it did not end as planned",
+                      "warn", reason_code="dropped", reason="the motion before it did not end as planned")
+            goal.waiting_for = None
+            self._requeue(goal)
+        for arm in self.groups:
+            if self._homing.get(arm) is not None and self.groups[arm].queued() == 0 and \
+                    any(goal is None for _, goal in dropped):
+                self._homing.pop(arm, None)
 
     # --- real arms are late -------------------------------------------------------------------------------
     def _watch(self):
@@ -339,19 +440,21 @@ class Commander:
                 self.log("error", f"progress check raised {e!r}")
 
     def _started(self, arm, group):
-        trajectory = group.executing_trajectory()
-        if trajectory is not None:
-            self.emit(ev.STARTED, self._executing[arm], stamp=trajectory.start_time, arm=arm,
-                      start_time=trajectory.start_time, end_time=trajectory.end_time)
+        head = group.head()
+        if head is not None:
+            trajectory, goal = head
+            self.emit(ev.STARTED, goal, stamp=trajectory.start_time, arm=arm, start_time=trajectory.start_time,
+                      end_time=trajectory.end_time)
 
     def _check_progress(self, arm):
         """When `arm` falls behind its committed trajectory, every other arm whose remaining motion could meet it
         (going on from where it really is, stopped, slowed or at full speed) is stopped — and the late arm too if
-        its path runs into where they stop — and its trajectory is re-timed to its real progress."""
+        its path runs into where they stop — and its trajectory is re-timed to its real progress (the motions it
+        had queued after it are dropped: they relied on its timing)."""
         group = self.groups[arm]
         trajectory = group.executing_trajectory()
         q, seen = group.measured()
-        if trajectory is None or q is None:
+        if trajectory is None or q is None or not group.head_sent():
             self.monitor.forget(arm)
             return
         progress = self.monitor.observe(arm, trajectory, q, seen)
@@ -381,13 +484,15 @@ class Commander:
             for other, reason in stops:
                 self.groups[other].stop(reason)
                 self._arm_version[other] += 1
-            group.retime(self.monitor.retimed(trajectory, progress, now))
+            dropped = group.retime(self.monitor.retimed(trajectory, progress, now))
             self._version += 1
             self._arm_version[arm] += 1
         self.log("warn", f"{why} (at {progress.at:.2f} s of {trajectory.duration:.2f} s, rate {progress.rate:.2f}): "
                          f"re-timed; {'stopped ' + ', '.join(hit) if hit else 'no other arm endangered'}")
         for other, reason in stops:
-            self.emit(ev.STOPPED, self._executing[other], arm=other, reason_code="late_arm", reason=reason)
+            head = self.groups[other].head()
+            self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code="late_arm", reason=reason)
+        self._requeue_dropped(dropped)
 
     # --- making way ---------------------------------------------------------------------------------------
     def _ask_to_make_way(self, arm, goal, result):
@@ -417,25 +522,14 @@ class Commander:
         return self.cell.home[self.cell.arm_slice(arm)]
 
     def _go_home(self, arm, for_goal):
-        """The make-way move: home, planned and committed like any goal, but no goal of the user's (its events
-        have goal_id 0)."""
-        trajectory, result, failure, _ = self._plan_and_commit(arm, self._home(arm), self.clock())
+        """The make-way move: home, planned and committed like any goal (its executor sends it), but no goal of
+        the user's (its events have goal_id 0). False when it cannot be planned."""
+        self.log("info", f"{arm}: making way for goal {for_goal.id}")
+        trajectory, _, failure, _ = self._plan_and_commit(arm, self._home(arm))
         if trajectory is None:
             self.log("warn", f"{arm}: cannot make way for goal {for_goal.id}: {failure}")
-            return
-
-        def sent():
-            self.emit(ev.COMMITTED, None, f"{arm}: making way for goal {for_goal.id}, home in "
-                                          f"{trajectory.end_time - self.clock():.2f} s", arm=arm,
-                      **_plan_fields(result), start_time=trajectory.start_time, end_time=trajectory.end_time,
-                      trajectory=trajectory, reworked=result.reworked)
-        ok, reason = self.groups[arm].execute(trajectory, on_sent=sent)
-        self._motion_ended(arm)
-        if ok:
-            self.emit(ev.REACHED, None, arm=arm)
-        else:
-            self.emit(ev.FAILED, None, f"{arm}: making way failed: {reason}", "warn", arm=arm,
-                      reason_code="execution_failed", reason=reason)
+            return False
+        return True
 
     # --- outcomes -----------------------------------------------------------------------------------------
     def _unfit(self, goal, arm, code, reason, result):

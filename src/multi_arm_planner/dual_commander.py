@@ -27,6 +27,7 @@ from . import goal_events as ev
 from .goal_input import RejectionLog, matrix_from_transform, obstacles_from, pose_from_goal
 from .goal_queue import GoalQueue
 from .group_commander import GroupCommander
+from .latency import Latency
 from .module_log import ModuleLog
 from .msg import DualCommanderStatus, GoalEvent, GoalPose
 from .planner import Planner, ReworkTimeEstimator
@@ -55,17 +56,20 @@ class DualCommander:
         self._tf = tf2_ros.Buffer()
         self._tf_listener = tf2_ros.TransformListener(self._tf)
         self._rejections = RejectionLog(self._log, rospy.get_time)
+        # Measured, shared by every arm: how long a goal takes to reach a controller, and a result to come back.
+        delivery, result_delay = Latency(initial=0.05), Latency(initial=0.05)
         self.groups = [GroupCommander(cell, arm, f"{arm}_controller/follow_joint_trajectory",
-                                      self.log.for_module(f"group_commander.{arm}")) for arm in cell.arms]
+                                      self.log.for_module(f"group_commander.{arm}"), delivery=delivery,
+                                      result_delay=result_delay) for arm in cell.arms]
         if rework not in ("in_process", "service"):
             raise ValueError(f"rework must be in_process or service, got {rework!r}")
         reworker = ServiceReworker(cell) if rework == "service" else None
         self.planner = Planner(cell, planner, budget, ReworkTimeEstimator(scale=estimate_scale), clock=rospy.get_time,
-                               reworker=reworker, sampler=sampler)
+                               reworker=reworker, sampler=sampler, start_lead=delivery.bound)
         self._events = rospy.Publisher("~events", GoalEvent, queue_size=EVENT_QUEUE)
         self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
                                    log=self.log.for_module("commander"), on_event=self._on_event, make_way=make_way,
-                                   lag_tolerance=lag_tolerance)
+                                   lag_tolerance=lag_tolerance, delivery=delivery, result_delay=result_delay)
         self._joint_states = rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=50)
         self._status = rospy.Publisher("~status", DualCommanderStatus, queue_size=10)
         self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=None)
@@ -92,7 +96,7 @@ class DualCommander:
 
     def _on_joint_state(self, msg):
         for g in self.groups:
-            g.on_joint_state(msg)
+            g.on_joint_state_msg(msg)
 
     def _on_goal(self, msg):
         """A goal from ~goal_pose or ~submit_goal: checked, then queued or rejected with the reason; the Goal."""
@@ -169,7 +173,7 @@ class DualCommander:
         msg = DualCommanderStatus()
         msg.header.stamp = rospy.Time.now()
         for g in self.groups:
-            current = self.commander.current.get(g.name)
+            current = self.commander.working_on(g.name)
             s = g.status_msg(current.describe() if current else "")
             msg.arms.append(s)
             if g.name == "left_arm":

@@ -1,6 +1,6 @@
-"""The paper's GroupCommander (II-A): one arm's execution through its FollowJointTrajectory action, around the
-ROS-free `ArmTracker` that keeps its state (joints, committed trajectory, status). This adapter only translates:
-joint states and the action's status messages in, goals and cancels out.
+"""The paper's GroupCommander (II-A): one arm, executing through its FollowJointTrajectory action. Its state is the
+ROS-free `ArmTracker` it extends (joints, committed motions, status); this class only translates: joint states and
+the action's status messages in, goals and cancels out, and the latencies it sees measured.
 
 Talks to control_msgs/FollowJointTrajectory when that package is importable (real UR controllers), else to this
 package's action of the same fields (the simulated controllers)."""
@@ -15,6 +15,7 @@ from geometry_msgs.msg import PoseStamped
 
 from .arm_tracker import ArmTracker
 from .goal_input import quaternion_from_matrix
+from .latency import Latency
 from .msg import GroupCommanderStatus
 
 _RUNNING = (GoalStatus.PENDING, GoalStatus.ACTIVE, GoalStatus.PREEMPTING, GoalStatus.RECALLING)
@@ -26,16 +27,20 @@ except ImportError:
     from .msg import FollowJointTrajectoryAction, FollowJointTrajectoryGoal
 
 
-class GroupCommander:
-    def __init__(self, cell, arm, action_name, log=None, state_timeout=1.0):
+class GroupCommander(ArmTracker):
+    def __init__(self, cell, arm, action_name, log=None, state_timeout=1.0, delivery=None, result_delay=None):
+        """`delivery` and `result_delay` (latency.Latency) receive what this arm measures: seconds from sending a
+        goal until the controller's status lists it, and from a trajectory's end until its result arrives."""
+        super().__init__(arm, cell.home[cell.arm_slice(arm)], rospy.get_time, state_timeout)
         self.cell = cell
-        self.name = arm
         self.joint_names = cell.arm_joint_names(arm)
         self.log = log or (lambda level, text: None)
         self.goals_list = []
-        self.tracker = ArmTracker(arm, cell.home[cell.arm_slice(arm)], rospy.get_time, state_timeout)
+        self.delivery = delivery or Latency(initial=0.05)
+        self.result_delay = result_delay or Latency(initial=0.05)
         self._own_goals = collections.deque(maxlen=64)  # ids of the goals this commander sent
-        self._lock = threading.Lock()
+        self._in_flight = {}  # goal id -> when it was sent, until the controller's status lists it
+        self._goal_lock = threading.Lock()
         self._handle = None
         self._client = ActionClient(action_name, FollowJointTrajectoryAction)
         self._action_name = action_name
@@ -43,72 +48,46 @@ class GroupCommander:
                                             queue_size=5)
 
     # --- inputs ------------------------------------------------------------------------------------------
-    def on_joint_state(self, msg):
+    def on_joint_state_msg(self, msg):
         """Feeds /joint_states; messages without this arm's joints are ignored."""
         index = {n: i for i, n in enumerate(msg.name)}
         if not all(n in index for n in self.joint_names):
             return
-        self.tracker.on_joint_state([msg.position[index[n]] for n in self.joint_names], msg.header.stamp.to_sec())
-        if not self.tracker.available() and not self.tracker.executing():
-            self.tracker.on_server(self._client.wait_for_server(rospy.Duration(0.001)))
+        self.on_joint_state([msg.position[index[n]] for n in self.joint_names], msg.header.stamp.to_sec())
+        if not self.available() and not self.executing():
+            self.on_server(self._client.wait_for_server(rospy.Duration(0.001)))
 
     def _on_action_status(self, msg):
-        self.tracker.on_server(True)
-        with self._lock:
+        self.on_server(True)
+        now = rospy.get_time()
+        with self._goal_lock:
             own = set(self._own_goals)
-        change = self.tracker.on_foreign_goals(s.goal_id.id for s in msg.status_list
-                                               if s.status in _RUNNING and s.goal_id.id not in own)
+            for s in msg.status_list:
+                sent = self._in_flight.pop(s.goal_id.id, None)
+                if sent is not None:
+                    self.delivery.add(now - sent)
+        change = self.on_foreign_goals(s.goal_id.id for s in msg.status_list
+                                       if s.status in _RUNNING and s.goal_id.id not in own)
         if change == "began":
             self.log("warn", f"{self.name}: its controller runs a motion this commander did not send; waiting "
                              "for it to end")
         elif change == "ended":
             self.log("info", f"{self.name}: the motion this commander did not send has ended")
 
-    # --- the tracker's answers (the Commander's view of a group) -------------------------------------------
-    def busy(self):
-        return self.tracker.busy()
-
-    def position_known(self):
-        return self.tracker.position_known()
-
-    def measured(self):
-        return self.tracker.measured()
-
-    def executing_trajectory(self):
-        return self.tracker.executing_trajectory()
-
-    def joints(self):
-        return self.tracker.joints()
-
-    def motion(self):
-        return self.tracker.motion()
-
-    def commit(self, trajectory):
-        self.tracker.commit(trajectory)
-
-    def retime(self, trajectory):
-        self.tracker.retime(trajectory)
-
-    def set_planning(self, planning):
-        self.tracker.set_planning(planning)
-
-    def start_due(self):
-        return self.tracker.start_due()
-
     # --- execution ---------------------------------------------------------------------------------------
     def stop(self, reason):
         """Stops the running motion (cancel: the controller stops the arm); execute() returns (False, reason)."""
-        with self._lock:
+        with self._goal_lock:
             handle = self._handle
-        if handle is None or not self.tracker.request_stop(reason):
+        if handle is None or not self.request_stop(reason):
             return
         self.log("warn", f"{self.name}: stopping: {reason}")
         handle.cancel()
 
     def execute(self, trajectory, on_sent=None):
-        """Sends the committed trajectory (header.stamp = its absolute start) and blocks until the controller is
-        done: (True, '') when it reached the end, else (False, why). `on_sent()` runs once the goal is on its way:
-        anything else waits until then, as the goal must beat its start time."""
+        """Sends `trajectory` (header.stamp = its absolute start) and blocks until the controller is done: (True,
+        '') when it reached the end, else (False, why). `on_sent()` runs once the goal is on its way. The caller
+        then ends the motion in the tracker (`finish`)."""
         done = threading.Event()
         goal = FollowJointTrajectoryGoal()
         goal.trajectory = trajectory.to_msg()
@@ -119,48 +98,50 @@ class GroupCommander:
 
         # Not under the lock: actionlib calls transition() from its own threads. The goal's id is known before the
         # controller's first status message that lists it can arrive.
-        handle = self._client.send_goal(goal, transition_cb=transition)
-        with self._lock:
-            self._own_goals.append(handle.comm_state_machine.action_goal.goal_id.id)
+        with self._goal_lock:
+            handle = self._client.send_goal(goal, transition_cb=transition)
+            goal_id = handle.comm_state_machine.action_goal.goal_id.id
+            self._own_goals.append(goal_id)
+            self._in_flight[goal_id] = rospy.get_time()
             self._handle = handle
         if on_sent is not None:
             on_sent()
-        while not done.wait(timeout=0.05):
-            lost = self._controller_lost(trajectory)
-            if lost:
-                handle.cancel()
-                return self._finish(False, lost)
-        result, status = handle.get_result(), handle.get_goal_status()
-        stopped = self.tracker.stop_reason()
+        try:
+            while not done.wait(timeout=0.05):
+                lost = self._controller_lost(trajectory)
+                if lost:
+                    handle.cancel()
+                    return False, lost
+            result, status = handle.get_result(), handle.get_goal_status()
+        finally:
+            with self._goal_lock:
+                self._handle = None
+                self._in_flight.pop(goal_id, None)
+            if not self._client.wait_for_server(rospy.Duration(0.001)):
+                self.on_server(False)
+        stopped = self.stop_reason()
         if stopped:
-            return self._finish(False, f"stopped: {stopped}")
+            return False, f"stopped: {stopped}"
         if status == GoalStatus.SUCCEEDED and (result is None or result.error_code == 0):
-            return self._finish(True, "")
+            self.result_delay.add(rospy.get_time() - (self.executing_trajectory() or trajectory).end_time)
+            return True, ""
         text = handle.get_goal_status_text()
         if result is not None:
             text = f"error {result.error_code}: {result.error_string or text}"
-        return self._finish(False, text or f"goal ended in state {status}")
+        return False, text or f"goal ended in state {status}"
 
     def _controller_lost(self, sent):
         """'' while the controller looks alive, else why not: joint states stopped, the action server went away,
         or no result long after the (possibly re-timed) trajectory's end."""
-        silent = self.tracker.silent_for()
-        if silent > self.tracker.state_timeout:
+        silent = self.silent_for()
+        if silent > self.state_timeout:
             return f"controller lost: no joint states for {silent:.1f} s"
         if not self._client.wait_for_server(rospy.Duration(0.001)):
             return f"controller lost: {self._action_name} went away"
-        end = (self.tracker.executing_trajectory() or sent).end_time
+        end = (self.executing_trajectory() or sent).end_time
         if rospy.get_time() > end + RESULT_TIMEOUT:
             return f"no result from {self._action_name} {rospy.get_time() - end:.1f} s after the trajectory's end"
         return ""
-
-    def _finish(self, ok, reason):
-        with self._lock:
-            self._handle = None
-        self.tracker.finish(ok)
-        if not self._client.wait_for_server(rospy.Duration(0.001)):
-            self.tracker.on_server(False)
-        return ok, reason
 
     # --- status ------------------------------------------------------------------------------------------
     def current_pose(self):
@@ -179,11 +160,11 @@ class GroupCommander:
     def status_msg(self, current_goal=""):
         msg = GroupCommanderStatus()
         msg.arm = self.name
-        msg.status = self.tracker.status()
+        msg.status = self.status()
         msg.is_moving = msg.status == "moving"
         msg.goals_list = list(self.goals_list[-50:])
         msg.current_pose = self.current_pose()
-        q, _ = self.tracker.measured()
+        q, _ = self.measured()
         msg.joint_positions = list(q) if q is not None else []
         msg.current_goal = current_goal
         return msg

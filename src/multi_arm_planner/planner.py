@@ -11,7 +11,8 @@ import time
 import numpy as np
 
 from .cell import NaivePlan
-from .trajectory import Trajectory
+from .latency import Latency
+from .trajectory import Trajectory, concatenate
 
 PlanResult = collections.namedtuple("PlanResult",
                                     "trajectory to_wait reason reworks estimate planning_time reworked error naive",
@@ -43,27 +44,36 @@ class MovingAverage:
 
 
 class ReworkTimeEstimator:
-    """EstimateReworkTime and UpdateEstimate: t_hat = lambda * (t_path * (|T| - 1) + t_rework * N_avgCollisions)."""
+    """EstimateReworkTime and UpdateEstimate: t_hat = lambda * (t_path * (|T| - 1) + t_rework * N_avgCollisions).
 
-    def __init__(self, scale=2.0, t_path=0.002, t_rework=0.05, collisions=0.5, floor=0.15):
-        if scale <= 0 or t_path < 0 or t_rework < 0 or collisions < 0 or floor < 0:
+    Never less than the planner's own measured planning time (`plans`: a high quantile of the recent plans that
+    needed no rework), so no fixed guess adds dead time before a motion."""
+
+    def __init__(self, scale=2.0, t_path=0.002, t_rework=0.05, collisions=0.5):
+        if scale <= 0 or t_path < 0 or t_rework < 0 or collisions < 0:
             raise ValueError("estimator parameters must be positive")
         self.scale = float(scale)
-        self.floor = float(floor)  # never promise less than this: the commit and the controller need time too
         self.t_path = MovingAverage(t_path)
         self.t_rework = MovingAverage(t_rework)
         self.collisions = MovingAverage(collisions)
+        self.plans = Latency(initial=0.05, margin=0.002)
 
     def estimate(self, points):
         t = self.scale * (self.t_path.value * max(points - 1, 0) + self.t_rework.value * self.collisions.value)
-        return max(t, self.floor)
+        return max(t, self.plans.bound())
 
-    def update(self, path_checks, path_check_time, reworks, rework_time):
+    def rework_time(self):
+        """The time to give one Rework: lambda * t_rework."""
+        return self.scale * self.t_rework.value
+
+    def update(self, path_checks, path_check_time, reworks, rework_time, planning_time):
         if path_checks:
             self.t_path.update(path_check_time / path_checks)
         self.collisions.update(reworks)
         if reworks:
             self.t_rework.update(rework_time / reworks)
+        else:
+            self.plans.add(planning_time)
 
 
 def _piece(trajectory, i, j):
@@ -79,33 +89,16 @@ def _settle_time(trajectory, committed):
     return max([trajectory.end_time] + [m.end_time for m in committed.values() if isinstance(m, Trajectory)])
 
 
-def _concatenate(pieces):
-    """One trajectory from pieces that follow each other (each starts where and when the previous ends). Times are
-    accumulated from the pieces' own durations, never from absolute times: at ROS time (~1.8e9 s) a difference of
-    absolute times has only ~2e-7 s of precision, enough to push a move at its minimum duration past a limit."""
-    first = pieces[0]
-    times, q, qd, qdd = [first.times], [first.positions], [first.velocities], [first.accelerations]
-    offset = first.duration
-    for p in pieces[1:]:
-        times.append(p.times[1:] + offset)
-        q.append(p.positions[1:])
-        qd.append(p.velocities[1:])
-        qdd.append(p.accelerations[1:])
-        offset += p.duration
-    return Trajectory(first.joint_names, np.concatenate(times), np.vstack(q), first.start_time, np.vstack(qd),
-                      np.vstack(qdd))
-
-
 class Planner:
     """Plan (Fig. 1). `committed` maps every other arm to its committed Trajectory or its parked joints."""
 
     def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0,
-                 reworker=None, start_lead=0.15, sampler="uniform"):
+                 reworker=None, start_lead=0.05, sampler="uniform"):
         """`reworker(checker, arm, start, start_time, goal, planner, budget, committed, sampler)` returns a
         ReworkResult;
         the default runs the C++ Rework in-process (rework_client.ServiceReworker goes through the service).
-        `start_lead`: seconds between the end of planning (the estimate) and the trajectory's start, for sending
-        it to the controller."""
+        `start_lead`: seconds (or a callable answering them: the measured delivery latency) between the end of
+        planning (the estimate) and the trajectory's start, for sending it to the controller."""
         if planner not in ("rrt", "rrt_star", "birrt", "birrt_star"):
             raise ValueError(f"unknown planner {planner!r} (expected rrt, rrt_star, birrt or birrt_star)")
         if sampler not in ("uniform", "influential"):
@@ -114,7 +107,7 @@ class Planner:
         self.sampler = sampler
         self.planner = planner
         self.budget = float(budget)
-        self.start_lead = float(start_lead)
+        self.start_lead = start_lead if callable(start_lead) else (lambda lead=float(start_lead): lead)
         self.naive_budget = float(naive_budget)
         self.estimator = estimator or ReworkTimeEstimator()
         self.clock = clock
@@ -133,10 +126,12 @@ class Planner:
                 checker.set_parked(other, motion)
         return checker
 
-    def plan(self, arm, start, target, committed, now=None, min_estimate=0.0):
+    def plan(self, arm, start, target, committed, now=None, min_estimate=0.0, earliest_start=None):
         """A collision-free trajectory for `arm` from joints `start` to `target` — a 4x4 tool pose, or the arm's
         joints (the straight move when it is certified, else the naive plan to their tool pose) — or the reason
-        not. `min_estimate`: the planning estimate is at least this (a retry after a rework ran out of time)."""
+        not. `min_estimate`: the planning estimate is at least this (a retry after a rework ran out of time);
+        `earliest_start`: the trajectory starts no sooner (the arm is busy until then: its next motion starts
+        where and when the current one ends)."""
         timer = self.clock()
         now = timer if now is None else float(now)
         cc = self.collision_checker(arm, committed)                                  # CollisionChecker
@@ -148,20 +143,52 @@ class Planner:
         if not naive.success:
             return PlanResult(None, 0.0, f"naive plan: {naive.reason}", 0, 0.0, self.clock() - timer,
                               error=naive.error)
-        rest = naive.trajectory.rest_points()
-        est_time = max(self.estimator.estimate(len(rest)), float(min_estimate))       # EstimateReworkTime
-        naive.trajectory.start_time = now + est_time + self.start_lead              # SetStartTime
-        error, reason = self.executable(cc, arm, naive.trajectory, committed)        # Executable
-        if error == "goal_blocked" and target.ndim == 2:
-            alternative = self.other_goal(cc, arm, start, target, naive, committed)
-            if alternative is not None:
-                naive, rest, error, reason = alternative, alternative.trajectory.rest_points(), "", ""
-        if reason:
-            return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error,
+        est_time = max(self.estimator.estimate(len(naive.trajectory.rest_points())), float(min_estimate))
+        for stage in ("estimate", "rework"):                                         # EstimateReworkTime
+            lead = self.start_lead()
+            start_at = now + est_time + lead                                         # SetStartTime
+            if earliest_start is not None:
+                start_at = max(start_at, float(earliest_start))
+            naive.trajectory.start_time = start_at
+            error, reason = self.executable(cc, arm, naive.trajectory, committed)    # Executable
+            if error == "goal_blocked" and target.ndim == 2:
+                alternative = self.other_goal(cc, arm, start, target, naive, committed)
+                if alternative is not None:
+                    naive, error, reason = alternative, "", ""
+            if reason:
+                return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error,
+                                  naive=naive.trajectory)
+            # The trajectory starts at its promised time: a rework that ends later is useless, so the time until
+            # the goal must be sent is Rework's deadline (and the planning budget its cap).
+            deadline = timer + min(self.budget, start_at - lead - now) - REWORK_MARGIN
+            done = self._rework_collisions(cc, arm, naive.trajectory, committed, deadline,
+                                           need=self.estimator.rework_time() if stage == "estimate" else 0.0)
+            if done is not None:
+                break
+            # A stretch must be reworked and the estimate leaves too little time for it: start later, as late as
+            # a Rework's time needs, and check that timing (the collisions move with it).
+            est_time = max(est_time, self.clock() - timer + self.estimator.rework_time() + REWORK_MARGIN)
+        result, reworked, reworks, checks, check_time, rework_time, failure = done
+        elapsed = self.clock() - timer
+        if failure:
+            return PlanResult(None, 0.0, failure, reworks, est_time, elapsed, error="rework_failed",
                               naive=naive.trajectory)
+        if not self.rest_is_free(cc, arm, result, committed):
+            return PlanResult(None, 0.0, "the goal lies in the path of another arm's motion after arrival", reworks,
+                              est_time, elapsed, error="rest_blocked", naive=naive.trajectory)
+        self.estimator.update(checks, check_time, reworks, rework_time, elapsed)        # UpdateEstimate
+        return PlanResult(result, start_at - lead - now - elapsed, "", reworks, est_time, elapsed, tuple(reworked),
+                          naive=naive.trajectory)
+
+    def _rework_collisions(self, cc, arm, naive, committed, deadline, need=0.0):
+        """FindCollisions, FirstValidPoint and Rework over the naive trajectory's waypoint segments, each
+        colliding run reworked by `deadline` (clock time). (trajectory, reworked stretches, reworks, checks, check
+        time, rework time, failure reason or ''); None when a run must be reworked and less than `need` seconds
+        are left for it."""
+        rest = naive.rest_points()
         pieces, reworked, reworks, checks, check_time, rework_time = [], [], 0, 0, 0.0, 0.0
-        segments = [_piece(naive.trajectory, a, b) for a, b in zip(rest, rest[1:])]
-        k, clock_at = 0, naive.trajectory.start_time
+        segments = [_piece(naive, a, b) for a, b in zip(rest, rest[1:])]
+        k, clock_at = 0, naive.start_time
         while k < len(segments):
             seg = segments[k]
             seg.start_time = clock_at
@@ -177,34 +204,26 @@ class Planner:
             last = self.first_valid_point(cc, arm, segments, k, clock_at)            # FirstValidPoint
             goal = segments[last].positions[-1]
             t = self.clock()
-            # The trajectory starts at its promised time: a rework that ends later is useless, so the estimate is
-            # its deadline (and the planning budget its cap), less what the rest of Plan needs after it.
-            left = min(self.budget, est_time) - (t - timer) - REWORK_MARGIN
+            left = deadline - t
+            if need and left < need:
+                return None
             if left <= 0.002:
-                return PlanResult(None, 0.0, f"no time left for a rework within the estimate of {est_time:.3f} s",
-                                  reworks, est_time, t - timer, error="rework_failed", naive=naive.trajectory)
+                return (None, reworked, reworks, checks, check_time, rework_time,
+                        "no time left for a rework before the start")
             r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed,  # Rework
                               self.sampler)
             rework_time += self.clock() - t
             reworks += 1
             if not r.success:
-                return PlanResult(None, 0.0, f"rework failed: {r.reason}", reworks, est_time, self.clock() - timer,
-                                  error="rework_failed", naive=naive.trajectory)
+                return None if need and not reworked else \
+                    (None, reworked, reworks, checks, check_time, rework_time, f"rework failed: {r.reason}")
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits
             # (checked whole by the rework); nothing to adapt.
             pieces.append(r.trajectory)                                               # Extend
-            reworked.append((r.trajectory.start_time - naive.trajectory.start_time,
-                             r.trajectory.end_time - naive.trajectory.start_time))
+            reworked.append((r.trajectory.start_time - naive.start_time, r.trajectory.end_time - naive.start_time))
             clock_at = r.trajectory.end_time
             k = last + 1
-        result = _concatenate(pieces) if pieces else naive.trajectory
-        if not self.rest_is_free(cc, arm, result, committed):
-            return PlanResult(None, 0.0, "the goal lies in the path of another arm's motion after arrival", reworks,
-                              est_time, self.clock() - timer, error="rest_blocked", naive=naive.trajectory)
-        elapsed = self.clock() - timer
-        self.estimator.update(checks, check_time, reworks, rework_time)               # UpdateEstimate
-        return PlanResult(result, est_time - elapsed, "", reworks, est_time, elapsed, tuple(reworked),
-                          naive=naive.trajectory)
+        return (concatenate(pieces) if pieces else naive, reworked, reworks, checks, check_time, rework_time, "")
 
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,

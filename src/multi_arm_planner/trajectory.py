@@ -175,3 +175,32 @@ class Trajectory:
 
         return cls(msg.joint_names, times, positions, msg.header.stamp.to_sec(),
                    optional("velocities"), optional("accelerations"))
+
+
+def concatenate(pieces):
+    """One trajectory from pieces that follow each other, each starting where the previous one ends (at rest
+    where there is a pause between them: the arm holds there until the next starts). Times are accumulated from
+    the pieces' own durations where they follow without a pause, never from absolute times: at ROS time (~1.8e9 s)
+    a difference of absolute times has only ~2e-7 s of precision, enough to push a move at its minimum duration
+    past a limit."""
+    first = pieces[0]
+    times, q, qd, qdd = [first.times], [first.positions], [first.velocities], [first.accelerations]
+    offset = first.duration
+    end = first.end_time
+    for p in pieces[1:]:
+        pause = p.start_time - end
+        if pause > 1e-6:
+            offset += pause
+            times.append(p.times + offset)
+            q.append(p.positions)
+            qd.append(p.velocities)
+            qdd.append(p.accelerations)
+        else:
+            times.append(p.times[1:] + offset)
+            q.append(p.positions[1:])
+            qd.append(p.velocities[1:])
+            qdd.append(p.accelerations[1:])
+        offset += p.duration
+        end = p.end_time
+    return Trajectory(first.joint_names, np.concatenate(times), np.vstack(q), first.start_time, np.vstack(qd),
+                      np.vstack(qdd))

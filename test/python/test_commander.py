@@ -8,64 +8,38 @@ import numpy as np
 import pytest
 
 from multi_arm_planner import Cell
+from multi_arm_planner.arm_tracker import ArmTracker
 from multi_arm_planner.commander import Commander
 from multi_arm_planner.goal_queue import GoalQueue
 
 
-class FakeGroup:
-    """Executes instantly in simulated time: the arm ends where its trajectory ends."""
+class FakeGroup(ArmTracker):
+    """An arm whose controller executes instantly in simulated time: the arm ends where its trajectory ends."""
 
     def __init__(self, cell, name, clock):
-        self.name, self.cell, self.clock = name, cell, clock
-        self.q = cell.home[cell.arm_slice(name)].copy()
-        self.trajectory = None
+        super().__init__(name, cell.home[cell.arm_slice(name)], clock, state_timeout=float("inf"))
+        self.cell = cell
+        self.on_server(True)
+        self.on_joint_state(cell.home[cell.arm_slice(name)], clock())
         self.executed = []
-        self._busy = threading.Event()
-        self.planning = False
 
-    def set_planning(self, planning):
-        self.planning = planning
+    @property
+    def q(self):
+        return self.measured()[0]
 
-    def start_due(self):
-        return False
-
-    def busy(self):
-        return self._busy.is_set()
-
-    def position_known(self):
-        return True
-
-    def measured(self):
-        return self.q.copy(), self.clock()
-
-    def executing_trajectory(self):
-        return None  # executes instantly: never late
-
-    def retime(self, trajectory):
-        self.trajectory = trajectory
+    @q.setter
+    def q(self, value):
+        self.on_joint_state(value, self.clock())
 
     def stop(self, reason):
-        pass
-
-    def joints(self):
-        return self.q.copy()
-
-    def motion(self):
-        if self.trajectory is not None and self.trajectory.end_time > self.clock():
-            return self.trajectory
-        return self.q.copy()
-
-    def commit(self, trajectory):
-        self.trajectory = trajectory
+        self.request_stop(reason)
 
     def execute(self, trajectory, on_sent=None):
-        self._busy.set()
         if on_sent is not None:
             on_sent()
         time.sleep(0.01)
         self.q = trajectory.positions[-1].copy()
         self.executed.append(trajectory)
-        self._busy.clear()
         return True, ""
 
 
@@ -224,7 +198,11 @@ def test_selection_follows_priority_not_chance(setup):
     assert cmd.select("right_arm") is high
     cmd.current = dict.fromkeys(cmd.groups)
     cmd.queue.put(low), cmd.queue.put(high)
-    cmd.current["right_arm"] = object()  # the right arm is busy: the high goal goes to the free left arm
+    cmd.current["right_arm"] = object()  # the right arm is planning: the high goal waits for it, the low goes
+    assert cmd.select("left_arm") is low and cmd.select("right_arm") is None
+    cmd.queue.put(low)
+    cmd.current["left_arm"] = None
+    cmd.groups["right_arm"].on_server(False)  # the right arm is gone: the high goal goes to the left arm
     assert cmd.select("left_arm") is high
 
 
@@ -234,7 +212,7 @@ def test_every_event_of_a_goal_in_order(setup):
     goal = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 1)
     assert wait_for(outcomes, 1)
     kinds = [e.event for e in cmd.events if e.goal_id == goal.id]
-    assert kinds == ["received", "queued", "planned", "committed", "reached"], kinds
+    assert kinds == ["received", "queued", "planned", "committed", "reached"], kinds  # instant: no "started"
     committed = next(e for e in cmd.events if e.event == "committed")
     assert committed.trajectory is not None and committed.start_time == committed.trajectory.start_time
     assert committed.attempt == 1 and committed.arm == "left_arm" and committed.planning_time > 0
@@ -245,6 +223,40 @@ def test_no_commit_against_an_arm_whose_timing_is_uncertain(setup):
     cmd.groups["left_arm"].position_known = lambda: False  # e.g. it fell behind its plan
     goal = cmd.submit(cell.fk("right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0]), "right_arm", 0)
     # The right arm's worker waits while the left arm's position is unknown; a plan made just before is refused.
-    trajectory, _, failure, error = cmd._plan_and_commit("right_arm", goal.pose, time.monotonic())
+    trajectory, _, failure, error = cmd._plan_and_commit("right_arm", goal.pose)
     assert trajectory is None and error == "commit_conflict" and "left_arm fell behind its plan" in failure
-    assert cmd.groups["right_arm"].trajectory is None
+    assert cmd.groups["right_arm"].queued() == 0
+
+
+class RealTimeGroup(FakeGroup):
+    """Executes in real time: execute() returns when the trajectory has ended."""
+
+    def execute(self, trajectory, on_sent=None):
+        if on_sent is not None:
+            on_sent()
+        time.sleep(max(trajectory.end_time - self.clock(), 0.0))
+        self.q = trajectory.positions[-1].copy()
+        self.executed.append(trajectory)
+        return True, ""
+
+
+def test_an_arm_plans_its_next_goal_while_it_moves():
+    cell = Cell.load()
+    clock = time.monotonic
+    events = []
+    groups = [RealTimeGroup(cell, a, clock) for a in cell.arms]
+    cmd = Commander(cell, groups, "birrt", GoalQueue(retries=2), clock, on_event=events.append)
+    first = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 1)
+    second = cmd.submit(reachable(cell, "left_arm", [1.5, -0.9, 1.4, -1.2, 1.0, 0.0]), "left_arm", 1)
+    cmd.start()
+    try:
+        assert wait_until(lambda: second.outcome and first.outcome, 20.0)
+    finally:
+        cmd.stop()
+    assert first.outcome == second.outcome == "reached"
+    order = [(e.event, e.goal_id) for e in events if e.event in ("committed", "reached")]
+    # The second goal is committed while the first still runs, to start where and when the first ends.
+    assert order.index(("committed", second.id)) < order.index(("reached", first.id)), order
+    c1, c2 = (next(e for e in events if e.event == "committed" and e.goal_id == g.id) for g in (first, second))
+    assert c2.start_time == pytest.approx(c1.end_time + cmd.pipeline_gap(), abs=1e-6)
+    np.testing.assert_allclose(c2.trajectory.positions[0], c1.trajectory.positions[-1], atol=1e-12)

@@ -1,6 +1,8 @@
 """The paper's Plan (Fig. 1): the naive trajectory, checked in time against the other arm, reworked where it
 collides; the estimate and its moving-average history."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -42,8 +44,16 @@ def test_moving_average_uses_the_papers_alpha():
 
 
 def test_estimate_follows_the_papers_formula():
-    est = ReworkTimeEstimator(scale=2.0, t_path=0.01, t_rework=0.1, collisions=0.5, floor=0.0)
+    est = ReworkTimeEstimator(scale=2.0, t_path=0.01, t_rework=0.1, collisions=0.5)
     assert est.estimate(5) == pytest.approx(2.0 * (0.01 * 4 + 0.1 * 0.5))
+    assert est.rework_time() == pytest.approx(0.2)
+
+
+def test_the_estimate_is_never_below_the_measured_planning_time():
+    est = ReworkTimeEstimator(scale=1.0, t_path=0.0, t_rework=0.0, collisions=0.0)
+    for _ in range(20):
+        est.update(1, 0.001, 0, 0.0, planning_time=0.03)  # plans without rework took 30 ms
+    assert 0.03 < est.estimate(2) < 0.04
     with pytest.raises(ValueError):
         ReworkTimeEstimator(scale=0.0)
 
@@ -54,15 +64,15 @@ def test_plan_without_conflict_keeps_the_naive_trajectory(cell):
     res = planner.plan("right_arm", H, pose, {"left_arm": H}, now=10.0)
     assert res.reason == ""
     assert res.reworks == 0
-    assert res.trajectory.start_time == pytest.approx(10.0 + res.estimate + planner.start_lead)
+    assert res.trajectory.start_time == pytest.approx(10.0 + res.estimate + planner.start_lead())
     np.testing.assert_allclose(cell.fk("right_arm", res.trajectory.positions[-1]), pose, atol=1e-9)
 
 
 def test_plan_reworks_a_collision_with_the_moving_arm(cell):
     left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
     committed = {"left_arm": left}
-    # A generous estimate: the estimate is Rework's deadline, and this test is about the rework, not the clock.
-    planner = Planner(cell, planner="birrt", budget=2.0, estimator=ReworkTimeEstimator(floor=2.0))
+    # A generous rework time: the time before the start is Rework's deadline, and this test is about the rework.
+    planner = Planner(cell, planner="birrt", budget=2.0, estimator=ReworkTimeEstimator(t_rework=0.5))
     naive = cell.naive_plan("right_arm", H, cell.fk("right_arm", C))
     naive.trajectory.start_time = 0.05
     checker = planner.collision_checker("right_arm", committed)
@@ -77,14 +87,33 @@ def test_plan_reworks_a_collision_with_the_moving_arm(cell):
     assert planner.estimator.t_rework.count == 1
 
 
-def test_a_rework_never_runs_past_the_estimate(cell):
-    # An estimate with no time for a rework: Plan gives up at once instead of finishing after the promised start.
+def test_a_rework_never_runs_past_the_budget(cell):
+    # A budget with no time for a rework: Plan gives up at once instead of finishing after the promised start.
     left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
-    estimator = ReworkTimeEstimator(t_path=0.0, t_rework=0.0, collisions=0.0, floor=0.005)
-    res = Planner(cell, planner="birrt", budget=2.0, estimator=estimator).plan(
-        "right_arm", H, cell.fk("right_arm", C), {"left_arm": left}, now=0.0)
+    res = Planner(cell, planner="birrt", budget=0.01).plan("right_arm", H, cell.fk("right_arm", C),
+                                                           {"left_arm": left}, now=0.0)
     assert res.trajectory is None and res.error == "rework_failed"
     assert "no time left for a rework" in res.reason and res.planning_time < 0.5
+
+
+def test_a_plan_that_needs_a_rework_starts_late_enough_for_it(cell):
+    # The estimate promises no time for a rework (none was needed so far); the collision found needs one: the
+    # start moves back by what a Rework takes, and that timing is checked.
+    left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
+    committed = {"left_arm": left}
+    estimator = ReworkTimeEstimator(t_path=0.0, t_rework=0.15, collisions=0.0)
+    planner = Planner(cell, planner="birrt", budget=2.0, estimator=estimator, start_lead=0.01)
+    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=time.monotonic())
+    assert res.reason == "", res.reason
+    assert res.estimate >= estimator.rework_time()
+    assert dense_free(cell, res.trajectory, committed)
+
+
+def test_the_next_motion_starts_no_sooner_than_the_arm_is_free(cell):
+    pose = cell.fk("right_arm", np.array([0.3, -1.2, 1.0, -0.8, 1.2, 0.0]))
+    planner = Planner(cell, planner="birrt")
+    res = planner.plan("right_arm", H, pose, {"left_arm": H}, now=10.0, earliest_start=15.0)
+    assert res.reason == "" and res.trajectory.start_time == 15.0
 
 
 def test_goal_where_the_other_arm_will_rest_is_not_executable(cell):
