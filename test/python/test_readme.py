@@ -171,7 +171,7 @@ def one_line(command):
 # ---- static checks ------------------------------------------------------------------------------------------------
 def test_the_readme_has_the_blocks_this_test_runs():
     infos = collections.Counter(b.info for b in blocks())
-    assert infos["bash"] >= 8 and infos["console"] >= 3 and infos["python"] == 1 and infos["yaml"] >= 1
+    assert infos["bash"] >= 8 and infos["console"] >= 3 and infos["python"] == 2 and infos["yaml"] >= 1
     assert set(infos) <= {"bash", "console", "python", "yaml", "text"}, infos
     setup = [one_line(c) for c in commands(blocks_of("bash")[0].text) if c.split()[0] in ("export", "source")]
     assert setup == ["export PATH=/usr/bin:$PATH", "source .ws/devel/setup.bash"]
