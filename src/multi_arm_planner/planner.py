@@ -162,7 +162,8 @@ class Planner:
             # the goal must be sent is Rework's deadline (and the planning budget its cap).
             deadline = timer + min(self.budget, start_at - lead - now) - REWORK_MARGIN
             done = self._rework_collisions(cc, arm, naive.trajectory, committed, deadline,
-                                           need=self.estimator.rework_time() if stage == "estimate" else 0.0)
+                                           need=self.estimator.rework_time() if stage == "estimate" else 0.0,
+                                           settle=_settle_time(naive.trajectory, committed))
             if done is not None:
                 break
             # A stretch must be reworked and the estimate leaves too little time for it: start later, as late as
@@ -180,11 +181,12 @@ class Planner:
         return PlanResult(result, start_at - lead - now - elapsed, "", reworks, est_time, elapsed, tuple(reworked),
                           naive=naive.trajectory)
 
-    def _rework_collisions(self, cc, arm, naive, committed, deadline, need=0.0):
+    def _rework_collisions(self, cc, arm, naive, committed, deadline, need=0.0, settle=-np.inf):
         """FindCollisions, FirstValidPoint and Rework over the naive trajectory's waypoint segments, each
-        colliding run reworked by `deadline` (clock time). (trajectory, reworked stretches, reworks, checks, check
-        time, rework time, failure reason or ''); None when a run must be reworked and less than `need` seconds
-        are left for it."""
+        colliding run reworked by `deadline` (clock time) — or, when that arrives sooner, the simple alternative:
+        the arm waits where the run starts until the others' motions have ended (`settle`) and then goes on as the
+        naive trajectory does. (trajectory, reworked stretches, reworks, checks, check time, rework time, failure
+        reason or ''); None when a run must be reworked and less than `need` seconds are left for it."""
         rest = naive.rest_points()
         pieces, reworked, reworks, checks, check_time, rework_time = [], [], 0, 0, 0.0, 0.0
         segments = [_piece(naive, a, b) for a, b in zip(rest, rest[1:])]
@@ -203,17 +205,26 @@ class Planner:
                 continue
             last = self.first_valid_point(cc, arm, segments, k, clock_at)            # FirstValidPoint
             goal = segments[last].positions[-1]
+            waited = self._wait_then_go(cc, arm, segments[k:], clock_at, settle)
             t = self.clock()
             left = deadline - t
-            if need and left < need:
-                return None
-            if left <= 0.002:
+            if (need and left < need) or left <= 0.002:
+                if waited is not None:
+                    pieces.append(waited)  # no time for a rework, but waiting for the others works
+                    break
+                if need:
+                    return None
                 return (None, reworked, reworks, checks, check_time, rework_time,
                         "no time left for a rework before the start")
             r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed,  # Rework
                               self.sampler)
             rework_time += self.clock() - t
             reworks += 1
+            rest = sum(p.duration for p in segments[last + 1:])
+            if waited is not None and (not r.success or waited.end_time <= r.trajectory.end_time + rest):
+                pieces.append(waited)  # waiting, then the naive rest, arrives no later than the rework
+                reworks -= 1
+                break
             if not r.success:
                 return None if need and not reworked else \
                     (None, reworked, reworks, checks, check_time, rework_time, f"rework failed: {r.reason}")
@@ -224,6 +235,22 @@ class Planner:
             clock_at = r.trajectory.end_time
             k = last + 1
         return (concatenate(pieces) if pieces else naive, reworked, reworks, checks, check_time, rework_time, "")
+
+    @staticmethod
+    def _wait_then_go(cc, arm, segments, clock_at, settle):
+        """The naive rest of the path (`segments`, from clock time `clock_at` on) after waiting where it starts
+        until `settle`, when every other motion has ended: one trajectory (the wait included) when it is certified
+        free, else None."""
+        if not settle > clock_at:
+            return None
+        q = segments[0].positions[0]
+        pieces = [Trajectory(segments[0].joint_names, [0.0, settle - clock_at], [q, q], clock_at)]
+        for seg in segments:
+            seg = Trajectory(seg.joint_names, seg.times, seg.positions, pieces[-1].end_time, seg.velocities,
+                             seg.accelerations)
+            pieces.append(seg)
+        waited = concatenate(pieces)
+        return waited if cc.is_trajectory_valid(arm, waited) else None
 
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,

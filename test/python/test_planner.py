@@ -180,3 +180,20 @@ def test_plan_to_joints_ends_exactly_there(cell):
     res = Planner(cell).plan("left_arm", start, H, {"right_arm": H}, now=0.0)
     assert res.reason == ""
     np.testing.assert_allclose(res.trajectory.positions[-1], H, atol=1e-12)
+
+
+def test_a_reworked_plan_arrives_no_later_than_waiting_for_the_other_arm(cell):
+    # The simple alternative to a rework: stay at the start until the left arm's motion has ended, then go
+    # straight. Plan takes whichever arrives first; the waiting plan, when chosen, is checked densely here.
+    left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
+    committed = {"left_arm": left}
+    planner = Planner(cell, planner="birrt", budget=2.0, estimator=ReworkTimeEstimator(t_rework=0.5))
+    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=0.0)
+    assert res.reason == "", res.reason
+    naive = cell.naive_plan("right_arm", H, cell.fk("right_arm", C))
+    waiting = cell.time_parameterize("right_arm", [H, naive.trajectory.positions[-1]], start_time=left.end_time)
+    if dense_free(cell, waiting, committed) and res.trajectory.start_time <= left.end_time:
+        assert res.trajectory.end_time <= waiting.end_time + 1e-6
+    assert dense_free(cell, res.trajectory, committed)
+    if res.reworks == 0:  # it waited: it stays at H until the left arm is done, then moves as the naive plan
+        np.testing.assert_allclose(res.trajectory.sample(left.end_time - 0.01), H, atol=1e-9)
