@@ -1,4 +1,6 @@
-"""Dispatch and SelectGroup with simulated GroupCommanders (no ROS): concurrency, priority, retries, outcomes."""
+"""Dispatch with simulated GroupCommanders (no ROS): every goal ends in exactly one outcome (reached, or rejected
+with each arm's reason), clear_queue, an idle arm in the way making way, a refused goal waiting for a change
+before it is retried, and no commit against an arm whose timing is uncertain. Priority order is not tested here."""
 
 import threading
 import time
