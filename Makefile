@@ -1,5 +1,6 @@
 # One-command entry points. Every target installs what is missing first (tools/install_deps.sh is idempotent).
-# The catkin workspace lives in .ws/ (git-ignored): .ws/src/multi_arm_planner links back to this directory.
+# The catkin workspace lives in .ws/ (git-ignored): .ws/src/multi_arm_planner holds a link to each entry of this
+# directory but .ws and .git (tools/link_source_space.sh; no link back to this directory, which would be a loop).
 SHELL := /bin/bash
 export PATH := /usr/bin:/bin:/usr/sbin:/sbin:$(PATH)
 # The machine's default python3 is a pyenv build that cannot see Debian's ROS packages.
@@ -9,16 +10,16 @@ JOBS ?= 2
 CATKIN := catkin_make -C $(WS) -DPYTHON_EXECUTABLE=$(PYTHON) -DCMAKE_BUILD_TYPE=Release -j$(JOBS)
 SOURCE := source $(WS)/devel/setup.bash
 
-.PHONY: deps build test bench bench-baseline demo clean
+.PHONY: deps source-space build test bench bench-baseline demo clean
 
 deps:
 	@bash tools/install_deps.sh
 
-$(WS)/src/multi_arm_planner:
-	mkdir -p $(WS)/src
-	ln -sfn $(CURDIR) $(WS)/src/multi_arm_planner
+# Every build: top-level entries added or removed since the last one get (or lose) their link.
+source-space:
+	@bash tools/link_source_space.sh $(CURDIR) $(WS) multi_arm_planner
 
-build: deps $(WS)/src/multi_arm_planner
+build: deps source-space
 	$(CATKIN)
 
 # catkin_make run_tests exits 0 even when tests fail: the verdict comes from the junit files.
