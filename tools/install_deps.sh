@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Installs every Debian package the build, tests, benchmarks and demo need.
+# Installs every Debian package the build, tests, benchmarks and demo need (test/python/test_dependencies.py checks
+# that every program they call comes from one of these or from an Essential package): apt runs this script, git
+# lists the tracked files for that check, python3-venv makes `make bench`'s venv.
 # Idempotent: packages already present are not reinstalled, and apt-get update
 # runs only when something is missing.
 set -euo pipefail
@@ -21,6 +23,7 @@ PACKAGES=(
   ros-robot-state-publisher librobot-state-publisher-dev python3-tf2-ros
   python3-dev python3-numpy python3-yaml python3-pytest python3-matplotlib python3-tqdm python3-pil
   rviz xvfb xauth
+  apt git python3-venv
 )
 
 missing=()

@@ -31,12 +31,14 @@ COMMAND_PREFIXES = {"then", "do", "else", "elif", "if", "while", "until", "!", "
 # Words that start a construct whose next words are not commands (up to the next separator).
 NON_COMMAND_CONSTRUCTS = {"for", "case", "select", "function", "in"}
 SEPARATORS = {";", "&&", "||", "|", "&", "(", ")", "\n", ";;", "|&"}
-# Wrappers whose command line holds another program: its options with an argument, after which it starts.
-WRAPPERS = {"xvfb-run": {"-n", "-s", "-e", "-f", "-p", "-w", "--server-num", "--server-args", "--error-file",
-                         "--auth-file", "--xauth-protocol", "--wait"},
-            "env": {"-u", "--unset", "-C", "--chdir", "-S", "--split-string"},
-            "timeout": {"-s", "--signal", "-k", "--kill-after"},
-            "exec": set(), "command": set(), "nohup": set()}
+# Wrappers whose command line holds another program: (their options that take a value, how many words come
+# before the program).
+WRAPPERS = {"xvfb-run": ({"-n", "-s", "-e", "-f", "-p", "-w", "--server-num", "--server-args", "--error-file",
+                          "--auth-file", "--xauth-protocol", "--wait"}, 0),
+            "env": ({"-u", "--unset", "-C", "--chdir", "-S", "--split-string"}, 0),
+            "timeout": ({"-s", "--signal", "-k", "--kill-after"}, 1),
+            "exec": (set(), 0), "command": (set(), 0), "nohup": (set(), 0)}
+CONTINUED = "\x01"
 
 
 # --- where programs are called -----------------------------------------------------------------------------------
@@ -56,17 +58,23 @@ def shell_commands(text, where):
     text = re.sub(r"(^|[ \t;])#.*$", r"\1", text, flags=re.M)  # comments (a # inside a word is not one)
     # Array assignments, NAME=( words ... ): their words are data (kept as newlines, so line numbers hold).
     text = re.sub(r"\b[A-Za-z_]\w*\+?=\((.*?)\)", lambda m: "ARRAY=" + "\n" * m.group(1).count("\n"), text, flags=re.S)
-    text = text.replace("\\\n", " ").replace("$(", " ( ").replace("`", " ; ")
+    # A line continuation becomes a word of its own, CONTINUED, counted for the line numbers and otherwise skipped.
+    text = text.replace("\\\n", f" {CONTINUED} ").replace("$(", " ( ").replace("`", " ; ")
     lexer = shlex.shlex(text, posix=True, punctuation_chars="();<>|&\n")
     lexer.whitespace = " \t\r"
     lexer.commenters = ""
     lexer.whitespace_split = True
-    calls, expect_command, skip_to_separator, wrapper, wrapper_arg, redirect = [], True, False, None, False, False
+    calls, expect_command, skip_to_separator, redirect = [], True, False, False
+    wrapper, wrapper_arg, wrapper_operands = None, False, 0
     try:
-        tokens = list(_tokens_with_lines(lexer))
+        tokens = list(lexer)
     except ValueError as e:  # unbalanced quotes: not shell we can read
         raise AssertionError(f"{where(1)}: cannot parse shell text ({e})") from None
-    for token, line in tokens:
+    next_line = 1
+    for token in tokens:
+        line, next_line = next_line, next_line + token.count("\n") + token.count(CONTINUED)
+        if token == CONTINUED:
+            continue
         if set(token) <= set("<>&") and set(token) & set("<>"):  # a redirection: its target is a file
             redirect = True
             continue
@@ -78,11 +86,14 @@ def shell_commands(text, where):
             continue
         if skip_to_separator:
             continue
-        if wrapper is not None:  # the program a wrapper starts: its first word that is no option (or option's value)
+        if wrapper is not None:  # the program a wrapper starts: past its options (and their values) and operands
+            options_with_value, _ = WRAPPERS[wrapper]
             if wrapper_arg:
                 wrapper_arg = False
             elif token.startswith("-"):
-                wrapper_arg = token in WRAPPERS[wrapper]
+                wrapper_arg = token in options_with_value
+            elif "=" not in token and wrapper_operands > 0:
+                wrapper_operands -= 1
             elif "=" not in token:
                 wrapper = None
                 expect_command = True
@@ -102,16 +113,8 @@ def shell_commands(text, where):
             continue
         calls.append(Call(token, where(line)))
         if token in WRAPPERS:
-            wrapper, wrapper_arg = token, False
+            wrapper, wrapper_arg, wrapper_operands = token, False, WRAPPERS[token][1]
     return calls
-
-
-def _tokens_with_lines(lexer):
-    while True:
-        token = lexer.get_token()
-        if token is None or token == lexer.eof:
-            return
-        yield token, lexer.lineno
 
 
 def _literal_text(node):
@@ -395,7 +398,8 @@ def test_a_call_of_ss_without_iproute2_is_reported(db):
     assert "iproute2" not in available
     problems = unprovided(calls, available)
     assert len(problems) == 1 and problems[0].startswith("ss (called at snippet.py:3)"), problems
-    if shutil.which("ss"):
+    program = calls[0].program  # not a literal: this probe is no call of ss to check
+    if shutil.which(program):
         assert "the Debian package iproute2" in problems[0]
     else:  # a root without it: reported as not installed at all
         assert "is not installed" in problems[0]
