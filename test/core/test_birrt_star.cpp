@@ -22,6 +22,7 @@
 #include <ompl/util/RandomNumbers.h>
 
 #include "multi_arm_planner/rework/birrt_star.h"
+#include "test_helpers.h"  // OMPL seeded: every solve below plans the same way each run
 
 namespace multi_arm_planner::core {
 namespace {
@@ -219,17 +220,14 @@ TEST_F(BiRRTstarTest, AvoidsAHeadOnMovingDisc) {
     goal = std::vector<double>{kGoalX, kGoalY, arrival};
     ASSERT_FALSE(p.si->checkMotion(start.get(), goal.get())) << "straight line arriving at " << arrival;
   }
-  int solved = 0;
-  for (int run = 0; run < 20; ++run) {
+  for (int run = 0; run < 20; ++run) {  // twenty different (seeded) random sequences, every one must solve
     Problem q = makeProblem(headOnDisc());
     BiRRTstar planner(q.si);
     planner.setProblemDefinition(q.pdef);
-    if (planner.solve(1.0) != ob::PlannerStatus::EXACT_SOLUTION) continue;
-    ++solved;
+    ASSERT_EQ(planner.solve(1.0), ob::PlannerStatus::EXACT_SOLUTION) << "run " << run;
     ASSERT_TRUE(q.pdef->hasExactSolution());
     expectExecutablePath(q, *q.pdef->getSolutionPath()->as<og::PathGeometric>());
   }
-  EXPECT_GE(solved, 19);
 }
 
 TEST_F(BiRRTstarTest, WaitsForTheCorridorToOpen) {

@@ -1,14 +1,21 @@
 #pragma once
-// Loading the default cell (urdf/two_arms.urdf + config/two_arms.yaml) for the core tests.
+// Loading the default cell (urdf/two_arms.urdf + config/two_arms.yaml) for the core tests, and OMPL's seed.
 #include <fstream>
 #include <random>
 #include <sstream>
 #include <string>
 
+#include <ompl/util/RandomNumbers.h>
+
 #include "multi_arm_planner/cell_model.h"
 
 namespace multi_arm_planner::core {
 namespace test {
+
+// Every OMPL generator takes its seed from one process-wide generator, whose seed only counts when it is set before
+// the first generator exists. Set during static initialisation (one definition for the whole test binary, as an
+// inline variable), so each run of the binary with the same tests plans alike and a failure can be replayed.
+inline const bool kOmplSeeded = (ompl::RNG::setSeed(20240607), true);
 
 inline std::string readFile(const std::string& relative) {
   std::ifstream in(std::string(MAP_SOURCE_DIR) + "/" + relative);

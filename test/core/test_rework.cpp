@@ -1,6 +1,7 @@
-// Rework with each planner: around a moving arm, by waiting, and failing cleanly when nothing can work. Every
-// result is re-checked independently: sampled every millisecond and checked state by state (no certification
-// machinery involved).
+// Rework with each planner: around a moving arm (with each sampler), by waiting, and failing cleanly when nothing
+// can work. Every result is re-checked independently: sampled every millisecond and checked state by state (no
+// certification machinery involved). OMPL is seeded once for the test binary (test_helpers.h), so each call plans
+// the same way every run instead of being retried.
 #include <gtest/gtest.h>
 
 #include "multi_arm_planner/rework/rework.h"
@@ -52,22 +53,17 @@ TEST_P(ReworkTest, SolvesAroundAMovingArm) {
   const Eigen::VectorXd dq = req.to - req.from;
   ASSERT_FALSE(checker.isEdgeValid(kRight, req.from.data(), req.t_from, req.to.data(),
                                    req.t_from + minimumDuration(dq.data(), limits)));
-  int solved = 0;
-  for (int run = 0; run < 5; ++run) {
-    const ReworkResult r = rework(checker, req);
-    if (!r.success) continue;
-    ++solved;
-    EXPECT_NEAR(r.trajectory.startTime(), req.t_from, 1e-12);
-    for (int j = 0; j < 6; ++j) {
-      EXPECT_NEAR(r.trajectory.position(0)[j], req.from[j], 1e-12);
-      EXPECT_NEAR(r.trajectory.position(r.trajectory.size() - 1)[j], req.to[j], 1e-12);
-    }
-    EXPECT_TRUE(r.trajectory.checkLimits(limits, 1e-6).empty()) << r.trajectory.checkLimits(limits, 1e-6);
-    EXPECT_TRUE(denseRecheck(checker, r.trajectory));
-    EXPECT_TRUE(r.reason.empty());
-    EXPECT_LE(r.planning_time, req.budget + 0.05);
+  const ReworkResult r = rework(checker, req);
+  ASSERT_TRUE(r.success) << r.reason;
+  EXPECT_NEAR(r.trajectory.startTime(), req.t_from, 1e-12);
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_NEAR(r.trajectory.position(0)[j], req.from[j], 1e-12);
+    EXPECT_NEAR(r.trajectory.position(r.trajectory.size() - 1)[j], req.to[j], 1e-12);
   }
-  EXPECT_GE(solved, 4) << GetParam();
+  EXPECT_TRUE(r.trajectory.checkLimits(limits, 1e-6).empty()) << r.trajectory.checkLimits(limits, 1e-6);
+  EXPECT_TRUE(denseRecheck(checker, r.trajectory));
+  EXPECT_TRUE(r.reason.empty());
+  EXPECT_LE(r.planning_time, req.budget + 0.05);
 }
 
 // The left arm stands where the right arm's goal is until t = 3, then goes home: the goal can only be reached
@@ -108,6 +104,47 @@ TEST_P(ReworkTest, ImpossibleProblemFailsWithinItsBudget) {
   EXPECT_LT(r.planning_time, 0.6);
 }
 
+// The paper's influential-joints sampler, in the branch that uses it: the left arm is still moving, so the rework
+// plans in space-time (among parked arms it would plan in joint space and ignore the sampler). Every waypoint of
+// the result after the start is a sampled configuration (the planners extend all the way to each sample and
+// simplification only drops waypoints), so with the influential sampler each has exactly the goal's wrists; with
+// the uniform sampler some do not, which shows the observation can tell the two apart.
+TEST_P(ReworkTest, InfluentialSamplerAroundAMovingArm) {
+  const auto limits = test::defaultCell()->arms()[0].limits();
+  checker.setTrajectory(kLeft, timeParameterize({test::armHome(), test::leftInFront()}, limits, 0.0));
+  ReworkRequest req = request(0.3, test::rightNearLeft());
+  ASSERT_GT(checker.latestEndTime(), req.t_from) << "the left arm must still be moving at t_from";
+  const Eigen::VectorXd dq = req.to - req.from;
+  const double fastest = minimumDuration(dq.data(), limits);
+  for (double duration = fastest; duration < 10.0 * fastest; duration += 0.25 * fastest)
+    ASSERT_FALSE(checker.isEdgeValid(kRight, req.from.data(), req.t_from, req.to.data(), req.t_from + duration))
+        << "the straight move must collide at every pace (" << duration << " s), so the result has waypoints";
+  constexpr int kFirstWrist = 3;
+  ASSERT_EQ(req.influential_joints, kFirstWrist);
+  for (const ReworkSampler sampler : {ReworkSampler::InfluentialJoints, ReworkSampler::Uniform}) {
+    req.sampler = sampler;
+    const char* name = sampler == ReworkSampler::Uniform ? "uniform" : "influential";
+    const ReworkResult r = rework(checker, req);
+    ASSERT_TRUE(r.success) << name << ": " << r.reason;
+    EXPECT_TRUE(r.trajectory.checkLimits(limits, 1e-6).empty()) << name << ": " << r.trajectory.checkLimits(limits, 1e-6);
+    EXPECT_TRUE(denseRecheck(checker, r.trajectory)) << name;
+    const std::vector<std::size_t> rest = r.trajectory.restPoints();
+    ASSERT_GE(rest.size(), 3u) << name << ": a detour has a waypoint between the start and the goal";
+    std::size_t with_goal_wrists = 0;
+    for (std::size_t k = 1; k < rest.size(); ++k) {
+      const double* q = r.trajectory.position(rest[k]);
+      bool same = true;
+      for (int j = kFirstWrist; j < 6; ++j) same = same && q[j] == req.to[j];
+      with_goal_wrists += same;
+    }
+    if (sampler == ReworkSampler::InfluentialJoints) {
+      EXPECT_EQ(with_goal_wrists, rest.size() - 1) << "every sampled waypoint keeps the goal's wrists";
+    } else {
+      EXPECT_LT(with_goal_wrists, rest.size() - 1) << "uniform samples draw the wrists too";
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Planners, ReworkTest, ::testing::Values("rrt", "rrt_star", "birrt", "birrt_star"));
 
 TEST(Rework, RejectsMalformedRequests) {
@@ -134,22 +171,6 @@ TEST(Rework, RejectsMalformedRequests) {
   bad = r;
   bad.to[1] = 4.0;
   EXPECT_FALSE(rework(checker, bad).success);  // outside the limits: a clean failure with a reason
-}
-
-// The paper's influential-joints sampler (first three joints sampled, wrists from the goal) also solves it.
-TEST(Rework, InfluentialJointsSampler) {
-  CollisionScene scene(test::defaultCell(), makeFclBackend());
-  StateChecker checker(scene);
-  checker.setParked(kLeft, test::leftInFront().data());
-  ReworkRequest r;
-  r.arm = kRight;
-  r.from = test::armHome();
-  r.to = test::rightNearLeft();
-  r.sampler = ReworkSampler::InfluentialJoints;
-  r.budget = 2.0;
-  const ReworkResult res = rework(checker, r);
-  ASSERT_TRUE(res.success) << res.reason;
-  EXPECT_TRUE(denseRecheck(checker, res.trajectory));
 }
 
 }  // namespace
