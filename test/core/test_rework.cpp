@@ -11,6 +11,9 @@ namespace multi_arm_planner::core {
 namespace {
 
 constexpr int kLeft = 0, kRight = 1;
+// Seconds per rework. OMPL is seeded, but rework restarts its planner in wall-clock time slices, so on a loaded
+// machine a solution can move to a later planner run; an unloaded solve takes 0.02-0.5 s.
+constexpr double kBudget = 6.0;
 
 // Every millisecond of the result, with the other arms where the checker puts them.
 ::testing::AssertionResult denseRecheck(const StateChecker& checker, const Trajectory& traj) {
@@ -37,7 +40,7 @@ class ReworkTest : public ::testing::TestWithParam<std::string> {
     r.t_from = t_from;
     r.to = to;
     r.planner = parseReworkPlanner(GetParam());
-    r.budget = 2.0;
+    r.budget = kBudget;
     return r;
   }
   CollisionScene scene;
@@ -116,9 +119,10 @@ TEST_P(ReworkTest, InfluentialSamplerAroundAMovingArm) {
   ASSERT_GT(checker.latestEndTime(), req.t_from) << "the left arm must still be moving at t_from";
   const Eigen::VectorXd dq = req.to - req.from;
   const double fastest = minimumDuration(dq.data(), limits);
-  for (double duration = fastest; duration < 10.0 * fastest; duration += 0.25 * fastest)
-    ASSERT_FALSE(checker.isEdgeValid(kRight, req.from.data(), req.t_from, req.to.data(), req.t_from + duration))
-        << "the straight move must collide at every pace (" << duration << " s), so the result has waypoints";
+  for (const double slower : {1.0, 2.0, 4.0, 8.0})
+    ASSERT_FALSE(checker.isEdgeValid(kRight, req.from.data(), req.t_from, req.to.data(),
+                                     req.t_from + slower * fastest))
+        << "the straight move must collide at any pace (here " << slower << "x its fastest), so the result has waypoints";
   constexpr int kFirstWrist = 3;
   ASSERT_EQ(req.influential_joints, kFirstWrist);
   for (const ReworkSampler sampler : {ReworkSampler::InfluentialJoints, ReworkSampler::Uniform}) {

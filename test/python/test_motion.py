@@ -11,6 +11,14 @@ import numpy as np
 import pytest
 
 from multi_arm_planner import Cell, NaivePlan, ReworkResult, StateChecker, Trajectory
+from ompl_seed import seed_ompl
+
+# Seeded at import, before any test plans: the whole test process (every module collected with this one) draws the
+# same random numbers on every run, so a rework is called once and must succeed. Rework still restarts its planner
+# in wall-clock time slices, so a loaded machine can move a solution to a later run: REWORK_BUDGET allows for that
+# (the three tries these tests used to make had as long; an unloaded solve takes 0.02-0.5 s).
+seed_ompl(20240607)
+REWORK_BUDGET = 6.0
 
 PI = math.pi
 H = np.array([0.0, -PI / 2, 0.0, 0.0, 0.0, 0.0])  # home, every arm
@@ -516,43 +524,20 @@ def assert_good_rework(cell, res, start_time, goal, budget, left_at):
     assert 0.0 <= res.planning_time <= budget + 0.1
 
 
-# OMPL's random generator cannot be seeded from Python, so a rework is not reproducible. Measured on this machine,
-# a single call on the problems below fails now and then although the median solve takes ~30 ms (birrt, parked:
-# 11 of 150 calls failed with the 2 s budget, every failure a clean "no collision-free timed path found within the
-# budget" after 7-8 planner runs; see the report). To keep the suite deterministic in practice, each success test
-# makes up to REWORK_TRIES calls: every failed call must be a clean, in-budget failure, and the first success is
-# checked in full.
-REWORK_TRIES = 3
-
-
-def rework_until_success(cell, *args, budget, **kwargs):
-    failures = []
-    for _ in range(REWORK_TRIES):
-        res = cell.rework(*args, budget=budget, **kwargs)
-        assert isinstance(res, ReworkResult)
-        assert 0.0 <= res.planning_time <= budget + 0.1
-        if res.success:
-            return res
-        assert res.trajectory is None
-        assert "no collision-free timed path found" in res.reason, res.reason
-        failures.append(res.reason)
-    pytest.fail(f"rework failed {REWORK_TRIES} times in a row: {failures}")
-
-
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_rework_around_the_parked_left_arm(cell, planner):
     # precondition: the straight fastest move collides with the left arm at L
     straight = cell.time_parameterize("right_arm", [H, G], start_time=5.0)
     assert dense_recheck(cell, straight, lambda t: L)
-    res = rework_until_success(cell, "right_arm", H, 5.0, G, parked={"left_arm": L}, planner=planner, budget=2.0)
-    assert_good_rework(cell, res, 5.0, G, 2.0, lambda t: L)
+    res = cell.rework("right_arm", H, 5.0, G, parked={"left_arm": L}, planner=planner, budget=REWORK_BUDGET)
+    assert_good_rework(cell, res, 5.0, G, REWORK_BUDGET, lambda t: L)
 
 
 @pytest.mark.parametrize("planner", ["birrt", "rrt"])
 def test_rework_around_the_moving_left_arm(cell, planner):
     left = cell.time_parameterize("left_arm", [H, L], start_time=5.0)
-    res = rework_until_success(cell, "right_arm", H, 5.0, G, others={"left_arm": left}, planner=planner, budget=2.0)
-    assert_good_rework(cell, res, 5.0, G, 2.0, left.sample)
+    res = cell.rework("right_arm", H, 5.0, G, others={"left_arm": left}, planner=planner, budget=REWORK_BUDGET)
+    assert_good_rework(cell, res, 5.0, G, REWORK_BUDGET, left.sample)
 
 
 def test_rework_by_waiting_for_the_blocker_to_leave(cell):
@@ -563,8 +548,8 @@ def test_rework_by_waiting_for_the_blocker_to_leave(cell):
     np.testing.assert_allclose(left.sample(2.9), B)
     np.testing.assert_allclose(left.sample(left.end_time), H)
     assert cell.check_limits("left_arm", left) == ""
-    res = rework_until_success(cell, "right_arm", H, 0.0, G, others={"left_arm": left}, budget=2.0)
-    assert_good_rework(cell, res, 0.0, G, 2.0, left.sample)
+    res = cell.rework("right_arm", H, 0.0, G, others={"left_arm": left}, budget=REWORK_BUDGET)
+    assert_good_rework(cell, res, 0.0, G, REWORK_BUDGET, left.sample)
     assert res.trajectory.end_time > 3.0
 
 
