@@ -1,6 +1,7 @@
 // The paper's Table I trial (section V), in C++: the left arm at a pose in front of it (tool at half its home
 // height), the right arm reworked from home to a configuration close to it. Static: the left arm parked there;
-// moving: the left arm still travelling there. One JSON line a run, for bench/rework_benchmark.
+// moving: the left arm still travelling there. Every planner with each sampler (uniform, and the paper's influential
+// joints). One JSON line a run, for bench/rework_benchmark.
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -52,37 +53,40 @@ int main(int argc, char** argv) {
     req.to = right_goal;
     req.t_from = t_from;
     req.budget = budget;
-    for (const char* name : {"rrt", "rrt_star", "birrt", "birrt_star", "birrt_parallel2"}) {
-      const bool parallel = std::string(name) == "birrt_parallel2";
-      req.planner = parseReworkPlanner(parallel ? "birrt" : name);
-      for (int run = 0; run < runs; ++run) {
-        const auto t0 = std::chrono::steady_clock::now();
-        bool ok = false;
-        if (!parallel) {
-          ok = rework(checker, req).success;
-        } else {
-          // The paper's open question: two trees' worth of search on two cores. Two independent planners race,
-          // each with its own checker; the first solution stops the other.
-          std::atomic<bool> done{false};
-          std::atomic<int> solved{0};
-          auto race = [&](const StateChecker& c) {
-            ReworkRequest r = req;
-            r.stop = &done;
-            if (rework(c, r).success) {
-              solved.fetch_add(1);
-              done.store(true);
-            }
-          };
-          auto other = checker.clone();
-          std::thread worker(race, std::cref(*other));
-          race(checker);
-          worker.join();
-          ok = solved.load() > 0;
+    for (const char* sampler : {"uniform", "influential"}) {
+      req.sampler = parseReworkSampler(sampler);
+      for (const char* name : {"rrt", "rrt_star", "birrt", "birrt_star", "birrt_parallel2"}) {
+        const bool parallel = std::string(name) == "birrt_parallel2";
+        req.planner = parseReworkPlanner(parallel ? "birrt" : name);
+        for (int run = 0; run < runs; ++run) {
+          const auto t0 = std::chrono::steady_clock::now();
+          bool ok = false;
+          if (!parallel) {
+            ok = rework(checker, req).success;
+          } else {
+            // The paper's open question: two trees' worth of search on two cores. Two independent planners race,
+            // each with its own checker; the first solution stops the other.
+            std::atomic<bool> done{false};
+            std::atomic<int> solved{0};
+            auto race = [&](const StateChecker& c) {
+              ReworkRequest r = req;
+              r.stop = &done;
+              if (rework(c, r).success) {
+                solved.fetch_add(1);
+                done.store(true);
+              }
+            };
+            auto other = checker.clone();
+            std::thread worker(race, std::cref(*other));
+            race(checker);
+            worker.join();
+            ok = solved.load() > 0;
+          }
+          const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+          std::printf("{\"variant\": \"%s\", \"sampler\": \"%s\", \"planner\": \"%s\", \"run\": %d, \"success\": %s, "
+                      "\"ms\": %.4f}\n", variant, sampler, name, run, ok ? "true" : "false", ms);
+          std::fflush(stdout);
         }
-        const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-        std::printf("{\"variant\": \"%s\", \"planner\": \"%s\", \"run\": %d, \"success\": %s, \"ms\": %.4f}\n", variant,
-                    name, run, ok ? "true" : "false", ms);
-        std::fflush(stdout);
       }
     }
   }
