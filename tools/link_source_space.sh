@@ -25,7 +25,9 @@ for link in "$package_dir"/*; do
     echo "$0: $link is not a link; the source space holds only links to $root (remove it)" >&2
     exit 1
   fi
-  if [ "$name" = .ws ] || [ "$name" = .git ] || [ ! -e "$root/$name" ] || [ "$(readlink "$link")" != "$root/$name" ]; then
+  # A link to leave out, to an entry that is gone, or to where the repository was before it moved.
+  if [ "$name" = .ws ] || [ "$name" = .git ] || [ ! -e "$root/$name" ] || [ "$(readlink "$link")" != "$root/$name" ]
+  then
     rm "$link"
   fi
 done

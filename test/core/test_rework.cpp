@@ -122,7 +122,8 @@ TEST_P(ReworkTest, InfluentialSamplerAroundAMovingArm) {
   for (const double slower : {1.0, 2.0, 4.0, 8.0})
     ASSERT_FALSE(checker.isEdgeValid(kRight, req.from.data(), req.t_from, req.to.data(),
                                      req.t_from + slower * fastest))
-        << "the straight move must collide at any pace (here " << slower << "x its fastest), so the result has waypoints";
+        << "the straight move must collide at any pace (here " << slower << "x its fastest time), so the result "
+           "has waypoints";
   constexpr int kFirstWrist = 3;
   ASSERT_EQ(req.influential_joints, kFirstWrist);
   for (const ReworkSampler sampler : {ReworkSampler::InfluentialJoints, ReworkSampler::Uniform}) {
@@ -130,7 +131,8 @@ TEST_P(ReworkTest, InfluentialSamplerAroundAMovingArm) {
     const char* name = sampler == ReworkSampler::Uniform ? "uniform" : "influential";
     const ReworkResult r = rework(checker, req);
     ASSERT_TRUE(r.success) << name << ": " << r.reason;
-    EXPECT_TRUE(r.trajectory.checkLimits(limits, 1e-6).empty()) << name << ": " << r.trajectory.checkLimits(limits, 1e-6);
+    const std::string exceeded = r.trajectory.checkLimits(limits, 1e-6);
+    EXPECT_TRUE(exceeded.empty()) << name << ": " << exceeded;
     EXPECT_TRUE(denseRecheck(checker, r.trajectory)) << name;
     const std::vector<std::size_t> rest = r.trajectory.restPoints();
     ASSERT_GE(rest.size(), 3u) << name << ": a detour has a waypoint between the start and the goal";

@@ -29,7 +29,7 @@ SHELL_WORDS = set(subprocess.run(["bash", "-c", "compgen -b; compgen -k"], captu
 # Words after which the next word is a command again.
 COMMAND_PREFIXES = {"then", "do", "else", "elif", "if", "while", "until", "!", "{", "time"}
 # Words that start a construct whose next words are not commands (up to the next separator).
-NON_COMMAND_CONSTRUCTS = {"for", "case", "select", "function", "in"}
+NON_COMMAND_CONSTRUCTS = {"for", "case", "select", "function"}
 SEPARATORS = {";", "&&", "||", "|", "&", "(", ")", "\n", ";;", "|&"}
 # Wrappers whose command line holds another program: (their options that take a value, how many words come
 # before the program).
@@ -156,7 +156,8 @@ def python_calls(source, filename):
             text = _literal_text(first)
             if text is not None:
                 calls += shell_commands(text, lambda line, w=where: w)
-        elif module == "subprocess" and function in SUBPROCESS_CALLS or (module is None and function in from_subprocess):
+        elif (module == "subprocess" and function in SUBPROCESS_CALLS) or (
+                module is None and function in from_subprocess):
             calls += _argv_calls(first, where)
         elif module == "os" and function.startswith("exec") and len(node.args) >= 2:
             text = _literal_text(first)
@@ -428,8 +429,8 @@ def test_the_scanner_reads_makefile_recipes_and_shell_scripts():
                "\t  run_tests\n\t@ss -ltn 2>&1 | tail -n 3 > out  # ss\n\t$(PYTHON) x.py\n"
     found = [(c.program, c.where) for c in makefile_calls(makefile, "Makefile")]
     assert found == [("catkin_make", "Makefile:5"), ("ss", "Makefile:7"), ("tail", "Makefile:7")]
-    script = 'usage() { echo x; }\nfor p in a b; do\n  if ! dpkg-query -W "$p"; then\n    missing+=("$p")\n  fi\ndone\n' \
-             'x=$(readlink -f y)\ncase "$1" in\n  -h) usage ;;\nesac\n[ -x z ] && apt-get install -y "$p"\n'
+    script = 'usage() { echo x; }\nfor p in a b; do\n  if ! dpkg-query -W "$p"; then\n    missing+=("$p")\n' \
+             '  fi\ndone\nx=$(readlink -f y)\ncase "$1" in\n  -h) usage ;;\nesac\n[ -x z ] && apt-get install -y "$p"\n'
     found = [(c.program, c.where) for c in shell_commands(script, lambda line: f"t.sh:{line}")]
     assert found == [("dpkg-query", "t.sh:3"), ("readlink", "t.sh:7"), ("apt-get", "t.sh:11")]
 
