@@ -7,7 +7,7 @@ if it is not ours, planning had already started and the seed came too late.
 """
 import ctypes
 
-import multi_arm_planner._core  # noqa: F401  (loads libompl into the process)
+import multi_arm_planner  # noqa: F401  (its C++ core loads libompl into the process)
 
 _SET_SEED = "_ZN4ompl3RNG7setSeedEm"  # static void ompl::RNG::setSeed(std::uint_fast32_t)
 _GET_SEED = "_ZN4ompl3RNG7getSeedEv"  # static std::uint_fast32_t ompl::RNG::getSeed()
