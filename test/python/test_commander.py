@@ -1,5 +1,8 @@
-"""Dispatch and SelectGroup with simulated GroupCommanders (no ROS): every goal's one outcome, clearing, making way
-(only when it frees the goal), waiting for a change after a refusal, selection in priority order, the events."""
+"""Dispatch and SelectGroup with simulated GroupCommanders (no ROS): every goal ends in exactly one outcome
+(reached, or rejected with each arm's reason), clear_queue, making way only when it frees the goal, a refused goal
+waiting for a change before it is retried (and discarded when nothing will change), selection in priority order by
+the arm that finishes soonest, the events of a goal, pipelining, no commit against an arm whose timing is
+uncertain."""
 
 import threading
 import time
