@@ -70,6 +70,14 @@ class CollisionScene {
   /// \brief Removes an obstacle; throws std::invalid_argument for an unknown name.
   void removeObject(const std::string& name);
   std::vector<EnvironmentObject> objects() const;
+  /// \brief The name of the environment object whose top is the ground.
+  static constexpr const char* kGroundName = "ground";
+  /// \brief Why no tool may be at `point` (world frame), "" when it may: it lies strictly inside an environment
+  /// object (its exact shape — box, sphere, cylinder, capsule — at its pose), or below the ground, the horizontal
+  /// plane through the highest point of the object named "ground" (for a level box its top face) when the cell
+  /// has one; without one nothing is below the ground. Goal intake asks it for every received goal: it reads only
+  /// the object list (no backend, no scratch), a few hundred nanoseconds.
+  std::string placementError(const Eigen::Vector3d& point) const;
   /// \brief Changes whenever the environment does, so callers can tell a stale view.
   std::uint64_t version() const { return version_; }
 

@@ -5,8 +5,10 @@
 /// collision at the times it happens. Motions are certified in time, with every arm moving: by conservative
 /// advancement (CollisionScene::firstContact) over bounds on how fast each arm's joints can move.
 
+#include <map>
 #include <memory>
 #include <optional>
+#include <variant>
 #include <vector>
 
 #include "multi_arm_planner/collision_scene.h"
@@ -14,13 +16,21 @@
 
 namespace multi_arm_planner::core {
 
-/// \brief Where along a timed trajectory it collides with the rest of the cell.
+/// \brief How one arm moves in the world in time: along its committed trajectory (in its own joint order, with its
+/// absolute start time), or parked at these joints.
+using ArmMotion = std::variant<Trajectory, Eigen::VectorXd>;
+/// \brief The world in time the planned arm is checked against: arm index -> its motion; arms not given stay at
+/// home.
+using World = std::map<int, ArmMotion>;
+
+/// \brief Where along a timed trajectory it collides with the rest of the cell, by waypoint segment (the stretch
+/// between two consecutive rest points, Trajectory::restPoints).
 struct CollisionSpan {
   bool collides = false;
-  std::size_t first_point = 0;  ///< end point of the first colliding segment (the paper's "to").
-  std::size_t last_point = 0;   ///< end point of the last colliding segment.
-  double first_time = 0.0;      ///< absolute time of the first sample that failed.
-  double last_time = 0.0;       ///< absolute time of the last sample that failed.
+  std::size_t first_point = 0;  ///< rest point ending the first colliding waypoint segment (the paper's "to").
+  std::size_t last_point = 0;   ///< rest point ending the last colliding waypoint segment.
+  double first_time = 0.0;      ///< absolute time of the first contact.
+  double last_time = 0.0;       ///< absolute time of the last contact.
 };
 
 /// \brief The time-aware checker. Not thread safe (it owns a CollisionScene): clone() per thread.
@@ -42,6 +52,12 @@ class StateChecker {
   void setTrajectory(int arm, const Trajectory& trajectory);
   /// \brief No trajectory for `arm`: it stays at q (e.g. its last joint state).
   void setParked(int arm, const double* q);
+  /// \brief The whole world at once, the one way every caller builds it: each arm of `world` follows its
+  /// trajectory or is parked at its joints, every other arm stays at home; the entry of `planned_arm` (-1: none)
+  /// is ignored, since the planned arm is where each query puts it. Throws std::invalid_argument (naming the arm)
+  /// for an unknown arm index, a trajectory of the wrong joint count or empty, parked joints of the wrong count or
+  /// outside the limits; the checker is then left unchanged.
+  void setWorld(const World& world, int planned_arm = -1);
   /// \brief The committed trajectory of `arm`, or null when it is parked.
   const Trajectory* trajectory(int arm) const;
   /// \brief Where `arm` is at absolute time t (its joints only).
@@ -57,13 +73,18 @@ class StateChecker {
   bool isEdgeValid(int arm, const double* q1, double t1, const double* q2, double t2) const;
   /// \brief The whole trajectory of `arm` (with its own start time), certified in time against the others.
   bool isTrajectoryValid(int arm, const Trajectory& trajectory) const;
-  /// \brief The paper's FindCollisions over a whole trajectory: which of its segments collide, and when.
+  /// \brief The paper's FindCollisions over the waypoint segments of a trajectory that starts and ends at rest
+  /// (throws std::invalid_argument otherwise): the first and last colliding waypoint segment, as the rest points
+  /// ending them, and the first and last contact times.
   CollisionSpan findCollisions(int arm, const Trajectory& trajectory) const;
   /// \brief Does segment [point i-1, point i] of `arm`'s trajectory collide?
   bool segmentCollides(int arm, const Trajectory& trajectory, std::size_t i) const;
-  /// \brief The paper's FirstValidPoint: from point `from` (the end of a colliding segment) on, the first point
-  /// whose incoming segment is free and whose state is valid at its time; nullopt when none is.
-  std::optional<std::size_t> firstValidPoint(int arm, const Trajectory& trajectory, std::size_t from) const;
+  /// \brief The paper's FirstValidPoint. `from` is the rest point ending a colliding waypoint segment; the answer
+  /// is the first rest point r >= from whose next waypoint segment is free and ends at a point valid at its time:
+  /// the end of the colliding run, where a rework of the run rejoins the trajectory. The last point when the run
+  /// lasts to the goal. Throws std::invalid_argument when `from` is not a rest point (or the trajectory does not
+  /// start and end at rest).
+  std::size_t firstValidPoint(int arm, const Trajectory& trajectory, std::size_t from) const;
 
  private:
   // The first contact of a motion of `arm` over [ta, tb] (absolute time, NaN when none), searched forward from ta
@@ -73,6 +94,12 @@ class StateChecker {
   template <typename At>
   bool motionClear(int arm, const At& at, const double* speed, double ta, double tb) const;
   void fullState(int arm, const double* q_arm, double t, double* full) const;
+  // Points i..k of `arm`'s trajectory (i < k) are free, certified in time.
+  bool stretchFree(int arm, const Trajectory& trajectory, std::size_t i, std::size_t k) const;
+  // Throws when `trajectory` cannot be committed for `arm` / `q` (n values) cannot be where it is parked.
+  void checkCommittable(int arm, const Trajectory& trajectory) const;
+  void checkParkable(int arm, const double* q, std::size_t n) const;
+  Eigen::VectorXd home(int arm) const;
 
   std::unique_ptr<CollisionScene> scene_;
   std::vector<std::optional<Trajectory>> trajectories_;

@@ -74,13 +74,63 @@ class Trajectory {
   std::vector<Segment> segments_;
 };
 
-/// \brief Shortest duration of a rest-to-rest minimum-jerk (quintic) move by dq within the limits:
-/// max over joints of max(1.875 |dq| / v, sqrt(5.7735 |dq| / a)).
-double minimumDuration(const double* dq, const std::vector<JointLimits>& limits);
+/// \brief One point of a trajectory message (trajectory_msgs/JointTrajectoryPoint) as plain data.
+struct TrajectoryMsgPoint {
+  double time_from_start = 0.0;  ///< s
+  std::vector<double> positions;
+  std::vector<double> velocities;     ///< empty: zeros
+  std::vector<double> accelerations;  ///< empty: zeros
+};
 
-/// \brief Appends to `traj` (which must end at `from` at rest, or be empty) the rest-to-rest minimum-jerk move from
-/// `from` to `to` lasting `duration` (>= minimumDuration), as one quintic with intermediate points every
-/// `max_spacing` seconds (exact samples of the same quintic, so interpolation reproduces it exactly).
+/// \brief The one validator of trajectory messages (the ROS nodes' trajectoryFromMsg and Python's
+/// Trajectory.from_msg both use it): the Trajectory of `points`, columns in the order of `joint_names`, starting
+/// at absolute time `start_time`. Throws std::invalid_argument, its message starting with `what`, unless the joint
+/// names are non-empty and distinct, there is at least one point, every point has one position per name and
+/// velocities and accelerations each either empty (zeros) or one per name, every value and start_time is finite,
+/// times are non-negative and strictly increasing, and — when `limits` is not empty (one per name, in their
+/// order) — every position is within its joint's [lower, upper].
+Trajectory trajectoryFromMessage(const std::vector<std::string>& joint_names,
+                                 const std::vector<TrajectoryMsgPoint>& points, double start_time,
+                                 const std::vector<JointLimits>& limits = {}, const std::string& what = "trajectory");
+
+/// \brief The one rest-to-rest minimum-jerk move of the system: q(t) = from + s(t / T) (to - from) with
+/// s(u) = 10u^3 - 15u^4 + 6u^5, at rest at both ends. What StateChecker::isEdgeValid certifies and what
+/// appendRestToRest writes into a trajectory (and a controller executes) are this one profile.
+class RestToRest {
+ public:
+  /// Peak of |ds/du| (at u = 1/2) and of |d2s/du2| (at u = 1/2 -+ sqrt(3)/6).
+  static constexpr double kPeakSpeed = 1.875;
+  static constexpr double kPeakAccel = 5.773502691896258;  // 10 / sqrt(3)
+
+  /// \brief The move of `dof` joints from `from` to `to` over `duration` s (> 0; throws std::invalid_argument).
+  RestToRest(std::size_t dof, const double* from, const double* to, double duration);
+
+  /// \brief Shortest duration of the move by dq within the limits:
+  /// max over joints of max(kPeakSpeed |dq| / v, sqrt(kPeakAccel |dq| / a)).
+  static double minimumDuration(const double* dq, const std::vector<JointLimits>& limits);
+
+  std::size_t dof() const { return from_.size(); }
+  double duration() const { return duration_; }
+  /// \brief The state `t` seconds after the move's start, t clamped to [0, duration] (exactly `to` at rest at the
+  /// end). Outputs may be null.
+  void state(double t, double* q, double* qd = nullptr, double* qdd = nullptr) const;
+  /// \brief Per joint, the largest |velocity| of the move: kPeakSpeed |dq| / duration.
+  void peakSpeed(double* out) const;
+
+ private:
+  std::vector<double> from_, to_;
+  double duration_;
+};
+
+/// \brief RestToRest::minimumDuration (the rework's edges use it by this name).
+inline double minimumDuration(const double* dq, const std::vector<JointLimits>& limits) {
+  return RestToRest::minimumDuration(dq, limits);
+}
+
+/// \brief Appends to `traj` (which must end at `from` at rest, or be empty) the RestToRest move from `from` to
+/// `to` lasting `duration` (>= minimumDuration; nothing when <= 0), as exact samples of it every `max_spacing`
+/// seconds or less: the quintic Hermite spline through exact samples of a quintic is that quintic, so the
+/// trajectory reproduces the move exactly.
 void appendRestToRest(Trajectory& traj, const double* from, const double* to, double duration,
                       double max_spacing = 0.1);
 

@@ -121,6 +121,9 @@ void defineCell(py::module_& m) {
         s.scene().moveObject(name, s.pose(pose));
       }, py::arg("name"), py::arg("pose"))
       .def("remove_object", [](PyScene& s, const std::string& name) { s.scene().removeObject(name); }, py::arg("name"))
+      .def("placement_error", [](PyScene& s, double x, double y, double z) {
+        return s.scene().placementError(Eigen::Vector3d(x, y, z));
+      }, py::arg("x"), py::arg("y"), py::arg("z"))
       .def("objects", [](PyScene& s) {
         py::list out;
         for (const auto& o : s.scene().objects()) {

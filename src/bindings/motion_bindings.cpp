@@ -71,6 +71,19 @@ void defineMotion(py::module_& m) {
       .def("rest_points", &Trajectory::restPoints)
       .def("shifted_after", &Trajectory::shiftedAfter, py::arg("index"), py::arg("delta"));
 
+  m.def("trajectory_from_message", [](const std::vector<std::string>& names, const std::vector<double>& times,
+                                      const std::vector<std::vector<double>>& positions,
+                                      const std::vector<std::vector<double>>& velocities,
+                                      const std::vector<std::vector<double>>& accelerations, double start_time) {
+    if (positions.size() != times.size() || velocities.size() != times.size() || accelerations.size() != times.size())
+      throw py::value_error("one row of positions, velocities and accelerations per time");
+    std::vector<TrajectoryMsgPoint> points(times.size());
+    for (std::size_t k = 0; k < times.size(); ++k) points[k] = {times[k], positions[k], velocities[k], accelerations[k]};
+    return trajectoryFromMessage(names, points, start_time);
+  }, py::arg("joint_names"), py::arg("times"), py::arg("positions"), py::arg("velocities"),
+     py::arg("accelerations"), py::arg("start_time"),
+     "core::trajectoryFromMessage: a JointTrajectory's fields, validated; ValueError saying what is wrong");
+
   m.def("time_parameterize", [](PyScene& s, const std::string& arm, const Array& waypoints, double start_time) {
     const ArmModel& a = s.model().arms()[armIndex(s, arm)];
     if (waypoints.ndim() != 2 || static_cast<std::size_t>(waypoints.shape(1)) != a.numJoints() || waypoints.shape(0) < 1)
@@ -99,6 +112,21 @@ void defineMotion(py::module_& m) {
         const int a = armIndex(s, arm);
         c.setParked(a, s.armState(a, q));
       }, py::arg("scene"), py::arg("arm"), py::arg("q"))
+      .def("set_world", [](StateChecker& c, PyScene& s, const py::dict& world, const py::object& planned_arm) {
+        World w;
+        for (const auto& [key, motion] : world) {
+          const int a = armIndex(s, key.cast<std::string>());
+          if (py::isinstance<Trajectory>(motion)) {
+            w.emplace(a, motion.cast<Trajectory>());
+          } else {
+            const Array q = Array::ensure(motion);
+            if (!q) throw py::value_error("arm " + key.cast<std::string>() + ": a Trajectory or joint values");
+            w.emplace(a, Eigen::Map<const Eigen::VectorXd>(s.armState(a, q), q.shape(0)));
+          }
+        }
+        c.setWorld(w, planned_arm.is_none() ? -1 : armIndex(s, planned_arm.cast<std::string>()));
+      }, py::arg("scene"), py::arg("world"), py::arg("planned_arm") = py::none(),
+         "world: {arm: core Trajectory (the arm's joint order) or joint values}; arms not given stay at home")
       .def("is_valid", [](const StateChecker& c, PyScene& s, const std::string& arm, const Array& q, double t) {
         const int a = armIndex(s, arm);
         return c.isValid(a, s.armState(a, q), t);
@@ -108,12 +136,18 @@ void defineMotion(py::module_& m) {
         return c.isTrajectoryValid(armIndex(s, arm), t);
       }, py::arg("scene"), py::arg("arm"), py::arg("trajectory"))
       .def("find_collisions", [](const StateChecker& c, PyScene& s, const std::string& arm, const Trajectory& t) {
-        return trajectoryFree(c.findCollisions(armIndex(s, arm), t));
+        const int a = armIndex(s, arm);
+        CollisionSpan span;
+        {
+          py::gil_scoped_release release;
+          span = c.findCollisions(a, t);
+        }
+        return trajectoryFree(span);
       }, py::arg("scene"), py::arg("arm"), py::arg("trajectory"))
       .def("first_valid_point", [](const StateChecker& c, PyScene& s, const std::string& arm, const Trajectory& t,
-                                   std::size_t from) -> py::object {
-        auto k = c.firstValidPoint(armIndex(s, arm), t, from);
-        return k ? py::object(py::int_(*k)) : py::object(py::none());
+                                   std::size_t from) {
+        py::gil_scoped_release release;
+        return c.firstValidPoint(armIndex(s, arm), t, from);
       }, py::arg("scene"), py::arg("arm"), py::arg("trajectory"), py::arg("from_index"))
       .def("rework", [](const StateChecker& c, PyScene& s, const std::string& arm, const Array& from, double t_from,
                         const Array& to, const std::string& planner, const std::string& sampler, double budget,

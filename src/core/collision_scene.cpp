@@ -2,12 +2,49 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 namespace multi_arm_planner::core {
 namespace {
 
 bool finitePose(const Eigen::Isometry3d& t) { return t.matrix().allFinite(); }
+
+// Is the world point p strictly inside the shape at `pose`? Cylinders and capsules lie along their local z.
+bool strictlyInside(const Shape& shape, const Eigen::Isometry3d& pose, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d l = pose.linear().transpose() * (p - pose.translation());
+  const double r2 = shape.radius * shape.radius, half = shape.length / 2;
+  switch (shape.type) {
+    case Shape::Type::Box:
+      return (l.cwiseAbs().array() < shape.box_size.array() / 2).all();
+    case Shape::Type::Sphere:
+      return l.squaredNorm() < r2;
+    case Shape::Type::Cylinder:
+      return l.x() * l.x() + l.y() * l.y() < r2 && std::abs(l.z()) < half;
+    case Shape::Type::Capsule: {
+      const double along = std::max(std::abs(l.z()) - half, 0.0);  // beyond the straight part: the caps
+      return l.x() * l.x() + l.y() * l.y() + along * along < r2;
+    }
+  }
+  return false;
+}
+
+// The largest world z of the shape at `pose` (its support in +z).
+double highestZ(const Shape& shape, const Eigen::Isometry3d& pose) {
+  const Eigen::Vector3d up = pose.linear().row(2).transpose();  // world z in the shape's frame
+  const double z = pose.translation().z(), half = shape.length / 2;
+  switch (shape.type) {
+    case Shape::Type::Box:
+      return z + up.cwiseAbs().dot(shape.box_size / 2);
+    case Shape::Type::Sphere:
+      return z + shape.radius;
+    case Shape::Type::Cylinder:
+      return z + std::abs(up.z()) * half + shape.radius * std::sqrt(std::max(0.0, 1.0 - up.z() * up.z()));
+    case Shape::Type::Capsule:
+      return z + std::abs(up.z()) * half + shape.radius;
+  }
+  return z;
+}
 
 }  // namespace
 
@@ -275,6 +312,24 @@ void CollisionScene::removeObject(const std::string& name) {
 }
 
 std::vector<EnvironmentObject> CollisionScene::objects() const { return objects_; }
+
+std::string CollisionScene::placementError(const Eigen::Vector3d& p) const {
+  char where[96];
+  std::snprintf(where, sizeof where, "the tool point [%.3f, %.3f, %.3f]", p.x(), p.y(), p.z());
+  for (const auto& o : objects_)
+    if (strictlyInside(o.shape, o.pose, p))
+      return std::string(where) + " lies inside the environment object '" + o.name + "'";
+  for (const auto& o : objects_) {
+    if (o.name != kGroundName) continue;
+    const double ground = highestZ(o.shape, o.pose);
+    if (p.z() < ground) {
+      char below[64];
+      std::snprintf(below, sizeof below, " is below the ground (z < %g)", ground);
+      return where + std::string(below);
+    }
+  }
+  return {};
+}
 
 void CollisionScene::setPadding(double padding) {
   if (!std::isfinite(padding) || padding < 0.0) throw std::invalid_argument("padding must be finite and >= 0");

@@ -7,14 +7,21 @@
 
 namespace multi_arm_planner::core {
 namespace {
-constexpr double kMinJerkPeakSpeed = 1.875;  // peak of the rest-to-rest minimum-jerk speed, times |dq| / T
+
+// The rest points of a trajectory that starts and ends at rest: the ends of its waypoint segments.
+std::vector<std::size_t> waypointEnds(const Trajectory& traj) {
+  const std::vector<std::size_t> rest = traj.restPoints();
+  if (rest.empty() || rest.front() != 0 || rest.back() != traj.size() - 1)
+    throw std::invalid_argument("the trajectory must start and end at rest to be split into waypoint segments");
+  return rest;
 }
+
+}  // namespace
 
 StateChecker::StateChecker(const CollisionScene& scene) : scene_(scene.clone()) {
   const CellModel& m = scene_->model();
   trajectories_.resize(m.arms().size());
-  for (std::size_t a = 0; a < m.arms().size(); ++a)
-    parked_.push_back(m.home().segment(m.jointOffset(a), m.arms()[a].numJoints()));
+  for (std::size_t a = 0; a < m.arms().size(); ++a) parked_.push_back(home(static_cast<int>(a)));
   full_.resize(m.numJoints());
   rate_.resize(m.numJoints());
 }
@@ -26,20 +33,60 @@ StateChecker::StateChecker(const StateChecker& o)
       full_(o.full_),
       rate_(o.rate_) {}
 
-void StateChecker::setTrajectory(int arm, const Trajectory& trajectory) {
+Eigen::VectorXd StateChecker::home(int arm) const {
+  return model().home().segment(model().jointOffset(arm), model().arms()[arm].numJoints());
+}
+
+void StateChecker::checkCommittable(int arm, const Trajectory& trajectory) const {
   const ArmModel& a = model().arms().at(arm);
   if (trajectory.dof() != a.numJoints())
     throw std::invalid_argument("arm " + a.name() + " has " + std::to_string(a.numJoints()) +
                                 " joints, the trajectory " + std::to_string(trajectory.dof()));
-  if (trajectory.empty()) throw std::invalid_argument("an empty trajectory cannot be committed");
+  if (trajectory.empty()) throw std::invalid_argument("arm " + a.name() + ": an empty trajectory cannot be committed");
+}
+
+void StateChecker::checkParkable(int arm, const double* q, std::size_t n) const {
+  const ArmModel& a = model().arms().at(arm);
+  if (n != a.numJoints())
+    throw std::invalid_argument("arm " + a.name() + " has " + std::to_string(a.numJoints()) +
+                                " joints, the parked state " + std::to_string(n));
+  if (!a.withinLimits(q)) throw std::invalid_argument("arm " + a.name() + ": parked state outside the limits");
+}
+
+void StateChecker::setTrajectory(int arm, const Trajectory& trajectory) {
+  checkCommittable(arm, trajectory);
   trajectories_[arm] = trajectory;
 }
 
 void StateChecker::setParked(int arm, const double* q) {
-  const ArmModel& a = model().arms().at(arm);
-  if (!a.withinLimits(q)) throw std::invalid_argument("arm " + a.name() + ": parked state outside the limits");
+  checkParkable(arm, q, model().arms().at(arm).numJoints());
   trajectories_[arm].reset();
-  parked_[arm] = Eigen::Map<const Eigen::VectorXd>(q, a.numJoints());
+  parked_[arm] = Eigen::Map<const Eigen::VectorXd>(q, model().arms()[arm].numJoints());
+}
+
+void StateChecker::setWorld(const World& world, int planned_arm) {
+  const int arms = static_cast<int>(model().arms().size());
+  if (planned_arm < -1 || planned_arm >= arms)
+    throw std::invalid_argument("planned arm " + std::to_string(planned_arm) + " is not an arm of the cell");
+  std::vector<std::optional<Trajectory>> trajectories(arms);
+  std::vector<Eigen::VectorXd> parked;
+  for (int a = 0; a < arms; ++a) parked.push_back(home(a));
+  for (const auto& [arm, motion] : world) {
+    if (arm < 0 || arm >= arms)
+      throw std::invalid_argument("the world names arm " + std::to_string(arm) + "; the cell has " +
+                                  std::to_string(arms) + " arms");
+    if (arm == planned_arm) continue;
+    if (const auto* trajectory = std::get_if<Trajectory>(&motion)) {
+      checkCommittable(arm, *trajectory);
+      trajectories[arm] = *trajectory;
+    } else {
+      const Eigen::VectorXd& q = std::get<Eigen::VectorXd>(motion);
+      checkParkable(arm, q.data(), static_cast<std::size_t>(q.size()));
+      parked[arm] = q;
+    }
+  }
+  trajectories_ = std::move(trajectories);
+  parked_ = std::move(parked);
 }
 
 const Trajectory* StateChecker::trajectory(int arm) const {
@@ -118,16 +165,11 @@ bool StateChecker::motionClear(int arm, const At& at, const double* speed, doubl
 }
 
 bool StateChecker::isEdgeValid(int arm, const double* q1, double t1, const double* q2, double t2) const {
-  const std::size_t n = model().arms().at(arm).numJoints();
   if (!(t2 > t1)) return false;
-  const double T = t2 - t1;
-  std::vector<double> speed(n);
-  for (std::size_t j = 0; j < n; ++j) speed[j] = kMinJerkPeakSpeed * std::abs(q2[j] - q1[j]) / T;
-  auto at = [&](double t, double* q) {
-    const double u = std::clamp((t - t1) / T, 0.0, 1.0);
-    const double s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
-    for (std::size_t j = 0; j < n; ++j) q[j] = q1[j] + s * (q2[j] - q1[j]);
-  };
+  const RestToRest move(model().arms().at(arm).numJoints(), q1, q2, t2 - t1);
+  std::vector<double> speed(move.dof());
+  move.peakSpeed(speed.data());
+  auto at = [&](double t, double* q) { move.state(t - t1, q); };
   return motionClear(arm, at, speed.data(), t1, t2);
 }
 
@@ -140,38 +182,56 @@ bool StateChecker::segmentCollides(int arm, const Trajectory& traj, std::size_t 
   return !motionClear(arm, at, speed.data(), ta, tb);
 }
 
-bool StateChecker::isTrajectoryValid(int arm, const Trajectory& traj) const {
-  if (traj.empty()) return false;
-  if (!isValid(arm, traj.position(0), traj.time(0))) return false;
-  for (std::size_t i = 1; i < traj.size(); ++i)
-    if (segmentCollides(arm, traj, i)) return false;
+bool StateChecker::stretchFree(int arm, const Trajectory& traj, std::size_t i, std::size_t k) const {
+  for (std::size_t p = i + 1; p <= k; ++p)
+    if (segmentCollides(arm, traj, p)) return false;
   return true;
 }
 
+bool StateChecker::isTrajectoryValid(int arm, const Trajectory& traj) const {
+  if (traj.empty()) return false;
+  if (!isValid(arm, traj.position(0), traj.time(0))) return false;
+  return traj.size() == 1 || stretchFree(arm, traj, 0, traj.size() - 1);
+}
+
 CollisionSpan StateChecker::findCollisions(int arm, const Trajectory& traj) const {
+  const std::vector<std::size_t> rest = waypointEnds(traj);
   CollisionSpan span;
   std::vector<double> speed(traj.dof());
   auto at = [&](double t, double* q) { traj.sample(t, q); };
+  std::size_t end = 0, last_segment = 0;  // rest[end] ends the waypoint segment holding point segment i
   for (std::size_t i = 1; i < traj.size(); ++i) {
+    while (rest[end] < i) ++end;
     const double ta = traj.time(i - 1), tb = traj.time(i);
     traj.speedBound(ta, tb, speed.data());
     const double first = firstContact(arm, at, speed.data(), ta, tb, true);
     if (std::isnan(first)) continue;
     if (!span.collides) {
       span.collides = true;
-      span.first_point = i;
+      span.first_point = rest[end];
       span.first_time = first;
     }
-    span.last_point = i;
-    span.last_time = firstContact(arm, at, speed.data(), ta, tb, false);  // advancing back from the end
+    span.last_point = rest[end];
+    last_segment = i;
+  }
+  if (span.collides) {  // advancing back from the end of the last colliding segment
+    const double ta = traj.time(last_segment - 1), tb = traj.time(last_segment);
+    traj.speedBound(ta, tb, speed.data());
+    span.last_time = firstContact(arm, at, speed.data(), ta, tb, false);
   }
   return span;
 }
 
-std::optional<std::size_t> StateChecker::firstValidPoint(int arm, const Trajectory& traj, std::size_t from) const {
-  for (std::size_t k = std::max<std::size_t>(from, 1) + 1; k < traj.size(); ++k)
-    if (!segmentCollides(arm, traj, k) && isValid(arm, traj.position(k), traj.time(k))) return k;
-  return std::nullopt;
+std::size_t StateChecker::firstValidPoint(int arm, const Trajectory& traj, std::size_t from) const {
+  const std::vector<std::size_t> rest = waypointEnds(traj);
+  auto r = std::lower_bound(rest.begin(), rest.end(), from);
+  if (r == rest.end() || *r != from)
+    throw std::invalid_argument("point " + std::to_string(from) + " is not a rest point of the trajectory");
+  for (; r + 1 != rest.end(); ++r) {
+    const std::size_t next = *(r + 1);
+    if (isValid(arm, traj.position(next), traj.time(next)) && stretchFree(arm, traj, *r, next)) return *r;
+  }
+  return rest.back();
 }
 
 }  // namespace multi_arm_planner::core

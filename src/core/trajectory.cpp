@@ -8,10 +8,6 @@
 namespace multi_arm_planner::core {
 namespace {
 
-// Minimum-jerk profile s(u) = 10u^3 - 15u^4 + 6u^5: peak speed 1.875/T, peak acceleration (10/sqrt(3))/T^2.
-constexpr double kPeakSpeed = 1.875;
-constexpr double kPeakAccel = 5.773502691896258;
-
 double evalPoly(const double* c, int degree, double x) {
   double v = c[degree];
   for (int i = degree - 1; i >= 0; --i) v = v * x + c[i];
@@ -235,7 +231,61 @@ void Trajectory::append(const Trajectory& other) {
   }
 }
 
-double minimumDuration(const double* dq, const std::vector<JointLimits>& limits) {
+Trajectory trajectoryFromMessage(const std::vector<std::string>& names, const std::vector<TrajectoryMsgPoint>& points,
+                                 double start_time, const std::vector<JointLimits>& limits, const std::string& what) {
+  const auto fail = [&](const std::string& why) { throw std::invalid_argument(what + why); };
+  if (names.empty()) fail(" has no joint names");
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (names[i].empty()) fail(": joint name " + std::to_string(i) + " is empty");
+    for (std::size_t k = 0; k < i; ++k)
+      if (names[k] == names[i]) fail(": joint '" + names[i] + "' appears twice");
+  }
+  const std::size_t dof = names.size();
+  if (!limits.empty() && limits.size() != dof)
+    fail(": limits for " + std::to_string(limits.size()) + " joints, " + std::to_string(dof) + " joint names");
+  if (points.empty()) fail(" has no points");
+  if (!std::isfinite(start_time)) fail(": start_time (header.stamp) is not finite");
+  Trajectory traj(dof, start_time);
+  std::vector<double> zeros(dof, 0.0);
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const TrajectoryMsgPoint& p = points[k];
+    const std::string where = what + ", point " + std::to_string(k) + ": ";
+    const auto bad = [&](const std::string& why) { throw std::invalid_argument(where + why); };
+    if (p.positions.size() != dof)
+      bad(std::to_string(p.positions.size()) + " positions for " + std::to_string(dof) + " joints");
+    if (!p.velocities.empty() && p.velocities.size() != dof)
+      bad(std::to_string(p.velocities.size()) + " velocities for " + std::to_string(dof) + " joints (empty means zeros)");
+    if (!p.accelerations.empty() && p.accelerations.size() != dof)
+      bad(std::to_string(p.accelerations.size()) + " accelerations for " + std::to_string(dof) +
+          " joints (empty means zeros)");
+    const double t = p.time_from_start;
+    if (!std::isfinite(t)) bad("time_from_start is not finite");
+    if (t < 0.0) bad("time_from_start is negative");
+    if (k > 0 && !(t > traj.timeFromStart(k - 1)))
+      bad("time_from_start " + std::to_string(t) + " s does not increase (previous point " +
+          std::to_string(traj.timeFromStart(k - 1)) + " s)");
+    const double* qd = p.velocities.empty() ? zeros.data() : p.velocities.data();
+    const double* qdd = p.accelerations.empty() ? zeros.data() : p.accelerations.data();
+    for (std::size_t j = 0; j < dof; ++j) {
+      const double q = p.positions[j];
+      if (!std::isfinite(q) || !std::isfinite(qd[j]) || !std::isfinite(qdd[j]))
+        bad("joint " + names[j] + " is not finite");
+      if (!limits.empty() && (q < limits[j].lower || q > limits[j].upper))
+        bad("joint " + names[j] + " = " + std::to_string(q) + " is outside its limits [" +
+            std::to_string(limits[j].lower) + ", " + std::to_string(limits[j].upper) + "]");
+    }
+    traj.addPoint(t, p.positions.data(), qd, qdd);
+  }
+  return traj;
+}
+
+RestToRest::RestToRest(std::size_t dof, const double* from, const double* to, double duration)
+    : from_(from, from + dof), to_(to, to + dof), duration_(duration) {
+  if (!(duration > 0.0) || !std::isfinite(duration))
+    throw std::invalid_argument("a rest-to-rest move needs a finite duration > 0, got " + std::to_string(duration));
+}
+
+double RestToRest::minimumDuration(const double* dq, const std::vector<JointLimits>& limits) {
   double t = 0.0;
   for (std::size_t j = 0; j < limits.size(); ++j) {
     const double d = std::abs(dq[j]);
@@ -244,25 +294,36 @@ double minimumDuration(const double* dq, const std::vector<JointLimits>& limits)
   return t;
 }
 
+void RestToRest::state(double t, double* q, double* qd, double* qdd) const {
+  const double u = std::clamp(t / duration_, 0.0, 1.0);
+  const double s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
+  const double ds = u * u * (30.0 + u * (-60.0 + 30.0 * u)) / duration_;
+  const double dds = u * (60.0 + u * (-180.0 + 120.0 * u)) / (duration_ * duration_);
+  for (std::size_t j = 0; j < dof(); ++j) {
+    const double d = to_[j] - from_[j];
+    // At the end exactly `to` at rest, so consecutive moves meet bit for bit.
+    if (q) q[j] = u == 1.0 ? to_[j] : from_[j] + s * d;
+    if (qd) qd[j] = u == 1.0 ? 0.0 : ds * d;
+    if (qdd) qdd[j] = u == 1.0 ? 0.0 : dds * d;
+  }
+}
+
+void RestToRest::peakSpeed(double* out) const {
+  for (std::size_t j = 0; j < dof(); ++j) out[j] = kPeakSpeed * std::abs(to_[j] - from_[j]) / duration_;
+}
+
 void appendRestToRest(Trajectory& traj, const double* from, const double* to, double duration, double max_spacing) {
   const std::size_t n = traj.dof();
   if (traj.empty()) traj.addPoint(0.0, from);
   const double t0 = traj.duration();
   if (duration <= 0.0) return;
+  const RestToRest move(n, from, to, duration);
   const int pieces = std::max(1, static_cast<int>(std::ceil(duration / max_spacing - 1e-9)));
   std::vector<double> q(n), qd(n), qdd(n);
   for (int k = 1; k <= pieces; ++k) {
-    const double u = static_cast<double>(k) / pieces;
-    const double s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
-    const double ds = u * u * (30.0 + u * (-60.0 + 30.0 * u)) / duration;
-    const double dds = u * (60.0 + u * (-180.0 + 120.0 * u)) / (duration * duration);
-    for (std::size_t j = 0; j < n; ++j) {
-      const double d = to[j] - from[j];
-      q[j] = k == pieces ? to[j] : from[j] + s * d;
-      qd[j] = k == pieces ? 0.0 : ds * d;
-      qdd[j] = k == pieces ? 0.0 : dds * d;
-    }
-    traj.addPoint(t0 + duration * u, q.data(), qd.data(), qdd.data());
+    const double t = k == pieces ? duration : duration * (static_cast<double>(k) / pieces);
+    move.state(t, q.data(), qd.data(), qdd.data());
+    traj.addPoint(t0 + t, q.data(), qd.data(), qdd.data());
   }
 }
 

@@ -157,15 +157,18 @@ class Cell:
         """The paper's Rework: a collision-free timed path for `arm` from `start` at absolute `start_time` to the
         configuration `goal`, around the other arms moving along `others` ({arm: Trajectory}); arms in neither
         `others` nor `parked` ({arm: joints}) stay at home. Returns a ReworkResult."""
-        checker = self.state_checker()
-        for name, trajectory in (others or {}).items():
-            if name == arm:
-                raise ValueError(f"others must not hold the planned arm {arm!r}")
-            checker.set_trajectory(name, trajectory)
-        for name, q in (parked or {}).items():
-            if name == arm or name in (others or {}):
+        from .state_checker import StateChecker
+
+        others, parked = others or {}, parked or {}
+        if arm in others:
+            raise ValueError(f"others must not hold the planned arm {arm!r}")
+        for name, trajectory in others.items():
+            if not isinstance(trajectory, Trajectory):
+                raise ValueError(f"others[{name!r}] must be a Trajectory, got {type(trajectory).__name__}")
+        for name in parked:
+            if name == arm or name in others:
                 raise ValueError(f"arm {name!r} is the planned arm or already has a trajectory")
-            checker.set_parked(name, q)
+        checker = StateChecker.of_world(self, {**parked, **others})
         return checker.rework(arm, start, start_time, goal, planner, budget, sampler, horizon)
 
     # --- environment ------------------------------------------------------------------------------
@@ -182,3 +185,11 @@ class Cell:
 
     def objects(self):
         return self._scene.objects()
+
+    def placement_error(self, point):
+        """Why no tool may be at `point` (x, y, z in the cell frame), '' when it may: strictly inside an environment
+        object (its exact shape at its pose), or below the ground — the horizontal plane through the top of the
+        environment object named 'ground' (config/two_arms.yaml has one; a cell without one has no ground check).
+        Cheap (a few hundred ns in the core): goal intake calls it for every received goal."""
+        x, y, z = point
+        return self._scene.placement_error(float(x), float(y), float(z))

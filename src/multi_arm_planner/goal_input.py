@@ -11,12 +11,12 @@ import threading
 import numpy as np
 
 UNIT_TOLERANCE = 1e-3  # quaternions within this of unit length are normalised, others rejected
-GROUND_Z = 0.0         # the cell's floor: no tool point below it
 
 
-def pose_from_goal(msg, cell_frame, arms, resolve_frame=None, obstacles=()):
+def pose_from_goal(msg, cell_frame, arms, resolve_frame=None, placement=None):
     """(pose 4x4, '') or (None, reason). resolve_frame(frame_id) -> 4x4 cell_T_frame or None, for tf frames;
-    `obstacles` (see `Obstacle`) are the environment objects no tool point may lie inside."""
+    placement(point) -> why no tool may be at that point of the cell frame, '' when it may: the collision scene's
+    answer, `Cell.placement_error` of the cell holding the current environment (None: no such check)."""
     if msg.assign_to and msg.assign_to not in arms:
         return None, f"unknown assign_to {msg.assign_to!r} (expected '' or one of {', '.join(arms)})"
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
@@ -35,55 +35,10 @@ def pose_from_goal(msg, cell_frame, arms, resolve_frame=None, obstacles=()):
         if to_cell is None:
             return None, f"unknown frame_id {msg.pose.header.frame_id!r} (use {cell_frame!r} or a frame tf knows)"
         pose = to_cell @ pose
-    blocked = placement_error(pose[:3, 3], obstacles)
+    blocked = placement(pose[:3, 3]) if placement else ""
     if blocked:
         return None, blocked
     return pose, ""
-
-
-def placement_error(point, obstacles):
-    """Why no tool may be at `point` (cell frame): below the ground or inside an environment object; else ''."""
-    x, y, z = (float(v) for v in point)
-    for obstacle in obstacles:
-        if obstacle.contains(x, y, z):
-            return f"the tool point [{x:.3f}, {y:.3f}, {z:.3f}] lies inside the environment object {obstacle.name!r}"
-    if z < GROUND_Z:
-        return f"the tool point [{x:.3f}, {y:.3f}, {z:.3f}] is below the ground (z < {GROUND_Z:g})"
-    return ""
-
-
-class Obstacle:
-    """One environment object as a point-containment test: box [x, y, z] (full sizes), sphere [r], cylinder
-    [r, length] and capsule [r, straight length], cylinders and capsules along their local z, centred. In plain
-    floats: it runs for every received goal, and numpy's per-call overhead dominates at this size."""
-
-    def __init__(self, name, kind, dimensions, pose):
-        if kind not in ("box", "sphere", "cylinder", "capsule"):
-            raise ValueError(f"environment object {name!r}: unknown type {kind!r}")
-        self.name = name
-        self.kind = kind
-        self.dimensions = [float(d) for d in dimensions]
-        to_local = np.linalg.inv(np.asarray(pose, dtype=float))
-        self._rows = [tuple(float(v) for v in row) for row in to_local[:3]]
-
-    def contains(self, px, py, pz):
-        """True when the point (cell frame) lies strictly inside the object."""
-        x, y, z = (r[0] * px + r[1] * py + r[2] * pz + r[3] for r in self._rows)
-        d = self.dimensions
-        if self.kind == "box":
-            return abs(x) < d[0] / 2 and abs(y) < d[1] / 2 and abs(z) < d[2] / 2
-        if self.kind == "sphere":
-            return x * x + y * y + z * z < d[0] * d[0]
-        if self.kind == "cylinder":
-            return x * x + y * y < d[0] * d[0] and abs(z) < d[1] / 2
-        along = max(abs(z) - d[1] / 2, 0.0)  # capsule: distance to its axis segment
-        return x * x + y * y + along * along < d[0] * d[0]
-
-
-def obstacles_from(objects):
-    """[Obstacle] of environment objects given as [(name, type, dimensions, 4x4 pose)] or Cell.objects() dicts."""
-    rows = [(o["name"], o["type"], o["dimensions"], o["pose"]) if isinstance(o, dict) else o for o in objects]
-    return [Obstacle(*row) for row in rows]
 
 
 def matrix_from_pose(pose):

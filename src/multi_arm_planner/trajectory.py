@@ -4,8 +4,6 @@ Points carry positions, velocities and accelerations; between points the motion 
 them (what ROS's joint_trajectory_controller does with such points). Times are relative to `start_time`, an
 absolute time on the cell's clock. ROS-free, except `to_msg` / `from_msg`, which import trajectory_msgs lazily."""
 
-import math
-
 import numpy as np
 
 from . import _core
@@ -19,28 +17,20 @@ class Trajectory:
 
     def __init__(self, joint_names, times, positions, start_time=0.0, velocities=None, accelerations=None):
         names = [str(n) for n in joint_names]
-        if not names or len(set(names)) != len(names):
-            raise ValueError("joint_names must be a non-empty list of distinct names")
         times = np.asarray(times, dtype=float).ravel()
-        positions = np.asarray(positions, dtype=float)
-        if positions.ndim != 2 or positions.shape != (len(times), len(names)):
-            raise ValueError(f"positions must be a ({len(times)}, {len(names)}) array, got shape {positions.shape}")
-        if not times.size:
-            raise ValueError("a trajectory needs at least one point")
-        if not math.isfinite(float(start_time)):
-            raise ValueError("start_time must be finite")
-        extra = []
-        for label, values in (("velocities", velocities), ("accelerations", accelerations)):
-            if values is None:
-                extra.append([None] * len(times))
+        shape = (len(times), len(names))
+        rows = []
+        for label, values in (("positions", positions), ("velocities", velocities),
+                              ("accelerations", accelerations)):
+            if values is None or not names:  # no joint names: the core's validator says so
+                rows.append([[]] * len(times) if names else [])
                 continue
             values = np.asarray(values, dtype=float)
-            if values.shape != positions.shape:
-                raise ValueError(f"{label} must have the shape of positions {positions.shape}, got {values.shape}")
-            extra.append(list(values))
-        core = _core.Trajectory(len(names), float(start_time))
-        for t, q, qd, qdd in zip(times, positions, extra[0], extra[1]):
-            core.add_point(float(t), q, qd, qdd)  # raises ValueError on non-increasing times or non-finite values
+            if values.shape != shape:
+                raise ValueError(f"{label} must be a {shape} array (points, joints), got shape {values.shape}")
+            rows.append(values.tolist())
+        # The rest (names, points, finite values, increasing times) is the one validator of from_msg too.
+        core = _core.trajectory_from_message(names, times.tolist() if names else [], *rows, float(start_time))
         self._init(names, core)
 
     def _init(self, joint_names, core):
@@ -158,20 +148,20 @@ class Trajectory:
 
     @classmethod
     def from_msg(cls, msg):
-        """From a trajectory_msgs/JointTrajectory whose header.stamp is its absolute start time."""
-        n = len(msg.joint_names)
-        times = [p.time_from_start.to_sec() for p in msg.points]
-        positions = [list(p.positions) for p in msg.points]
-        if any(len(q) != n for q in positions):
-            raise ValueError(f"every point needs {n} positions")
-
-        def optional(field):
-            rows = [list(getattr(p, field)) for p in msg.points]
-            if all(not r for r in rows):
-                return None
-            if any(len(r) != n for r in rows):
-                raise ValueError(f"every point needs {n} {field} (or none at all)")
-            return rows
-
-        return cls(msg.joint_names, times, positions, msg.header.stamp.to_sec(),
-                   optional("velocities"), optional("accelerations"))
+        """From a trajectory_msgs/JointTrajectory whose header.stamp is its absolute start time (0 stays 0: a
+        caller that starts such a trajectory on receipt sets start_time itself), columns in the message's joint
+        order. Checked by the core's one validator (core::trajectoryFromMessage); ValueError with its message
+        unless:
+          * joint_names is non-empty, no name is empty, no name appears twice;
+          * there is at least one point;
+          * every point has one position per joint name, and velocities and accelerations each either empty (the
+            point's are zeros) or one per joint name — point by point;
+          * every value is finite (positions, velocities, accelerations, time_from_start);
+          * time_from_start is >= 0 and strictly increasing from point to point.
+        It does not check joint limits or which arm the names belong to: see Trajectory.reordered and
+        Cell.check_limits."""
+        points = msg.points
+        core = _core.trajectory_from_message(
+            list(msg.joint_names), [p.time_from_start.to_sec() for p in points], [p.positions for p in points],
+            [p.velocities for p in points], [p.accelerations for p in points], msg.header.stamp.to_sec())
+        return cls.wrap(msg.joint_names, core)

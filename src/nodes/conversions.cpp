@@ -115,8 +115,8 @@ Contact contactToMsg(const core::Contact& c) {
 }
 
 core::Trajectory trajectoryFromMsg(const trajectory_msgs::JointTrajectory& msg, const core::CellModel& model, int& arm) {
-  if (msg.joint_names.empty()) throw std::invalid_argument("trajectory has no joint names");
-  // The arm is the one owning the first name; every other name must be one of its joints, each exactly once.
+  // The arm is the one owning the first name; every other name must be one of its joints. The rest (distinct
+  // names, points, lengths, finite values, times, limits) is the core's one validator.
   auto arm_of = [&](const std::string& name) {
     const int j = model.jointIndex(name);
     if (j < 0) throw std::invalid_argument("trajectory: unknown joint name '" + name + "'");
@@ -127,60 +127,41 @@ core::Trajectory trajectoryFromMsg(const trajectory_msgs::JointTrajectory& msg, 
     }
     throw std::invalid_argument("trajectory: joint '" + name + "' belongs to no arm");
   };
-  const int a = arm_of(msg.joint_names[0]).first;
-  const core::ArmModel& model_arm = model.arms()[a];
-  const std::size_t dof = model_arm.numJoints();
-  std::vector<std::size_t> local(msg.joint_names.size());
-  std::vector<bool> seen(dof, false);
-  for (std::size_t i = 0; i < msg.joint_names.size(); ++i) {
-    const auto [ai, li] = arm_of(msg.joint_names[i]);
+  int a = -1;
+  std::vector<std::size_t> local;        // each message column's index in the arm's joint order
+  std::vector<core::JointLimits> limits;  // in the message's joint order
+  for (const std::string& name : msg.joint_names) {
+    const auto [ai, li] = arm_of(name);
+    if (a < 0) a = ai;
     if (ai != a)
-      throw std::invalid_argument("trajectory mixes the joints of " + model_arm.name() + " and " +
+      throw std::invalid_argument("trajectory mixes the joints of " + model.arms()[a].name() + " and " +
                                   model.arms()[ai].name() + ": one trajectory holds one arm");
-    if (seen[li]) throw std::invalid_argument("trajectory: joint '" + msg.joint_names[i] + "' appears twice");
-    seen[li] = true;
-    local[i] = li;
+    local.push_back(li);
+    limits.push_back(model.arms()[a].limits()[li]);
   }
-  if (msg.joint_names.size() != dof)
-    throw std::invalid_argument("trajectory of " + model_arm.name() + " names " +
-                                std::to_string(msg.joint_names.size()) + " of its " + std::to_string(dof) + " joints");
-  if (msg.points.empty()) throw std::invalid_argument("trajectory of " + model_arm.name() + " has no points");
-
-  const double start = msg.header.stamp.toSec();
-  core::Trajectory traj(dof, start);
-  std::vector<double> q(dof), qd(dof), qdd(dof);
-  const auto& limits = model_arm.limits();
-  double last = 0.0;
+  std::vector<core::TrajectoryMsgPoint> points(msg.points.size());
   for (std::size_t k = 0; k < msg.points.size(); ++k) {
     const auto& p = msg.points[k];
-    const std::string where = "trajectory of " + model_arm.name() + ", point " + std::to_string(k) + ": ";
-    if (p.positions.size() != dof)
-      throw std::invalid_argument(where + std::to_string(p.positions.size()) + " positions for " +
-                                  std::to_string(dof) + " joints");
-    if (!p.velocities.empty() && p.velocities.size() != dof)
-      throw std::invalid_argument(where + std::to_string(p.velocities.size()) + " velocities for " +
-                                  std::to_string(dof) + " joints (empty means zeros)");
-    if (!p.accelerations.empty() && p.accelerations.size() != dof)
-      throw std::invalid_argument(where + std::to_string(p.accelerations.size()) + " accelerations for " +
-                                  std::to_string(dof) + " joints (empty means zeros)");
-    const double t = p.time_from_start.toSec();
-    if (t < 0.0) throw std::invalid_argument(where + "time_from_start is negative");
-    if (k > 0 && !(t > last))
-      throw std::invalid_argument(where + "time_from_start " + std::to_string(t) +
-                                  " s does not increase (previous point " + std::to_string(last) + " s)");
-    last = t;
+    points[k] = {p.time_from_start.toSec(), p.positions, p.velocities, p.accelerations};
+  }
+  const std::string what = a < 0 ? "trajectory" : "trajectory of " + model.arms()[a].name();
+  const core::Trajectory named =
+      core::trajectoryFromMessage(msg.joint_names, points, msg.header.stamp.toSec(), limits, what);
+  const core::ArmModel& model_arm = model.arms()[a];
+  const std::size_t dof = model_arm.numJoints();
+  if (msg.joint_names.size() != dof)
+    throw std::invalid_argument(what + " names " + std::to_string(msg.joint_names.size()) + " of its " +
+                                std::to_string(dof) + " joints");
+  // Distinct names of the arm, as many as its joints: a permutation of them.
+  core::Trajectory traj(dof, named.startTime());
+  std::vector<double> q(dof), qd(dof), qdd(dof);
+  for (std::size_t k = 0; k < named.size(); ++k) {
     for (std::size_t i = 0; i < dof; ++i) {
-      const std::size_t j = local[i];
-      q[j] = p.positions[i];
-      qd[j] = p.velocities.empty() ? 0.0 : p.velocities[i];
-      qdd[j] = p.accelerations.empty() ? 0.0 : p.accelerations[i];
-      if (!std::isfinite(q[j]) || !std::isfinite(qd[j]) || !std::isfinite(qdd[j]))
-        throw std::invalid_argument(where + "joint " + msg.joint_names[i] + " is not finite");
-      if (q[j] < limits[j].lower || q[j] > limits[j].upper)
-        throw std::invalid_argument(where + "joint " + msg.joint_names[i] + " = " + std::to_string(q[j]) +
-                                    " is outside its limits");
+      q[local[i]] = named.position(k)[i];
+      qd[local[i]] = named.velocity(k)[i];
+      qdd[local[i]] = named.acceleration(k)[i];
     }
-    traj.addPoint(t, q.data(), qd.data(), qdd.data());
+    traj.addPoint(named.timeFromStart(k), q.data(), qd.data(), qdd.data());
   }
   arm = a;
   return traj;

@@ -52,8 +52,8 @@ Contact contactToMsg(const core::Contact& contact);
 
 /// A JointTrajectory of exactly one arm of the cell (its joints once each, in any order) as a core trajectory in
 /// that arm's joint order; `arm` receives the arm's index. header.stamp is the absolute start time, velocities and
-/// accelerations may be empty (zeros). Throws on names that are not exactly one arm's joints, no points, wrong
-/// lengths, non-finite values, positions outside the joint limits or times that do not strictly increase.
+/// accelerations may be empty (zeros). Throws on names that are not exactly one arm's joints, and on everything
+/// core::trajectoryFromMessage rejects (with the arm's joint limits).
 core::Trajectory trajectoryFromMsg(const trajectory_msgs::JointTrajectory& msg, const core::CellModel& model, int& arm);
 /// A core trajectory of `arm` as a JointTrajectory: header.stamp = its start time, the arm's joint names, every
 /// point with positions, velocities, accelerations and time_from_start. Throws when the start time cannot be a

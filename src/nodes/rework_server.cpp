@@ -94,8 +94,7 @@ class ReworkServer {
                                     std::to_string(kDefaultBudget) + " s)");
       request.budget = req.budget == 0.0 ? kDefaultBudget : req.budget;
 
-      checker = std::make_unique<core::StateChecker>(*scene_);
-      std::vector<bool> moving(model_->arms().size(), false);
+      core::World world;
       for (std::size_t i = 0; i < req.others.size(); ++i) {
         const std::string where = "others[" + std::to_string(i) + "]: ";
         int other = -1;
@@ -108,12 +107,13 @@ class ReworkServer {
         if (other == request.arm)
           throw std::invalid_argument(where + "is a trajectory of " + arm.name() +
                                       ", the arm being planned (others holds the other arms only)");
-        if (moving[other])
+        if (world.count(other))
           throw std::invalid_argument(where + "a second trajectory of " + model_->arms()[other].name());
-        moving[other] = true;
-        checker->setTrajectory(other, traj);
+        world.emplace(other, std::move(traj));
       }
-      parkIdleArms(req.current, request.arm, moving, *checker);
+      parkIdleArms(req.current, request.arm, world);
+      checker = std::make_unique<core::StateChecker>(*scene_);
+      checker->setWorld(world, request.arm);
     } catch (const std::exception& e) {
       res.error = e.what();
       ROS_WARN_STREAM("rework_server: rejected request: " << res.error);
@@ -141,12 +141,11 @@ class ReworkServer {
   // Arms without a trajectory in `others` stay where `current` puts them (all of an arm's joints, or none of
   // them: then it stays at home). Entries for the planned arm and for moving arms are ignored, so a whole
   // /joint_states message can be passed as it is.
-  void parkIdleArms(const sensor_msgs::JointState& current, int planned, const std::vector<bool>& moving,
-                    core::StateChecker& checker) const {
+  void parkIdleArms(const sensor_msgs::JointState& current, int planned, core::World& world) const {
     if (current.name.size() != current.position.size())
       throw std::invalid_argument("current has " + std::to_string(current.name.size()) + " names but " +
                                   std::to_string(current.position.size()) + " positions");
-    std::vector<double> q = std::vector<double>(model_->home().data(), model_->home().data() + model_->numJoints());
+    Eigen::VectorXd q = model_->home();
     std::vector<bool> given(model_->numJoints(), false);
     for (std::size_t i = 0; i < current.name.size(); ++i) {
       const int j = model_->jointIndex(current.name[i]);
@@ -158,18 +157,16 @@ class ReworkServer {
       q[j] = current.position[i];
     }
     for (std::size_t a = 0; a < model_->arms().size(); ++a) {
-      if (static_cast<int>(a) == planned || moving[a]) continue;
+      if (static_cast<int>(a) == planned || world.count(static_cast<int>(a))) continue;
       const core::ArmModel& arm = model_->arms()[a];
       const std::size_t off = model_->jointOffset(static_cast<int>(a)), n = arm.numJoints();
       std::size_t count = 0;
       for (std::size_t j = 0; j < n; ++j) count += given[off + j] ? 1 : 0;
-      if (count == 0) continue;  // parked at home (the checker's default)
+      if (count == 0) continue;  // stays at home (the world's default)
       if (count != n)
         throw std::invalid_argument("current gives " + std::to_string(count) + " of the " + std::to_string(n) +
                                     " joints of " + arm.name() + ": give all of them or none");
-      if (!arm.withinLimits(q.data() + off))
-        throw std::invalid_argument("current: " + arm.name() + " is outside its joint limits");
-      checker.setParked(static_cast<int>(a), q.data() + off);
+      world.emplace(static_cast<int>(a), Eigen::VectorXd(q.segment(off, n)));  // limits: checked by setWorld
     }
   }
 

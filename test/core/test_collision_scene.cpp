@@ -278,5 +278,47 @@ TEST(BackendAgreement, DistancesAgree) {
   }
 }
 
+// Goal intake's question: is a tool point inside an environment object or below the ground? Shapes of known
+// geometry, turned so local and world axes differ.
+TEST(Placement, InsideExactShapesAndBelowTheTopOfTheGround) {
+  CollisionScene scene(defaultCell(), makeFclBackend());
+  // The default cell: base_box 0.70 x 0.25 x 0.025 on z = 0..0.025; ground 2 x 2 x 0.02 centred at z = -0.025.
+  EXPECT_NE(scene.placementError({0.3, -0.1, 0.02}).find("inside the environment object 'base_box'"), std::string::npos);
+  EXPECT_EQ(scene.placementError({0.36, 0.0, 0.01}), "");
+  EXPECT_NE(scene.placementError({0.0, 0.6, -0.02}).find("inside the environment object 'ground'"), std::string::npos);
+  EXPECT_EQ(scene.placementError({5.0, 0.0, -0.014}), "");
+  EXPECT_EQ(scene.placementError({5.0, 0.0, -0.016}),
+            "the tool point [5.000, 0.000, -0.016] is below the ground (z < -0.015)");
+  Eigen::Isometry3d turned = Eigen::Isometry3d::Identity();
+  turned.linear() << 1, 0, 0, 0, 0, -1, 0, 1, 0;  // local y along world z, local z along world -y
+  turned.translation() << 1, 1, 1;
+  struct Case {
+    Shape shape;
+    std::vector<Eigen::Vector3d> inside, outside;
+  };
+  const std::vector<Case> cases = {
+      {Shape::box(0.2, 0.4, 0.6), {{1.09, 1.29, 1.19}}, {{1.11, 1.0, 1.0}, {1.0, 1.31, 1.0}, {1.0, 1.0, 1.21}}},
+      {Shape::sphere(0.1), {{1.0, 1.0, 1.09}}, {{1.08, 1.0, 1.08}}},
+      {Shape::cylinder(0.1, 0.6), {{1.0, 1.29, 1.09}}, {{1.0, 1.31, 1.0}, {1.08, 1.0, 1.08}}},
+      {Shape::capsule(0.1, 0.4), {{1.0, 1.29, 1.0}, {1.05, 1.25, 1.05}}, {{1.0, 1.31, 1.0}, {1.08, 1.25, 1.08}}},
+  };
+  for (const Case& c : cases) {
+    scene.addObject({"thing", c.shape, turned});
+    for (const auto& p : c.inside)
+      EXPECT_NE(scene.placementError(p).find("'thing'"), std::string::npos) << c.shape.typeName() << p.transpose();
+    for (const auto& p : c.outside) EXPECT_EQ(scene.placementError(p), "") << c.shape.typeName() << p.transpose();
+    scene.removeObject("thing");
+  }
+  // The ground is the top of the object named ground, however it is turned; without one there is none.
+  scene.removeObject("ground");
+  EXPECT_EQ(scene.placementError({5.0, 5.0, -100.0}), "");
+  Eigen::Isometry3d tilted = Eigen::Isometry3d::Identity();
+  tilted.linear() = Eigen::AngleAxisd(M_PI / 4, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  scene.addObject({"ground", Shape::box(2.0, 1.0, 0.5), tilted});
+  const double top = (0.5 + 0.25) / std::sqrt(2.0);
+  EXPECT_EQ(scene.placementError({5.0, 5.0, top + 1e-9}), "");
+  EXPECT_NE(scene.placementError({5.0, 5.0, top - 1e-9}).find("below the ground"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace multi_arm_planner::core

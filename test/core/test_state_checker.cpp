@@ -60,29 +60,137 @@ TEST_F(StateCheckerTest, CertifiedInTimeNotJustAtSamples) {
   EXPECT_FALSE(checker.isEdgeValid(kRight, home.data(), t1, home.data(), t2));
 }
 
-TEST_F(StateCheckerTest, FindCollisionsAndFirstValidPoint) {
-  const double end = checker.trajectory(kLeft)->endTime();
-  Eigen::VectorXd aside = home;
-  aside[0] = 0.5;
-  // Right arm: wait at home through the intrusion, then move aside.
-  Trajectory right(6, 0.0);
-  right.addPoint(0.0, home.data());
-  appendRestToRest(right, home.data(), home.data(), end + 1.0, 0.5);
-  appendRestToRest(right, home.data(), aside.data(), 2.0, 0.5);
+// The right arm in waypoint segments: a short wait at home before the intrusion, a wait at home through it (split
+// at t = 2.0 into two waypoint segments), then a move aside once the left arm is back. Only the middle waits
+// collide.
+class WaypointSegmentsTest : public StateCheckerTest {
+ protected:
+  WaypointSegmentsTest() : end(checker.trajectory(kLeft)->endTime()), aside(home), right(6, 0.0) {
+    aside[0] = 0.5;
+    right.addPoint(0.0, home.data());
+    // (A wait is at rest at every point: one point per wait, so each is one waypoint segment.)
+    appendRestToRest(right, home.data(), home.data(), 0.5, 10.0);        // [0, 0.5]: the left arm has not left
+    appendRestToRest(right, home.data(), home.data(), 1.5, 10.0);        // [0.5, 2.0]: it comes in
+    appendRestToRest(right, home.data(), home.data(), end - 1.5, 10.0);  // [2.0, end + 0.5]: it leaves
+    appendRestToRest(right, home.data(), aside.data(), 2.0, 0.25);       // [end + 0.5, end + 2.5]: free
+    rest = right.restPoints();
+  }
+  // Independently of the certified checks: the times, every 1 ms, at which the right arm's state is invalid.
+  std::vector<double> invalidSamples(const Trajectory& traj) const {
+    std::vector<double> bad;
+    double q[6];
+    for (double t = traj.startTime(); t <= traj.endTime(); t += 1e-3) {
+      traj.sample(t, q);
+      if (!checker.isValid(kRight, q, t)) bad.push_back(t);
+    }
+    return bad;
+  }
+  const double end;
+  Eigen::VectorXd aside;
+  Trajectory right;
+  std::vector<std::size_t> rest;
+};
+
+TEST_F(WaypointSegmentsTest, FindCollisionsReportsTheCollidingWaypointSegments) {
+  ASSERT_EQ(rest.size(), 5u);
+  const std::vector<double> bad = invalidSamples(right);
+  ASSERT_FALSE(bad.empty());
+  ASSERT_GT(bad.front(), 0.5);
+  ASSERT_GT(bad.back(), 2.0);  // the intrusion lasts into the third waypoint segment
   const CollisionSpan span = checker.findCollisions(kRight, right);
   ASSERT_TRUE(span.collides);
-  EXPECT_GT(span.first_time, 1.0);
-  EXPECT_LT(span.last_time, end);
-  EXPECT_LE(span.first_point, span.last_point);
-  EXPECT_GT(right.time(span.first_point), span.first_time - 1e-9);
-  const auto next = checker.firstValidPoint(kRight, right, span.last_point);
-  ASSERT_TRUE(next.has_value());
-  EXPECT_GT(*next, span.last_point);
+  EXPECT_EQ(span.first_point, rest[2]);  // the waypoint segments [rest[1], rest[2]] and [rest[2], rest[3]]
+  EXPECT_EQ(span.last_point, rest[3]);
+  // The certified contact times enclose every sampled contact, within one sample.
+  EXPECT_LE(span.first_time, bad.front());
+  EXPECT_GT(span.first_time, bad.front() - 2e-3);
+  EXPECT_GE(span.last_time, bad.back());
+  EXPECT_LT(span.last_time, bad.back() + 2e-3);
+  // The run ends at rest[3]: the next waypoint segment is free and its end valid. From there, the same.
+  EXPECT_EQ(checker.firstValidPoint(kRight, right, rest[2]), rest[3]);
+  EXPECT_EQ(checker.firstValidPoint(kRight, right, rest[3]), rest[3]);
   EXPECT_FALSE(checker.isTrajectoryValid(kRight, right));
   // Starting after the intrusion, the same motion is free.
   right.setStartTime(end);
+  EXPECT_TRUE(invalidSamples(right).empty());
   EXPECT_FALSE(checker.findCollisions(kRight, right).collides);
   EXPECT_TRUE(checker.isTrajectoryValid(kRight, right));
+}
+
+TEST_F(WaypointSegmentsTest, FirstValidPointIsTheGoalWhenTheRunLastsToIt) {
+  Trajectory waits(6, 0.0);  // only waiting, ending in the intrusion: no free waypoint segment follows
+  waits.addPoint(0.0, home.data());
+  appendRestToRest(waits, home.data(), home.data(), 0.5, 10.0);
+  appendRestToRest(waits, home.data(), home.data(), 1.5, 10.0);
+  appendRestToRest(waits, home.data(), home.data(), 0.5, 10.0);
+  const auto r = waits.restPoints();
+  ASSERT_EQ(r.size(), 4u);
+  const CollisionSpan span = checker.findCollisions(kRight, waits);
+  ASSERT_TRUE(span.collides);
+  EXPECT_EQ(span.last_point, r.back());
+  EXPECT_EQ(checker.firstValidPoint(kRight, waits, span.first_point), r.back());
+}
+
+TEST_F(WaypointSegmentsTest, BadInput) {
+  EXPECT_THROW(checker.firstValidPoint(kRight, right, rest[3] + 1), std::invalid_argument);  // mid-move
+  Trajectory moving(6, 0.0);  // ends in motion
+  const double qd[6] = {0.1, 0, 0, 0, 0, 0};
+  moving.addPoint(0.0, home.data());
+  moving.addPoint(1.0, aside.data(), qd);
+  EXPECT_THROW(checker.findCollisions(kRight, moving), std::invalid_argument);
+  EXPECT_THROW(checker.firstValidPoint(kRight, moving, 0), std::invalid_argument);
+}
+
+// What isEdgeValid certifies is the move appendRestToRest writes: the two agree for every start time, through
+// and around the intrusion.
+TEST_F(StateCheckerTest, AnEdgeIsValidExactlyWhenItsAppendedTrajectoryIs) {
+  Eigen::VectorXd aside = home;
+  aside[0] = 0.8;
+  aside[1] = -1.2;
+  int valid = 0, invalid = 0;
+  for (double t1 = 0.0; t1 < 6.0; t1 += 0.25) {
+    Trajectory move(6, t1);
+    appendRestToRest(move, home.data(), aside.data(), 1.5);
+    const bool edge = checker.isEdgeValid(kRight, home.data(), t1, aside.data(), t1 + 1.5);
+    EXPECT_EQ(edge, checker.isTrajectoryValid(kRight, move)) << "t1 = " << t1;
+    (edge ? valid : invalid)++;
+  }
+  EXPECT_GT(valid, 0);
+  EXPECT_GT(invalid, 0);
+}
+
+TEST_F(StateCheckerTest, SetWorldReplacesTheWholeWorld) {
+  const CellModel& m = *test::defaultCell();
+  StateChecker world_checker(scene);
+  // The left arm along the intrusion: as setTrajectory does it.
+  world_checker.setWorld({{kLeft, intrusion(1.0)}});
+  for (double t = 0.0; t < 5.0; t += 0.1) EXPECT_EQ(world_checker.isValid(kRight, home.data(), t),
+                                                    checker.isValid(kRight, home.data(), t));
+  // A new world: the left arm parked in front, and the planned arm's own entry ignored.
+  world_checker.setWorld({{kLeft, Eigen::VectorXd(test::leftInFront())}, {kRight, intrusion(0.0)}}, kRight);
+  EXPECT_EQ(world_checker.trajectory(kLeft), nullptr);
+  EXPECT_EQ(world_checker.trajectory(kRight), nullptr);
+  double q[6];
+  world_checker.armState(kLeft, 2.3, q);
+  EXPECT_EQ(Eigen::Map<Eigen::VectorXd>(q, 6), test::leftInFront());
+  world_checker.armState(kRight, 2.3, q);
+  EXPECT_EQ(Eigen::Map<Eigen::VectorXd>(q, 6), home);
+  // An empty world: every arm at home, the left's trajectory gone.
+  world_checker.setWorld({});
+  world_checker.armState(kLeft, 2.3, q);
+  EXPECT_EQ(Eigen::Map<Eigen::VectorXd>(q, 6), m.home().head(6));
+  // Bad worlds are refused whole, leaving the checker as it was.
+  world_checker.setWorld({{kLeft, intrusion(1.0)}});
+  Eigen::VectorXd beyond = home;
+  beyond[0] = 4.0;
+  EXPECT_THROW(world_checker.setWorld({{kRight, Eigen::VectorXd(beyond)}}), std::invalid_argument);
+  EXPECT_THROW(world_checker.setWorld({{kRight, Eigen::VectorXd(home.head(5))}}), std::invalid_argument);
+  EXPECT_THROW(world_checker.setWorld({{kRight, Trajectory(6)}}), std::invalid_argument);
+  EXPECT_THROW(world_checker.setWorld({{kRight, Trajectory(5, 0.0)}}), std::invalid_argument);
+  EXPECT_THROW(world_checker.setWorld({{2, Eigen::VectorXd(home)}}), std::invalid_argument);
+  EXPECT_THROW(world_checker.setWorld({}, 2), std::invalid_argument);
+  ASSERT_NE(world_checker.trajectory(kLeft), nullptr);
+  EXPECT_EQ(world_checker.trajectory(kLeft)->endTime(), intrusion(1.0).endTime());
 }
 
 TEST_F(StateCheckerTest, ParkedArmsAndBadInput) {

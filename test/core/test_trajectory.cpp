@@ -172,5 +172,110 @@ TEST(Trajectory, SpliceReplacesAStretchAndRetimesTheRest) {
   EXPECT_THROW(spliceRework(naive, rest[2], rest[1], segment), std::invalid_argument);
 }
 
+// The one rest-to-rest profile: at rest at both ends, its peak speed where the type says, the minimum duration
+// touching a limit, and a trajectory built by appendRestToRest equal to it at every instant.
+TEST(RestToRest, IsTheMinimumJerkMoveAndTheAppendedTrajectoryIsIt) {
+  std::mt19937 rng(7);
+  const auto limits = ur5Limits();
+  for (int trial = 0; trial < 20; ++trial) {
+    const auto path = randomPath(rng, 2);
+    const Eigen::VectorXd dq = path[1] - path[0];
+    const double T = RestToRest::minimumDuration(dq.data(), limits);
+    const RestToRest move(6, path[0].data(), path[1].data(), T);
+    double q[6], qd[6], qdd[6], peak[6];
+    move.state(0.0, q, qd, qdd);
+    for (int j = 0; j < 6; ++j) EXPECT_EQ(q[j], path[0][j]);
+    move.state(T, q, qd, qdd);
+    for (int j = 0; j < 6; ++j) EXPECT_TRUE(q[j] == path[1][j] && qd[j] == 0.0 && qdd[j] == 0.0);
+    // The peak speed (at mid-move) is what peakSpeed reports, and the binding joint's limit is reached.
+    move.peakSpeed(peak);
+    move.state(T / 2, q, qd, qdd);
+    double binding = 0.0;
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_NEAR(std::abs(qd[j]), peak[j], 1e-12);
+      binding = std::max({binding, peak[j] / limits[j].velocity});
+    }
+    Trajectory traj(6, 3.0);
+    appendRestToRest(traj, path[0].data(), path[1].data(), T, 0.05);
+    double bound[6];
+    traj.speedBound(traj.startTime(), traj.endTime(), bound);
+    for (int j = 0; j < 6; ++j) EXPECT_NEAR(bound[j], peak[j], 1e-9 * (1 + peak[j]));
+    EXPECT_TRUE(traj.checkLimits(limits).empty());
+    EXPECT_NEAR(traj.duration(), T, 1e-12);
+    for (double t = -0.1; t <= T + 0.1; t += T / 997) {
+      double qt[6], qdt[6];
+      move.state(t, q, qd);
+      traj.sample(traj.startTime() + t, qt, qdt);
+      for (int j = 0; j < 6; ++j) {
+        EXPECT_NEAR(qt[j], q[j], 1e-9);
+        EXPECT_NEAR(qdt[j], qd[j], 1e-8);
+      }
+    }
+    // Either a velocity or an acceleration limit binds: the move is as fast as the limits allow.
+    double accel = 0.0;
+    for (int j = 0; j < 6; ++j)
+      accel = std::max(accel, RestToRest::kPeakAccel * std::abs(dq[j]) / (T * T) / limits[j].acceleration);
+    EXPECT_NEAR(std::max(binding, accel), 1.0, 1e-9);
+  }
+  EXPECT_THROW(RestToRest(6, randomPath(rng, 1)[0].data(), randomPath(rng, 1)[0].data(), 0.0), std::invalid_argument);
+}
+
+// The one validator of trajectory messages: a good message in its joint order, and each malformed one refused with
+// a message saying what is wrong.
+TEST(TrajectoryFromMessage, AcceptsAGoodMessageAndSaysWhatIsWrongWithABadOne) {
+  const std::vector<std::string> names{"a", "b"};
+  const std::vector<TrajectoryMsgPoint> good{{0.0, {0.0, 1.0}, {}, {}}, {0.5, {0.5, 1.0}, {1.0, 0.0}, {}},
+                                             {1.0, {1.0, 0.0}, {}, {0.0, 2.0}}};
+  const Trajectory t = trajectoryFromMessage(names, good, 7.0);
+  ASSERT_EQ(t.size(), 3u);
+  EXPECT_EQ(t.startTime(), 7.0);
+  EXPECT_EQ(t.timeFromStart(1), 0.5);
+  EXPECT_EQ(t.position(2)[1], 0.0);
+  EXPECT_EQ(t.velocity(1)[0], 1.0);  // point by point: given ones kept, empty ones zeros
+  EXPECT_EQ(t.velocity(0)[0], 0.0);
+  EXPECT_EQ(t.acceleration(2)[1], 2.0);
+  const std::vector<JointLimits> limits{{-1.0, 1.0, 1.0, 1.0}, {-1.0, 1.0, 1.0, 1.0}};
+  EXPECT_EQ(trajectoryFromMessage(names, good, 0.0, limits).size(), 3u);  // 1.0 is within [-1, 1]
+  const double nan = std::nan(""), inf = INFINITY;
+  struct Bad {
+    std::vector<std::string> names;
+    std::vector<TrajectoryMsgPoint> points;
+    double start;
+    std::vector<JointLimits> limits;
+    std::string says;
+  };
+  const std::vector<Bad> cases = {
+      {{}, good, 0.0, {}, "trajectory has no joint names"},
+      {{"a", ""}, good, 0.0, {}, "joint name 1 is empty"},
+      {{"a", "a"}, good, 0.0, {}, "joint 'a' appears twice"},
+      {names, {}, 0.0, {}, "trajectory has no points"},
+      {names, good, nan, {}, "start_time (header.stamp) is not finite"},
+      {names, {{0.0, {0.0}, {}, {}}}, 0.0, {}, "point 0: 1 positions for 2 joints"},
+      {names, {{0.0, {0.0, 0.0}, {0.0}, {}}}, 0.0, {}, "point 0: 1 velocities for 2 joints"},
+      {names, {{0.0, {0.0, 0.0}, {}, {0, 0, 0}}}, 0.0, {}, "point 0: 3 accelerations for 2 joints"},
+      {names, {{0.0, {0.0, nan}, {}, {}}}, 0.0, {}, "point 0: joint b is not finite"},
+      {names, {{0.0, {0.0, 0.0}, {inf, 0.0}, {}}}, 0.0, {}, "point 0: joint a is not finite"},
+      {names, {{-0.1, {0.0, 0.0}, {}, {}}}, 0.0, {}, "point 0: time_from_start is negative"},
+      {names, {{nan, {0.0, 0.0}, {}, {}}}, 0.0, {}, "point 0: time_from_start is not finite"},
+      {names, {good[0], good[1], {0.5, {0.0, 0.0}, {}, {}}}, 0.0, {}, "point 2: time_from_start 0.500000 s does not"},
+      {names, {{0.0, {0.0, 1.5}, {}, {}}}, 0.0, limits, "point 0: joint b = 1.500000 is outside its limits"},
+      {names, good, 0.0, {limits[0]}, "limits for 1 joints, 2 joint names"},
+  };
+  for (const Bad& c : cases) {
+    try {
+      trajectoryFromMessage(c.names, c.points, c.start, c.limits);
+      ADD_FAILURE() << "accepted; expected: " << c.says;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what() << " / expected: " << c.says;
+    }
+  }
+  try {
+    trajectoryFromMessage(names, {{0.0, {0.0}, {}, {}}}, 0.0, {}, "trajectory of left_arm");
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()), "trajectory of left_arm, point 0: 1 positions for 2 joints");
+  }
+}
+
 }  // namespace
 }  // namespace multi_arm_planner::core

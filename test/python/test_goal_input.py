@@ -6,8 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from multi_arm_planner.goal_input import (Obstacle, RejectionLog, obstacles_from, pose_from_goal,
-                                          quaternion_from_matrix)
+from multi_arm_planner.goal_input import RejectionLog, pose_from_goal, quaternion_from_matrix
 from multi_arm_planner.goal_queue import GoalQueue
 from multi_arm_planner.msg import GoalPose
 
@@ -90,63 +89,88 @@ def test_the_leading_slash_is_stripped_before_asking_tf():
 
 
 @pytest.fixture(scope="module")
-def obstacles(cell):
-    return obstacles_from(cell.objects())
+def placement(cell):
+    return cell.placement_error
 
 
+# The default cell's ground is the box 'ground' (2 x 2 x 0.02 m centred at z = -0.025): its top face, z = -0.015.
 @pytest.mark.parametrize("xyz,reason", [
     ((0.0, 0.0, 0.01), "lies inside the environment object 'base_box'"),
     ((0.3, -0.1, 0.02), "lies inside the environment object 'base_box'"),
     ((0.0, 0.6, -0.02), "lies inside the environment object 'ground'"),
-    ((0.0, 0.6, -0.005), "is below the ground (z < 0)"),
-    ((5.0, 0.0, -1.0), "is below the ground (z < 0)"),
+    ((0.0, 0.6, -0.05), "is below the ground (z < -0.015)"),
+    ((5.0, 0.0, -1.0), "is below the ground (z < -0.015)"),
+    ((5.0, 0.0, -0.016), "is below the ground (z < -0.015)"),
 ])
-def test_tool_points_inside_the_environment_or_below_the_ground_are_rejected(obstacles, xyz, reason):
-    pose, why = pose_from_goal(goal(*xyz), "world", ARMS, obstacles=obstacles)
+def test_tool_points_inside_the_environment_or_below_the_ground_are_rejected(placement, xyz, reason):
+    pose, why = pose_from_goal(goal(*xyz), "world", ARMS, placement=placement)
     assert pose is None and reason in why
 
 
-@pytest.mark.parametrize("xyz", [(0.0, 0.0, 0.03), (0.36, 0.0, 0.01), (0.0, 0.6, 0.0), (0.1, 0.4, 0.5)])
-def test_tool_points_next_to_the_environment_are_accepted(obstacles, xyz):
-    pose, why = pose_from_goal(goal(*xyz), "world", ARMS, obstacles=obstacles)
+@pytest.mark.parametrize("xyz", [(0.0, 0.0, 0.03), (0.36, 0.0, 0.01), (0.0, 0.6, 0.0), (0.1, 0.4, 0.5),
+                                 (0.0, 0.6, -0.014), (5.0, 0.0, -0.014)])
+def test_tool_points_next_to_the_environment_are_accepted(placement, xyz):
+    pose, why = pose_from_goal(goal(*xyz), "world", ARMS, placement=placement)
     assert why == "" and pose[:3, 3] == pytest.approx(xyz)
 
 
-def test_the_tool_point_is_checked_in_the_cell_frame_after_tf(obstacles):
+def test_the_tool_point_is_checked_in_the_cell_frame_after_tf(placement):
     down = np.eye(4)
-    down[:3, 3] = [0.0, 0.0, -0.49]  # the goal's (0.1, 0.4, 0.5) in this frame is 1 cm above the ground in world
+    down[:3, 3] = [0.0, 0.0, -0.49]  # the goal's (0.1, 0.4, 0.5) in this frame is 1 cm above z = 0 in world
     pose, why = pose_from_goal(goal(frame="lowered"), "world", ARMS, resolve_frame=lambda f: down,
-                               obstacles=obstacles)
+                               placement=placement)
     assert why == "" and pose[2, 3] == pytest.approx(0.01)
-    down[2, 3] = -0.51
+    down[2, 3] = -0.56  # 6 cm below z = 0: under the ground box
     pose, why = pose_from_goal(goal(frame="lowered"), "world", ARMS, resolve_frame=lambda f: down,
-                               obstacles=obstacles)
+                               placement=placement)
     assert pose is None and "below the ground" in why
 
 
-def test_obstacle_shapes_contain_their_interior_only():
+def test_environment_shapes_contain_their_interior_only(fresh_cell):
     turned = np.eye(4)
     turned[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # local y along world z, local z along world -y
     turned[:3, 3] = [1.0, 1.0, 1.0]
-    shapes = {kind: Obstacle(kind, kind, dims, turned) for kind, dims in
-              (("box", [0.2, 0.4, 0.6]), ("sphere", [0.1]), ("cylinder", [0.1, 0.6]), ("capsule", [0.1, 0.4]))}
     inside = {"box": [(1.09, 1.29, 1.19)], "sphere": [(1.0, 1.0, 1.09)],
               "cylinder": [(1.0, 1.29, 1.09)], "capsule": [(1.0, 1.29, 1.0), (1.05, 1.25, 1.05)]}
     outside = {"box": [(1.11, 1.0, 1.0), (1.0, 1.31, 1.0)], "sphere": [(1.08, 1.0, 1.08)],
                "cylinder": [(1.0, 1.31, 1.0), (1.08, 1.0, 1.08)], "capsule": [(1.0, 1.31, 1.0), (1.08, 1.25, 1.08)]}
-    for kind, obstacle in shapes.items():
+    for kind, dims in (("box", [0.2, 0.4, 0.6]), ("sphere", [0.1]), ("cylinder", [0.1, 0.6]),
+                       ("capsule", [0.1, 0.4])):
+        fresh_cell.add_object(kind, kind, dims, turned)
         for p in inside[kind]:
-            assert obstacle.contains(*p), (kind, p)
+            assert f"inside the environment object {kind!r}" in fresh_cell.placement_error(p), (kind, p)
         for p in outside[kind]:
-            assert not obstacle.contains(*p), (kind, p)
-    with pytest.raises(ValueError, match="unknown type 'cone'"):
-        Obstacle("c", "cone", [0.1, 0.2], np.eye(4))
+            assert fresh_cell.placement_error(p) == "", (kind, p)
+        fresh_cell.remove_object(kind)
 
 
-def test_obstacles_follow_the_environment(fresh_cell):
+def tilted(angle, z):
+    """A pose turned by `angle` about world x, at height z."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, z], [0, 0, 0, 1.0]])
+
+
+@pytest.mark.parametrize("kind,dims,pose,top", [
+    ("box", [2.0, 2.0, 0.02], tilted(0.0, 0.2), 0.21),
+    ("box", [2.0, 2.0, 0.02], tilted(math.pi / 2, 0.2), 1.2),           # standing on an edge: y now up
+    ("box", [2.0, 1.0, 0.5], tilted(math.pi / 4, 0.0), 0.75 / math.sqrt(2)),
+    ("sphere", [0.3], tilted(0.3, -1.0), -0.7),
+    ("cylinder", [0.1, 0.4], tilted(math.pi / 2, 0.0), 0.1),             # lying: its radius is its top
+    ("cylinder", [0.1, 0.4], tilted(0.0, 0.0), 0.2),
+    ("capsule", [0.1, 0.4], tilted(0.0, 0.0), 0.3),
+])
+def test_the_ground_is_the_top_of_the_object_named_ground(fresh_cell, kind, dims, pose, top):
+    fresh_cell.remove_object("ground")
+    assert fresh_cell.placement_error((5.0, 5.0, -100.0)) == ""  # no ground object: nothing is below the ground
+    fresh_cell.add_object("ground", kind, dims, pose)
+    assert fresh_cell.placement_error((5.0, 5.0, top + 1e-6)) == ""
+    assert f"is below the ground (z < {top:g})" in fresh_cell.placement_error((5.0, 5.0, top - 1e-6))
+
+
+def test_placement_follows_the_environment(fresh_cell):
     fresh_cell.add_object("melon", "sphere", [0.1], np.array([[1, 0, 0, 0.1], [0, 1, 0, 0.4], [0, 0, 1, 0.5],
                                                                  [0, 0, 0, 1.0]]))
-    pose, why = pose_from_goal(goal(), "world", ARMS, obstacles=obstacles_from(fresh_cell.objects()))
+    pose, why = pose_from_goal(goal(), "world", ARMS, placement=fresh_cell.placement_error)
     assert pose is None and "'melon'" in why
 
 

@@ -181,9 +181,9 @@ def test_trajectory_single_point():
     (dict(accelerations=[[0, 0]]), "accelerations"),
     (dict(velocities=[[0, 0], [0, float("nan")], [0, 0]]), "finite"),
     (dict(start_time=float("nan")), "start_time"),
-    (dict(joint_names=["a", "a"]), "distinct"),
-    (dict(joint_names=[]), "joint_names"),
-    (dict(times=[], positions=np.zeros((0, 2))), "at least one point"),
+    (dict(joint_names=["a", "a"]), "joint 'a' appears twice"),
+    (dict(joint_names=[]), "no joint names"),
+    (dict(times=[], positions=np.zeros((0, 2))), "no points"),
 ], ids=["equal_times", "decreasing_times", "nan_time", "nan_position", "inf_position", "too_many_columns",
         "too_few_rows", "flat_positions", "velocities_rows", "velocities_columns", "accelerations_shape",
         "nan_velocity", "nan_start_time", "duplicate_joint_names", "no_joint_names", "no_points"])
@@ -246,9 +246,11 @@ def test_trajectory_from_msg_without_velocities_gives_zeros():
     with pytest.raises(ValueError, match="positions"):
         Trajectory.from_msg(msg)
     msg.points[1].positions = [1.0, 2.0]
-    msg.points[1].velocities = [0.0, 0.0]  # some points with velocities, others without
-    with pytest.raises(ValueError, match="velocities"):
+    msg.points[1].velocities = [0.5]
+    with pytest.raises(ValueError, match="point 1: 1 velocities for 2 joints"):
         Trajectory.from_msg(msg)
+    msg.points[1].velocities = [0.5, 0.0]  # point by point: the others' velocities stay zeros
+    np.testing.assert_array_equal(Trajectory.from_msg(msg).velocities, [[0.0, 0.0], [0.5, 0.0], [0.0, 0.0]])
 
 
 # --- time_parameterize / check_limits -------------------------------------------------------------
@@ -440,8 +442,10 @@ def test_state_checker_find_collisions_of_a_move_into_the_parked_left_arm(cell, 
     assert span["first_time"] > wait_until
     assert span["first_time"] == pytest.approx(bad[0], abs=0.01)
     assert span["last_time"] == pytest.approx(bad[-1], abs=0.01)
-    t0 = right.start_time
-    assert t0 + right.times[span["first_point"] - 1] <= span["first_time"] + 1e-9
+    # first/last_point are rest points ending waypoint segments that hold the contacts: here the move, the last one
+    t0, rest = right.start_time, right.rest_points()
+    assert span["first_point"] == span["last_point"] == rest[-1] == len(right) - 1
+    assert t0 + right.times[rest[-2]] <= span["first_time"] + 1e-9
     assert t0 + right.times[span["last_point"]] >= span["last_time"] - 1e-9
     assert sc.is_trajectory_valid("right_arm", right) is False
 
@@ -617,3 +621,61 @@ def test_rework_goal_outside_limits_fails_cleanly_with_a_reason(cell):
     assert res.success is False
     assert res.trajectory is None
     assert res.reason and "limit" in res.reason
+
+
+# --- the world in time, waypoint segments -----------------------------------------------------------
+def test_of_world_builds_the_world_in_time(cell, left_h_to_l):
+    perm = [3, 0, 5, 1, 4, 2]
+    lnames = cell.arm_joint_names("left_arm")
+    left_perm = Trajectory([lnames[i] for i in perm], left_h_to_l.times, left_h_to_l.positions[:, perm],
+                           left_h_to_l.start_time, left_h_to_l.velocities[:, perm],
+                           left_h_to_l.accelerations[:, perm])
+    stay = hold(cell.arm_joint_names("right_arm"), G, 0.0, 1.0)
+    # Any column order; the planned arm's own entry is ignored (a whole `committed` map can be passed).
+    sc = StateChecker.of_world(cell, {"left_arm": left_perm, "right_arm": stay}, planned_arm="right_arm")
+    for t in np.linspace(-1.0, left_h_to_l.end_time + 1.0, 25):
+        for q in (G, H):
+            assert sc.is_valid("right_arm", q, t) == cell.check(full(left_h_to_l.sample(t), q))
+    # Parked joints; arms not given stay at home.
+    assert StateChecker.of_world(cell, {"left_arm": B}).is_valid("right_arm", G, 0.0) is False
+    assert StateChecker.of_world(cell, {"left_arm": list(B)}, planned_arm="left_arm").is_valid("right_arm", G, 0.0)
+    assert StateChecker.of_world(cell, {}).is_valid("right_arm", G, 0.0)
+    for world, match in (({"middle_arm": H}, "middle_arm"), ({"left_arm": H[:5]}, "6 joints"),
+                         ({"left_arm": np.r_[4.0, H[1:]]}, "left_arm: parked state outside the limits"),
+                         ({"left_arm": np.r_[np.nan, H[1:]]}, "finite"), ({"left_arm": stay}, "joints")):
+        with pytest.raises(ValueError, match=match):
+            StateChecker.of_world(cell, world)
+
+
+def test_cell_rework_refuses_others_that_are_not_trajectories(cell):
+    with pytest.raises(ValueError, match=r"others\['left_arm'\] must be a Trajectory"):
+        cell.rework("right_arm", H, 0.0, G, others={"left_arm": L})
+
+
+def test_find_collisions_and_first_valid_point_by_waypoint_segments(cell):
+    """The right arm moves H -> G, waits at G, returns G -> H; meanwhile the left arm swings H -> B -> H, into the
+    waiting right arm: only the middle waypoint segment collides, and the rework of it rejoins at its end."""
+    left = cell.time_parameterize("left_arm", [H, B, H], start_time=0.0)
+    rnames = cell.arm_joint_names("right_arm")
+    there = cell.time_parameterize("right_arm", [H, G])
+    there.start_time = left.start_time - there.duration - 0.2  # arrives at G before the left arm leaves H
+    back = cell.time_parameterize("right_arm", [G, H], start_time=left.end_time + 0.2)
+    right = concat(rnames, [there, hold(rnames, G, there.end_time, back.start_time), back],
+                   start_time=there.start_time)
+    rest = right.rest_points()
+    assert len(rest) == 4
+    bad = dense_recheck(cell, right, left.sample, dt=1e-3)  # the independent oracle: state by state
+    t_rest = [right.start_time + right.times[i] for i in rest]
+    assert bad and t_rest[1] < bad[0] and bad[-1] < t_rest[2]
+    sc = StateChecker.of_world(cell, {"left_arm": left})
+    span = sc.find_collisions("right_arm", right)
+    assert span["collides"] is True
+    assert span["first_point"] == span["last_point"] == rest[2]
+    assert span["first_time"] == pytest.approx(bad[0], abs=0.01)
+    assert span["last_time"] == pytest.approx(bad[-1], abs=0.01)
+    assert sc.first_valid_point("right_arm", right, rest[2]) == rest[2]
+    # Had the left arm stayed at B, the run would last to the goal.
+    stays = StateChecker.of_world(cell, {"left_arm": cell.time_parameterize("left_arm", [H, B])})
+    assert stays.first_valid_point("right_arm", right, rest[2]) == rest[-1]
+    with pytest.raises(ValueError, match="not a rest point"):
+        sc.first_valid_point("right_arm", right, rest[1] - 1)  # mid-move
