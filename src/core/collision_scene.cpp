@@ -314,18 +314,20 @@ void CollisionScene::removeObject(const std::string& name) {
 std::vector<EnvironmentObject> CollisionScene::objects() const { return objects_; }
 
 std::string CollisionScene::placementError(const Eigen::Vector3d& p) const {
-  char where[96];
-  std::snprintf(where, sizeof where, "the tool point [%.3f, %.3f, %.3f]", p.x(), p.y(), p.z());
+  const auto why = [&](const std::string& what) {  // formatted only for a rejection: most goals pass
+    char where[96];
+    std::snprintf(where, sizeof where, "the tool point [%.3f, %.3f, %.3f] ", p.x(), p.y(), p.z());
+    return where + what;
+  };
   for (const auto& o : objects_)
-    if (strictlyInside(o.shape, o.pose, p))
-      return std::string(where) + " lies inside the environment object '" + o.name + "'";
+    if (strictlyInside(o.shape, o.pose, p)) return why("lies inside the environment object '" + o.name + "'");
   for (const auto& o : objects_) {
     if (o.name != kGroundName) continue;
     const double ground = highestZ(o.shape, o.pose);
     if (p.z() < ground) {
       char below[64];
-      std::snprintf(below, sizeof below, " is below the ground (z < %g)", ground);
-      return where + std::string(below);
+      std::snprintf(below, sizeof below, "is below the ground (z < %g)", ground);
+      return why(below);
     }
   }
   return {};

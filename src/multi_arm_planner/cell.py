@@ -191,5 +191,5 @@ class Cell:
         object (its exact shape at its pose), or below the ground — the horizontal plane through the top of the
         environment object named 'ground' (config/two_arms.yaml has one; a cell without one has no ground check).
         Cheap (a few hundred ns in the core): goal intake calls it for every received goal."""
-        x, y, z = point
-        return self._scene.placement_error(float(x), float(y), float(z))
+        x, y, z = np.asarray(point, dtype=float).tolist()  # plain floats: a fraction of numpy scalars' cost
+        return self._scene.placement_error(x, y, z)
