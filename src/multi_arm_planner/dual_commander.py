@@ -24,7 +24,7 @@ from .commander import Commander
 from .environment_mirror import EnvironmentMirror, apply_environment
 from .execution_monitor import LAG_TOLERANCE
 from . import goal_events as ev
-from .goal_input import RejectionLog, matrix_from_transform, obstacles_from, pose_from_goal
+from .goal_input import RejectionLog, matrix_from_transform, pose_from_goal
 from .goal_queue import GoalQueue
 from .group_commander import GroupCommander
 from .latency import Latency
@@ -52,7 +52,9 @@ class DualCommander:
         self._log = self.log.for_module("dual_commander")
         self.counters = dict.fromkeys(("received",) + ev.OUTCOMES, 0)
         self._counters_lock = threading.Lock()  # goals end in the subscriber's thread and in every arm's worker
-        self._obstacles = obstacles_from(cell.objects())  # replaced whole when the environment changes
+        # Where no tool may be (inside an object, below the ground): asked of a collision scene of its own (the goal
+        # callback runs beside the planning threads; a Cell is not thread safe), replaced when the environment is.
+        self._placement = cell.copy().placement_error
         self._tf = tf2_ros.Buffer()
         self._tf_listener = tf2_ros.TransformListener(self._tf)
         self._rejections = RejectionLog(self._log, rospy.get_time)
@@ -88,11 +90,11 @@ class DualCommander:
     def _on_environment(self, objects, version):
         """A new environment from state_validity_server: plans from now on use a fresh cell holding it (plans under
         way keep theirs), and a plan made against the old one is re-checked before it is committed."""
-        obstacles = obstacles_from(objects)
-        cell = self.cell.copy()
+        cell, placement = self.cell.copy(), self.cell.copy()
         apply_environment(cell, objects)
+        apply_environment(placement, objects)
         self.commander.environment_changed(cell)
-        self._obstacles = obstacles
+        self._placement = placement.placement_error
 
     def _on_joint_state(self, msg):
         for g in self.groups:
@@ -102,7 +104,7 @@ class DualCommander:
         """A goal from ~goal_pose or ~submit_goal: checked, then queued or rejected with the reason; the Goal."""
         with self._counters_lock:
             self.counters["received"] += 1
-        pose, code, reason = pose_from_goal(msg, self.frame, self.cell.arms, self._resolve_frame, self._obstacles)
+        pose, code, reason = pose_from_goal(msg, self.frame, self.cell.arms, self._resolve_frame, self._placement)
         goal = self.commander.submit(pose, msg.assign_to, msg.priority, message=msg,
                                      rejection=None if pose is not None else (code, reason))
         if goal.outcome == ev.REJECTED:

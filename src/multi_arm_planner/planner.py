@@ -12,6 +12,7 @@ import numpy as np
 
 from .cell import NaivePlan
 from .latency import Latency
+from .state_checker import StateChecker
 from .trajectory import Trajectory, concatenate
 
 PlanResult = collections.namedtuple("PlanResult",
@@ -116,15 +117,7 @@ class Planner:
 
     def collision_checker(self, arm, committed):
         """CollisionChecker: the cell as the other arms will move, for `arm`."""
-        checker = self.cell.state_checker()
-        for other, motion in committed.items():
-            if other == arm:
-                continue
-            if isinstance(motion, Trajectory):
-                checker.set_trajectory(other, motion)
-            else:
-                checker.set_parked(other, motion)
-        return checker
+        return StateChecker.of_world(self.cell, committed, planned_arm=arm)
 
     def plan(self, arm, start, target, committed, now=None, min_estimate=0.0, earliest_start=None):
         """A collision-free trajectory for `arm` from joints `start` to `target` — a 4x4 tool pose, or the arm's
@@ -195,7 +188,7 @@ class Planner:
             seg = segments[k]
             seg.start_time = clock_at
             t = self.clock()
-            collides = not cc.is_trajectory_valid(arm, seg)                           # FindCollisions
+            collides = cc.find_collisions(arm, seg)["collides"]                      # FindCollisions
             checks += 1
             check_time += self.clock() - t
             if not collides:
@@ -203,7 +196,10 @@ class Planner:
                 clock_at = seg.end_time
                 k += 1
                 continue
-            last = self.first_valid_point(cc, arm, segments, k, clock_at)            # FirstValidPoint
+            # FirstValidPoint, on the naive trajectory from segment k on as it is now timed.
+            shifted = Trajectory(naive.joint_names, naive.times, naive.positions,
+                                 clock_at - naive.times[rest[k]], naive.velocities, naive.accelerations)
+            last = rest.index(cc.first_valid_point(arm, shifted, rest[k + 1])) - 1
             goal = segments[last].positions[-1]
             waited = self._wait_then_go(cc, arm, segments[k:], clock_at, settle)
             t = self.clock()
@@ -300,16 +296,3 @@ class Planner:
             if alternative is not None and self.executable(cc, arm, alternative.trajectory, committed)[0] == "":
                 return alternative
         return None
-
-    def first_valid_point(self, cc, arm, segments, k, clock_at):
-        """FirstValidPoint: the last segment of the colliding run that starts at segment k. Later segments, shifted
-        to follow, are taken into the run while they collide too; the run ends at the goal at the latest."""
-        last, t = k, clock_at + segments[k].duration
-        while last + 1 < len(segments):
-            nxt = segments[last + 1]
-            nxt.start_time = t
-            if cc.is_valid(arm, nxt.positions[-1], nxt.end_time) and cc.is_trajectory_valid(arm, nxt):
-                break
-            last += 1
-            t = nxt.end_time
-        return last
