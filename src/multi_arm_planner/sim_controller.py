@@ -9,41 +9,49 @@ published at the control rate. One node per arm (launch/sim_controllers.launch),
 Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
 
 * Time. `trajectory.header.stamp` is the absolute start (0 = the moment the goal arrives); `time_from_start` is
-  relative to it; `~start_latency` seconds are added to every goal's start. Until the start the arm holds where it
-  is. A goal whose end (stamp + last time_from_start) is already past is rejected (OLD_HEADER_TIMESTAMP).
-* Splicing from the current state, as JTC does:
-  - the start is in the future (or now) and the first point has time_from_start > 0: the motion runs from the
-    current state (at rest) at the start to the first point, then on through the goal's points;
-  - the start is in the future (or now) and the first point has time_from_start = 0: it must match the current
-    positions within the start tolerance (each joint's `path_tolerance` position when given, else
-    `start_tolerance`, 1e-3 rad by default), and the goal runs exactly as sent (a jump of at most that tolerance);
-    beyond it the goal is rejected (INVALID_GOAL): there is no time to get there. (JTC would jump.)
-  - the start is in the past but the end is not: points at or before now are dropped and the motion runs from the
-    current state now to the first later point (JTC's "bridge" segment).
-* Interpolation: the executed trajectory is a `multi_arm_planner.Trajectory` (the system's one trajectory type),
-  built by `Trajectory.from_msg` from the goal (reordered to the arm's joint order, spliced as above) and sampled
-  with `Trajectory.state` at every control cycle. With speed scaling 1 the published positions are
-  `Trajectory.from_msg(goal).sample(stamp)` exactly at each JointState's stamp.
-* Validation, before anything moves (a rejected goal leaves a running goal running): joint names empty,
-  duplicated, unknown or missing -> INVALID_JOINTS (any order of the arm's joints is fine); no points, wrong vector
-  lengths, NaN/inf, negative or non-increasing time_from_start -> INVALID_GOAL; positions outside
-  [lower, upper] or speeds above the velocity limit (Cell.joint_limits) at any point or anywhere on the spline,
-  checked with `Trajectory.state` every `check_step` (2 ms), bridge segment included -> INVALID_GOAL.
-  Accelerations are not limited (JTC does not limit them either). Tolerance entries naming joints outside the arm
-  -> INVALID_JOINTS; non-finite tolerances or a negative goal_time_tolerance -> INVALID_GOAL.
+  relative to it; `~start_latency` seconds are added to every goal's start. A goal whose end (stamp + last
+  time_from_start) is already past is rejected (OLD_HEADER_TIMESTAMP).
+* Joining a goal to what the arm does, as JTC does, with `Trajectory.followed_by` (the routine the safety monitor
+  models the controllers with): the arm does what it did until the switch, max(start, now), then the goal's points
+  after the switch, the first of them reached by a bridge from the arm's state (position, velocity, acceleration)
+  at the switch.
+  - At rest (no goal running, or the new one starts before the running one has moved): the arm holds where it is
+    until the start, then bridges from rest to the first point after the switch.
+  - While a goal runs (trajectory replacement): the new goal is accepted at once and the old one reported
+    preempted, but the arm follows the old trajectory until the new start (header.stamp), then the new one; a
+    start already past is bridged from the state the old trajectory has now. No stop in between: a goal that
+    starts where and when the running one ends, at rest, continues it seamlessly.
+  - A first point at time_from_start 0 with the start still ahead must match where the arm is then (at rest, or
+    where the old trajectory puts it) within the start tolerance (each joint's `path_tolerance` position when
+    given, else `start_tolerance`, 1e-3 rad by default); the arm continues from its own state there (JTC would
+    jump by at most that much). Beyond the tolerance the goal is rejected (INVALID_GOAL): there is no time to get
+    there.
+* Interpolation: the executed trajectory is a `multi_arm_planner.Trajectory` (the system's one trajectory type):
+  `Trajectory.from_msg` of the goal, reordered to the arm's joint order and joined as above, sampled with
+  `Trajectory.state` at every control cycle. With speed scaling 1 the published positions are
+  `Trajectory.from_msg(goal).sample(stamp)` exactly at each JointState's stamp wherever the goal's own spline runs.
+* Validation, before anything moves (a rejected goal leaves a running goal running): `Trajectory.from_msg` is the
+  one validator of the message (its ValueError -> INVALID_GOAL); this arm's checks: the joint names must be this
+  arm's joints, each once, in any order (else INVALID_JOINTS); no negative time_from_start; positions within
+  [lower, upper] and speeds within the velocity limit (Cell.joint_limits) at every point and on the spline,
+  checked with `Trajectory.state` every `check_step` (2 ms) over everything the arm will execute from now (the old
+  trajectory's remainder and the bridge included) -> INVALID_GOAL. Accelerations are not limited (JTC does not
+  limit them either). Tolerance entries naming joints outside the arm -> INVALID_JOINTS; non-finite tolerances or
+  a negative goal_time_tolerance -> INVALID_GOAL.
 * Success: once the trajectory's end is reached the actual state must be within `goal_tolerance` (position;
   default 1e-3 rad; velocity only when given > 0; a negative value disables the check, 0 means the default)
   within `goal_time_tolerance` (0 means the default 0.5 s), else the goal aborts with GOAL_TOLERANCE_VIOLATED.
   The simulated arm tracks perfectly, so it succeeds on the cycle that reaches the end; for the same reason
   `path_tolerance` (validated) can never be violated. Afterwards the arm holds the final positions.
-* Cancel and preemption: a new valid goal preempts the running one (set_canceled, status PREEMPTED); cancel
-  stops the arm too. Either way the arm stops *instantly* where it is: positions hold, velocity jumps to zero.
-  (A real JTC decelerates along a short stop trajectory; the sim does not.)
+* Cancel: the arm stops *instantly* where it is: positions hold, velocity jumps to zero (`SimController._stop`,
+  the one place it stops; a real JTC decelerates along a short stop trajectory, the sim does not yet).
 * Speed scaling (`~speed_scaling`, like UR's): the arm runs the trajectory's time axis at this rate (0 pauses it).
   It is re-read every control cycle from rospy's parameter cache (`rospy.get_param_cached`: the master pushes
   changes, so `rosparam set` works at run time without polling the master); a change takes effect from the
   moment it is seen, the trajectory time integrated piecewise. Published velocities are the trajectory's times
   the scaling (the arm's real speed). Goals are limit-checked unscaled; a scaling above 1 can exceed the limits.
+  A goal replacing a running one runs on the same trajectory clock; its start is the trajectory time the clock
+  would show at header.stamp at the scaling of its arrival (like UR's scaled JTC, which counts in scaled time).
   `~start_latency` is read from the same cache when a goal arrives.
 * Publishing: the control loop runs on a fixed 1/rate grid; cycles the OS delayed (up to 0.25 s) are run late,
   each stamped with and sampled at its own grid time, so joint_states average the full rate (see `spin`).
@@ -97,6 +105,10 @@ class _TrajectoryClock:
     def __call__(self, t):
         return self.tau0 + self.scale * (t - self.t0) if t > self.t0 else self.tau0
 
+    def extrapolated(self, t):
+        """The trajectory time at wall time t if the scaling stays as it is (before the start too)."""
+        return self.tau0 + self.scale * (t - self.t0)
+
     def set_scale(self, t, scale):
         if t > self.t0:
             self.tau0, self.t0 = self(t), t
@@ -104,11 +116,17 @@ class _TrajectoryClock:
 
 
 class _Goal:
-    def __init__(self, trajectory, goal_position_tolerance, goal_velocity_tolerance, goal_time_tolerance, scale):
+    """An accepted goal: the trajectory the arm executes from its arrival on (Trajectory.followed_by: the remainder
+    of what ran before it, then the goal), run on `clock`; the arm holds until the wall time `hold_until` (the start
+    of a goal accepted at rest); `start` is the goal's own start on the clock."""
+
+    def __init__(self, trajectory, start, clock, hold_until, goal_position_tolerance, goal_velocity_tolerance,
+                 goal_time_tolerance):
         self.handle = None
         self.trajectory = trajectory
-        self.start = trajectory.start_time
-        self.clock = _TrajectoryClock(self.start, scale)
+        self.start = start
+        self.clock = clock
+        self.hold_until = hold_until
         self.goal_position_tolerance = goal_position_tolerance
         self.goal_velocity_tolerance = goal_velocity_tolerance
         self.goal_time_tolerance = goal_time_tolerance
@@ -198,10 +216,10 @@ class SimController:
     # --- goals ----------------------------------------------------------------------------------------------
     def accept(self, handle, goal, now):
         """Validates a FollowJointTrajectory goal received at `now` and makes it the active one. Raises
-        GoalRejected (the running goal, if any, goes on); else stops the running goal where it is and returns
-        its handle (to be reported preempted), or None."""
+        GoalRejected (the running goal, if any, goes on); else returns the handle of the goal it replaces (to be
+        reported preempted at once: the arm still follows that goal's trajectory until the new start), or None."""
         planned = self.plan(goal, now)
-        previous = self._stop()
+        previous = self.active_handle
         planned.handle = handle
         self._goal = planned
         return previous
@@ -218,6 +236,7 @@ class SimController:
         return self._stop()
 
     def _stop(self):
+        """The one place the arm stops (cancel, end of a goal): instantly, where it is."""
         previous = None if self._goal is None else self._goal.handle
         self._goal = None
         self.velocity = np.zeros(len(self.joint_names))
@@ -225,33 +244,11 @@ class SimController:
         return previous
 
     def plan(self, goal, now):
-        """The _Goal (trajectory spliced from the current state, tolerances) for a goal received at `now`;
-        raises GoalRejected with the matching error code."""
+        """The _Goal for a goal received at `now`: its trajectory joined to what the arm is doing (a running goal's
+        trajectory, or rest) as JTC joins them, and its tolerances; raises GoalRejected with the matching error
+        code."""
         msg = goal.trajectory
-        names = [str(name) for name in msg.joint_names]
-        self._check_joint_names(names)
-        n = len(names)
-        points = list(msg.points)
-        if not points:
-            raise GoalRejected(INVALID_GOAL, "the trajectory has no points")
-        previous_time = None
-        for i, p in enumerate(points):
-            if len(p.positions) != n:
-                raise GoalRejected(INVALID_GOAL, f"point {i} has {len(p.positions)} positions, expected {n} "
-                                                 f"(one per joint name)")
-            for field in ("velocities", "accelerations"):
-                if len(getattr(p, field)) not in (0, n):
-                    raise GoalRejected(INVALID_GOAL, f"point {i} has {len(getattr(p, field))} {field}, "
-                                                     f"expected {n} or none")
-            if not _finite(list(p.positions) + list(p.velocities) + list(p.accelerations)):
-                raise GoalRejected(INVALID_GOAL, f"point {i} holds a NaN or infinite value")
-            t = p.time_from_start.to_sec()
-            if t < 0:
-                raise GoalRejected(INVALID_GOAL, f"point {i} has a negative time_from_start ({t:.9g} s)")
-            if previous_time is not None and t <= previous_time:
-                raise GoalRejected(INVALID_GOAL, f"time_from_start must increase strictly: point {i} at {t:.9g} s "
-                                                 f"follows point {i - 1} at {previous_time:.9g} s")
-            previous_time = t
+        self._check_joint_names([str(name) for name in msg.joint_names])
         path_pos, _ = self._tolerances(goal.path_tolerance, "path_tolerance", self.start_tolerance)
         goal_pos, goal_vel = self._tolerances(goal.goal_tolerance, "goal_tolerance", self.goal_tolerance)
         goal_time = goal.goal_time_tolerance.to_sec()
@@ -259,45 +256,53 @@ class SimController:
             raise GoalRejected(INVALID_GOAL, f"goal_time_tolerance must be >= 0, got {goal_time:.9g} s")
         goal_time = goal_time or self.goal_time_tolerance
         try:
-            parsed = Trajectory.from_msg(msg)
+            parsed = Trajectory.from_msg(msg)  # the one validator of JointTrajectory messages
         except ValueError as e:
             raise GoalRejected(INVALID_GOAL, f"malformed trajectory: {e}") from None
-
-        stamp = msg.header.stamp.to_sec() or now  # stamp 0: start now
         times = np.array(parsed.times, dtype=float)
+        if times[0] < 0:
+            raise GoalRejected(INVALID_GOAL, f"point 0 has a negative time_from_start ({times[0]:.9g} s)")
+        stamp = msg.header.stamp.to_sec() or now  # stamp 0: start now
         late = now - stamp
         if late > 0 and times[-1] <= late:
             raise GoalRejected(OLD_HEADER_TIMESTAMP,
                                f"the trajectory ended {late - times[-1]:.3f} s ago (header.stamp {stamp:.3f} + last "
                                f"time_from_start {times[-1]:.3f} s is before now, {now:.3f})")
         parsed = parsed.reordered(self.joint_names)
-        positions = parsed.positions
-
         start = stamp + self.start_latency
-        splice = now - start  # the trajectory time it is now: the current state joins the goal here
-        current = self.position.copy()
-        if splice <= 0 and times[0] == 0:
-            deviation = np.abs(positions[0] - current)
+
+        running = self._goal
+        if running is not None and max(start, now) > running.hold_until:
+            # The running goal goes on until the new start, on its clock; at a speed scaling the start is where
+            # the clock will be at `start` if the scaling stays.
+            clock, hold_until, base = running.clock, running.hold_until, running.trajectory
+            begin = clock.extrapolated(start)
+        else:  # from rest, holding until the start
+            clock, hold_until = _TrajectoryClock(start, self.speed_scaling), start
+            base = Trajectory(self.joint_names, [0.0], [self.position], now)
+            begin = start
+        at = clock(now)  # the trajectory time it is now
+        if begin >= at and times[0] == 0:
+            expected = base.sample(begin)
+            deviation = np.abs(parsed.positions[0] - expected)
             bad = np.flatnonzero(deviation > path_pos)
             if bad.size:
                 j = bad[0]
                 raise GoalRejected(INVALID_GOAL,
                                    f"the first point has time_from_start 0 but {self.joint_names[j]} is "
-                                   f"{deviation[j]:.6g} rad away from it (tolerance {path_pos[j]:.6g}): give it a "
-                                   f"time_from_start > 0 to move there from the current state")
-            trajectory = Trajectory(self.joint_names, times, positions, start, parsed.velocities, parsed.accelerations)
-        else:
-            trajectory = parsed.spliced(current, splice, start)  # JTC's splice from the current state
+                                   f"{deviation[j]:.6g} rad away from where the arm is then (tolerance "
+                                   f"{path_pos[j]:.6g}): give it a time_from_start > 0 to move there from that "
+                                   f"state")
+        parsed.start_time = begin
+        try:
+            trajectory = base.followed_by(parsed, at)
+        except ValueError as e:
+            raise GoalRejected(OLD_HEADER_TIMESTAMP, str(e)) from None
         self._check_limits(trajectory)
-        return _Goal(trajectory, goal_pos, goal_vel, goal_time, self.speed_scaling)
+        return _Goal(trajectory, begin, clock, hold_until, goal_pos, goal_vel, goal_time)
 
     def _check_joint_names(self, names):
-        if not names:
-            raise GoalRejected(INVALID_JOINTS, f"the trajectory has no joint_names; {self.arm} needs "
-                                               f"{self.joint_names}")
-        duplicates = sorted({n for n in names if names.count(n) > 1})
-        if duplicates:
-            raise GoalRejected(INVALID_JOINTS, f"joint names repeated: {duplicates}")
+        """The arm-specific check: the trajectory names each joint of this arm exactly once, in any order."""
         unknown = [n for n in names if n not in self.joint_names]
         if unknown:
             raise GoalRejected(INVALID_JOINTS, f"joints {unknown} are not joints of {self.arm} "
@@ -305,6 +310,9 @@ class SimController:
         missing = [n for n in self.joint_names if n not in names]
         if missing:
             raise GoalRejected(INVALID_JOINTS, f"the trajectory lacks joints {missing} of {self.arm}")
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise GoalRejected(INVALID_JOINTS, f"joint names repeated: {repeated}")
 
     def _tolerances(self, entries, field, default_position):
         """Per-joint (position, velocity) tolerances in the arm's joint order: entry > 0 is used, 0 means the
@@ -349,7 +357,7 @@ class SimController:
         g = self._goal
         if g is None:
             return None, None
-        if now < g.start:  # waiting for the start: hold
+        if now < g.hold_until:  # accepted at rest, waiting for its start: hold
             held = (self.position.copy(), self.velocity.copy(), self.acceleration.copy())
             return Feedback(g.handle, self.joint_names, 0.0, held, held), None
         tau = g.clock(now)
@@ -359,7 +367,7 @@ class SimController:
         self.velocity = np.array(qd, dtype=float) * s
         self.acceleration = np.array(qdd, dtype=float) * s * s
         state = (self.position.copy(), self.velocity.copy(), self.acceleration.copy())
-        feedback = Feedback(g.handle, self.joint_names, tau - g.start, state, state)
+        feedback = Feedback(g.handle, self.joint_names, max(tau - g.start, 0.0), state, state)
         if tau < g.trajectory.end_time:
             return feedback, None
         # At the end: the sim tracks perfectly, so the actual state is the final point.
@@ -522,7 +530,7 @@ class SimControllerNode:
                 handle.set_rejected(self._result(e.code, e.message), e.message)
                 return
             if previous is not None:
-                text = "preempted by a newer goal: the arm stopped where it was"
+                text = "preempted by a newer goal: the arm follows this one until the newer one's start"
                 previous.set_canceled(self._result(SUCCESSFUL, text), text)
             handle.set_accepted("")
 

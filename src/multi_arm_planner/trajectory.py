@@ -175,3 +175,28 @@ class Trajectory:
 
         return cls(msg.joint_names, times, positions, msg.header.stamp.to_sec(),
                    optional("velocities"), optional("accelerations"))
+
+    def followed_by(self, new, at):
+        """What joint_trajectory_controller executes when, running this trajectory, it accepts `new` at absolute
+        time `at` (`new.start_time` on the same clock): this trajectory until the switch, max(new's start, `at`),
+        then `new`'s points after the switch, the first of them reached by a quintic bridge from the state
+        (position, velocity, acceleration) this trajectory has at the switch. A point of `new` at the switch itself
+        (time_from_start 0 of a start still ahead) is taken to be that state: JTC would jump to it, a real arm
+        cannot, and the controllers accept it only within their start tolerance. The result starts at `at`, in this
+        trajectory's joint order; an arm at rest at q runs the one-point Trajectory(names, [0], [q]). The simulated
+        controllers and the safety monitor both use it. ValueError when `new` ends before `at`."""
+        new = new.reordered(self.joint_names)
+        at = float(at)
+        new_times = new.start_time + np.asarray(new.times, dtype=float)
+        if new_times[-1] <= at:
+            raise ValueError(f"the trajectory ended {at - new_times[-1]:.3f} s before it arrived")
+        switch = max(float(new.start_time), at)
+        own_times = self.start_time + np.asarray(self.times, dtype=float)
+        own = [(t, self.positions[k], self.velocities[k], self.accelerations[k])
+               for k, t in enumerate(own_times) if at < t < switch]
+        ends = [(at, *self.state(at))] + own + ([(switch, *self.state(switch))] if switch > at else [])
+        later = [(t, new.positions[k], new.velocities[k], new.accelerations[k])
+                 for k, t in enumerate(new_times) if t > switch]
+        points = ends + later
+        return Trajectory(self.joint_names, [p[0] - at for p in points], [p[1] for p in points], at,
+                          [p[2] for p in points], [p[3] for p in points])

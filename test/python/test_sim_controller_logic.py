@@ -1,0 +1,187 @@
+"""Tests of the simulated controller's logic (multi_arm_planner.sim_controller.SimController), without a ROS master:
+goals are real FollowJointTrajectory messages, the control cycle is stepped with explicit times.
+
+The oracle for "where the arm must be" is quintic_oracle: the quintic Hermite spline through the message's points,
+solved with numpy, not the system's Trajectory routine the controller samples."""
+
+import math
+
+import numpy as np
+import pytest
+import rospy
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from multi_arm_planner.msg import FollowJointTrajectoryGoal
+from multi_arm_planner.sim_controller import (INVALID_GOAL, INVALID_JOINTS, OLD_HEADER_TIMESTAMP, GoalRejected,
+                                              SimController)
+from quintic_oracle import msg_spline_state as spline_state
+
+ARM = "left_arm"
+OFFSET = np.array([0.8, 0.3, -0.5, 0.4, -0.3, 0.6])
+DT = 0.008  # the node's control period at 125 Hz
+
+
+def goal_of(msg):
+    return FollowJointTrajectoryGoal(trajectory=msg)
+
+
+def raw_msg(names, times, positions, stamp):
+    msg = JointTrajectory(joint_names=list(names))
+    msg.header.stamp = rospy.Time.from_sec(stamp)
+    for t, q in zip(times, positions):
+        msg.points.append(JointTrajectoryPoint(positions=list(q), time_from_start=rospy.Duration.from_sec(t)))
+    return msg
+
+
+@pytest.fixture
+def sim(cell):
+    return SimController(cell, ARM)
+
+
+@pytest.fixture
+def home(cell):
+    return np.asarray(cell.home)[cell.arm_slice(ARM)]
+
+
+def run(sim, t0, t1):
+    """Steps the controller every DT from t0 (exclusive) to t1; returns [(t, position, velocity)] and the outcomes."""
+    states, outcomes = [], []
+    k = 1
+    while t0 + k * DT <= t1:
+        t = t0 + k * DT
+        k += 1
+        _, outcome = sim.step(t)
+        states.append((t, sim.position.copy(), sim.velocity.copy()))
+        if outcome is not None:
+            outcomes.append(outcome)
+    return states, outcomes
+
+
+def first_motion(cell, sim, home, start=0.5):
+    """Goal "A" from home to home + OFFSET, starting at `start`, accepted at 0 and run to 0.8 s."""
+    msg = cell.time_parameterize(ARM, [home, home + OFFSET], start_time=start).to_msg()
+    assert sim.accept("A", goal_of(msg), 0.0) is None
+    states, outcomes = run(sim, 0.0, 0.8)
+    assert outcomes == []
+    return msg, states
+
+
+def assert_follows(states, msg, t0, t1, atol=1e-9):
+    during = [(t, q, v) for t, q, v in states if t0 <= t <= t1]
+    assert during, (t0, t1)
+    for t, q, v in during:
+        expected_q, expected_v, _ = spline_state(msg, t)
+        np.testing.assert_allclose(q, expected_q, atol=atol, err_msg=f"t = {t}")
+        np.testing.assert_allclose(v, expected_v, atol=atol * 100, err_msg=f"t = {t}")
+
+
+def test_a_goal_for_the_end_of_the_running_one_continues_it_without_a_stop(cell, sim, home):
+    a, before = first_motion(cell, sim, home)
+    a_end = a.header.stamp.to_sec() + a.points[-1].time_from_start.to_sec()
+    b = cell.time_parameterize(ARM, [home + OFFSET, home], start_time=a_end).to_msg()
+    assert sim.accept("B", goal_of(b), 0.8) == "A"  # A is preempted at once ...
+    b_end = b.header.stamp.to_sec() + b.points[-1].time_from_start.to_sec()
+    after, outcomes = run(sim, 0.8, b_end + 0.1)
+    states = before + after
+    assert_follows(states, a, 0.0, a_end)  # ... but the arm follows it to its end,
+    assert_follows(states, b, a_end, b_end + 0.1)  # then B,
+    assert [(o.handle, o.status) for o in outcomes] == [("B", "succeeded")]
+    assert sim.active_handle is None
+    # continuously, without holding anywhere between A's start and B's end (each rest is one instant).
+    moving = [t for t, _, v in states if np.abs(v).max() > 1e-6]
+    gaps = np.diff(moving)
+    assert moving[0] < 0.5 + 2 * DT and moving[-1] > b_end - 2 * DT
+    assert gaps.max() < 2.5 * DT, f"the arm held for {gaps.max():.3f} s"
+
+
+def test_a_start_already_past_is_bridged_from_the_moving_state_now(cell, sim, home):
+    a, before = first_motion(cell, sim, home)
+    moving_q, moving_v, moving_a = spline_state(a, 0.8)
+    assert np.abs(moving_v).max() > 0.3  # A really moves at the replacement
+    c = raw_msg(cell.arm_joint_names(ARM), [0.2, 1.3], [home, home], stamp=0.5)  # its first point is past
+    sim.accept("C", goal_of(c), 0.8)
+    executed = sim.trajectory
+    q, qd, qdd = executed.state(0.8)
+    np.testing.assert_allclose(q, moving_q, atol=1e-9)
+    np.testing.assert_allclose(qd, moving_v, atol=1e-9)
+    np.testing.assert_allclose(qdd, moving_a, atol=1e-7)
+    after, outcomes = run(sim, 0.8, 1.9)
+    at_end = [q for t, q, _ in after if abs(t - 1.8) < DT / 2]
+    np.testing.assert_allclose(at_end[0], home, atol=1e-9)
+    assert [(o.handle, o.status) for o in outcomes] == [("C", "succeeded")]
+
+
+def test_a_start_ahead_keeps_the_old_trajectory_until_then_and_bridges_from_its_state(cell, sim, home):
+    a, before = first_motion(cell, sim, home)
+    c = raw_msg(cell.arm_joint_names(ARM), [1.0], [home], stamp=1.2)
+    sim.accept("C", goal_of(c), 0.8)
+    executed = sim.trajectory
+    after, outcomes = run(sim, 0.8, 2.3)
+    assert_follows(after, a, 0.8, 1.2)
+    switch_q, switch_v, _ = spline_state(a, 1.2)
+    np.testing.assert_allclose(executed.state(1.2)[1], switch_v, atol=1e-9)
+    assert np.abs(switch_v).max() > 0.1  # the bridge starts from a moving arm, not from rest
+    np.testing.assert_allclose([q for t, q, _ in after if abs(t - 2.2) < DT / 2][0], home, atol=1e-9)
+    assert [o.handle for o in outcomes] == ["C"]
+
+
+def test_a_first_point_at_0_must_match_where_the_old_trajectory_puts_the_arm(cell, sim, home):
+    a, _ = first_motion(cell, sim, home)
+    names = cell.arm_joint_names(ARM)
+    there, _, _ = spline_state(a, 1.0)
+    running = sim.trajectory
+    with pytest.raises(GoalRejected, match="time_from_start 0") as e:
+        sim.accept("C", goal_of(raw_msg(names, [0.0, 1.0], [there + 0.01, there + 0.01], stamp=1.0)), 0.8)
+    assert e.value.code == INVALID_GOAL
+    assert sim.active_handle == "A" and sim.trajectory is running  # the running goal goes on
+    sim.accept("C", goal_of(raw_msg(names, [0.0, 1.0], [there + 0.0005, there], stamp=1.0)), 0.8)  # within 1e-3
+    assert sim.active_handle == "C"
+
+
+def test_the_limit_check_covers_the_bridge_from_a_moving_arm(cell, sim, home):
+    a, _ = first_motion(cell, sim, home)
+    # Reversing to home in 0.1 s from A's speed at 0.8 s: far beyond the velocity limit.
+    with pytest.raises(GoalRejected, match="velocity limit") as e:
+        sim.accept("C", goal_of(raw_msg(cell.arm_joint_names(ARM), [0.1], [home], stamp=0.8)), 0.8)
+    assert e.value.code == INVALID_GOAL and sim.active_handle == "A"
+
+
+def test_cancel_stops_the_arm_where_it_is(cell, sim, home):
+    first_motion(cell, sim, home)
+    held = sim.position.copy()
+    assert np.abs(sim.velocity).max() > 0.1
+    assert sim.cancel("A") and sim.active_handle is None
+    states, outcomes = run(sim, 0.8, 1.2)
+    assert outcomes == []
+    for _, q, v in states:
+        np.testing.assert_array_equal(q, held)
+        np.testing.assert_array_equal(v, np.zeros(6))
+
+
+def test_a_goal_that_takes_over_before_the_running_one_moves_starts_from_rest(cell, sim, home):
+    late = cell.time_parameterize(ARM, [home, home + OFFSET], start_time=3.0).to_msg()
+    sim.accept("A", goal_of(late), 0.0)
+    soon = cell.time_parameterize(ARM, [home, home - 0.5 * OFFSET], start_time=1.0).to_msg()
+    assert sim.accept("B", goal_of(soon), 0.5) == "A"
+    states, outcomes = run(sim, 0.5, 4.0)
+    assert_follows(states, soon, 0.5, 4.0)
+    assert [o.handle for o in outcomes] == ["B"]
+
+
+def test_malformed_messages_are_rejected_by_the_one_validator_with_the_goal_code(cell, sim, home):
+    names = cell.arm_joint_names(ARM)
+    cases = [(raw_msg(names, [0.5, 0.3], [home, home], 0.0), INVALID_GOAL, "malformed"),
+             (raw_msg(names, [], [], 0.0), INVALID_GOAL, "malformed"),
+             (raw_msg(names, [1.0], [home[:5]], 0.0), INVALID_GOAL, "malformed"),
+             (raw_msg(names, [1.0], [[math.nan] + list(home[1:])], 0.0), INVALID_GOAL, "malformed"),
+             (raw_msg(names, [-0.5, 1.0], [home, home], 0.0), INVALID_GOAL, "negative"),
+             (raw_msg(names + names[:1], [1.0], [list(home) + [home[0]]], 0.0), INVALID_JOINTS, "repeated"),
+             (raw_msg(names[:5], [1.0], [home[:5]], 0.0), INVALID_JOINTS, "lacks"),
+             (raw_msg([], [1.0], [[]], 0.0), INVALID_JOINTS, "lacks"),
+             (raw_msg(names[:5] + ["typo"], [1.0], [home], 0.0), INVALID_JOINTS, "typo"),
+             (raw_msg(names, [0.0, 1.0], [home, home], 10.0), OLD_HEADER_TIMESTAMP, "ago")]
+    for msg, code, words in cases:
+        with pytest.raises(GoalRejected, match=words) as e:
+            sim.accept("X", goal_of(msg), 30.0)
+        assert e.value.code == code, e.value.message
+    assert sim.active_handle is None
