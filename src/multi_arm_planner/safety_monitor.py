@@ -1,26 +1,27 @@
 """The independent safety monitor: a witness of the executed motion that knows nothing of the planner.
 
-`SafetyMonitor` is the logic, ROS-free: feed it joint states and the trajectories the controllers were sent, each
-with an explicit time (seconds on the cell's clock), and it counts collision events with the cell's one collision
-model (`Cell.check_contacts`, `Cell.clearance`). `SafetyMonitorNode` wires it to ROS, relative to the node's
-namespace (`/two_arms` in the default cell):
+Three parts, each in its own module: `joint_state_aligner.JointStateAligner` (every arm's joint states interpolated
+to one instant), `controller_model.ControllerModel` (what the controllers were told to do) and, here,
+`SafetyMonitor`, the judge that counts collision events with the cell's one collision model (`Cell.check_contacts`,
+`Cell.clearance`) over both, and `SafetyMonitorNode`, which wires it to ROS. `SafetyMonitor` is ROS-free: feed it
+joint states and the trajectories the controllers were sent, each with an explicit time (seconds on the cell's
+clock). The node's topics are relative to its namespace (`/two_arms` in the default cell):
 
 * `joint_states` (sensor_msgs/JointState; each message may carry any subset of the cell's joints, e.g. one arm's):
-  the latest position of every cell joint is kept. Until every joint has been seen the monitor waits (and says so
-  once). From then on every message is checked, at an aligned time: the arms publish separately, so the full-cell
-  state is taken at the oldest latest stamp (joints quiet for STALE hold their last value), each joint interpolated
-  from its own messages, and goes through `Cell.check_contacts` and `Cell.clearance`. A collision (contacts, or
-  invalid while within the limits) is an event of type "joint-state": logged as an ERROR with the bodies, depth and
-  time, counted, and remembered as `last_collision` ("body_a / body_b at t", the deepest contact). Events, not
-  messages, are counted: a collision that persists over consecutive messages is one event until a collision-free
-  state clears it. A state merely outside the joint limits is not a collision (a warning, once per episode).
-* `<arm>_controller/follow_joint_trajectory/goal` (FollowJointTrajectoryActionGoal) for every arm of the cell:
-  the trajectories being executed, read with `Trajectory.from_msg` (header.stamp = the absolute start, 0 = when
-  received) and spliced from the arm's latest joint state as the controllers do (joint_trajectory_controller:
-  a first point after time 0, or a start in the past, is reached from the current state at rest). A new goal for an
-  arm replaces the old one from the moment it arrives (the arm holds until the new start); `.../cancel`
-  (actionlib_msgs/GoalID, actionlib's matching rules) ends it; `.../status` reporting the goal REJECTED or
-  RECALLED removes it as if it had never been sent (a rejected goal leaves the running one running).
+  until every joint has been seen the monitor waits (and says so once). From then on every message is checked, at
+  an aligned time (`JointStateAligner.next_aligned`: the arms publish separately, so the full-cell state is taken at
+  the oldest latest stamp, each joint interpolated from its own messages), through `Cell.check_contacts` and
+  `Cell.clearance`. A collision (contacts, or invalid while within the limits) is an event of type "joint-state":
+  logged as an ERROR with the bodies, depth and time, counted, and remembered as `last_collision` ("body_a /
+  body_b at t", the deepest contact). Events, not messages, are counted: a collision that persists over
+  consecutive messages is one event until a collision-free state clears it. A state merely outside the joint
+  limits is not a collision (a warning, once per episode).
+* `<arm>_controller/follow_joint_trajectory/goal` (FollowJointTrajectoryActionGoal) for every arm of the cell: the
+  trajectories being executed, read with `Trajectory.from_msg` (the one validator; header.stamp = the absolute
+  start, 0 = when received) and joined to what the arm was doing as the controllers join them
+  (`ControllerModel`: JTC's trajectory replacement, `Trajectory.followed_by`, the simulated controllers' own
+  routine); `.../cancel` (actionlib_msgs/GoalID) ends the running goal; `.../status` reporting a goal REJECTED or
+  RECALLED removes it as if it had never been sent.
 * Every CHECK_PERIOD (50 ms) the full-cell state is sampled every `dense_step` s (on a fixed grid of multiples of
   dense_step, so successive windows neither overlap nor leave gaps) over the window since the previous check:
   arms on a trajectory at that instant at `Trajectory.sample(t)` (the system's one interpolation routine), the
@@ -42,21 +43,16 @@ one lock (`SafetyMonitorNode._lock`), and publishes while holding it so status m
 import collections
 import logging
 import math
-import os
-
-import numpy as np
 
 from .cell import load_for_node
+from .controller_model import PRUNE_MARGIN, ControllerModel
 from .environment_mirror import EnvironmentMirror, apply_environment
+from .joint_state_aligner import JointStateAligner
 from .trajectory import Trajectory
 
 CHECK_PERIOD = 0.05  # s between dense checks of the planned motion (the node's timer)
 MAX_WINDOW = 10.0  # s: a longer gap between dense checks (a stalled process) only checks its last MAX_WINDOW s
-PRUNE_MARGIN = 1.0  # s a finished trajectory is kept past the checked window (a late REJECTED status can revive
-#                     the goal it had replaced)
 MAX_EVENTS = 1000  # events kept in SafetyMonitor.events (all are counted)
-STALE = 0.1  # s: a joint not heard of for this long holds its last value rather than hold back the checks
-HISTORY = 128  # joint_states messages kept per joint for interpolation (~1 s at 125 Hz)
 _REJECTED, _RECALLED = 5, 8  # actionlib_msgs/GoalStatus
 
 Event = collections.namedtuple("Event", "number kind time body_a body_b depth contacts")
@@ -67,17 +63,6 @@ Status = collections.namedtuple(
 Status.__doc__ = "The fields of multi_arm_planner/SafetyStatus (without the header)."
 
 
-class _Plan:
-    """One goal an arm's controller was sent: its (spliced) trajectory, in the cell's joint order for the arm."""
-
-    def __init__(self, trajectory, received, goal_id, goal_stamp):
-        self.trajectory = trajectory
-        self.received = received
-        self.goal_id = goal_id
-        self.goal_stamp = goal_stamp
-        self.canceled = math.inf
-
-
 class _Debounce:
     """Whether one kind of check is inside a collision episode (an event is counted when one begins)."""
 
@@ -86,7 +71,9 @@ class _Debounce:
 
 
 class SafetyMonitor:
-    """The monitor's logic over one Cell. Not thread safe: serialise every call.
+    """The judge over one Cell: joint states (`joint_states`, a JointStateAligner) and the controllers' goals
+    (`controllers`, a ControllerModel) in, collision events and the SafetyStatus fields out. Not thread safe:
+    serialise every call.
 
     `log` has `error`, `warning` and `info` methods taking one string (default: Python logging)."""
 
@@ -97,19 +84,12 @@ class SafetyMonitor:
         self.cell = cell
         self.dense_step = dense_step
         self.log = log or logging.getLogger(__name__)
-        self.joint_names = list(cell.joint_names)
-        self._index = {name: i for i, name in enumerate(self.joint_names)}
-        self._arm_names = {arm: cell.arm_joint_names(arm) for arm in cell.arms}
+        self.joint_states = JointStateAligner(cell.joint_names)
+        self.controllers = ControllerModel(cell)
         self._slices = {arm: cell.arm_slice(arm) for arm in cell.arms}
-        self._q = np.full(len(self.joint_names), np.nan)
-        self._seen = np.zeros(len(self.joint_names), dtype=bool)
-        self._stamp = np.full(len(self.joint_names), -np.inf)  # when each joint's latest value was true
-        self._history = [collections.deque(maxlen=HISTORY) for _ in self.joint_names]  # (t, value) per joint
-        self._aligned_until = -np.inf  # joint states are checked at aligned times up to here
         self._said_waiting = False
         self._unknown_names = set()
         self._bad_messages = set()
-        self._plans = {arm: [] for arm in cell.arms}  # in order of reception
         self._checked_until = None  # the dense grid is checked up to here
         self._joint_episode = _Debounce()
         self._planned_episode = _Debounce()
@@ -125,14 +105,7 @@ class SafetyMonitor:
     @property
     def ready(self):
         """True once every joint of the cell has been seen."""
-        return bool(self._seen.all())
-
-    def missing_joints(self):
-        return [n for n, seen in zip(self.joint_names, self._seen) if not seen]
-
-    def latest(self):
-        """The full-cell state of the latest joint positions (NaN where a joint was never seen)."""
-        return self._q.copy()
+        return self.joint_states.ready
 
     def status(self):
         return Status(self.min_arm_arm, self.min_arm_environment, self.min_arm_arm_ever, self.collisions,
@@ -143,64 +116,41 @@ class SafetyMonitor:
         if not self.ready and not self._said_waiting:
             self._said_waiting = True
             self.log.info(f"safety_monitor: waiting for joint_states of every cell joint; missing "
-                          f"{self.missing_joints()}")
+                          f"{self.joint_states.missing_joints()}")
 
     # --- joint states ---------------------------------------------------------------------------------------
     def on_joint_state(self, names, positions, t):
         """One joint_states message at time t: stores its positions and, once every joint has been seen, checks the
-        full-cell state. Returns the new Event, or None."""
+        full-cell state at the next aligned instant. Returns the new Event, or None."""
         names = [str(n) for n in names]
         if len(names) != len(positions):
             self._warn_once("length", f"safety_monitor: ignoring a joint_states message with {len(names)} names "
                                       f"and {len(positions)} positions")
             return None
-        values = np.asarray(positions, dtype=float)
-        if not np.all(np.isfinite(values)):
+        values = [float(v) for v in positions]
+        if not all(math.isfinite(v) for v in values):
             self._warn_once("finite", "safety_monitor: ignoring a joint_states message holding NaN or inf")
             return None
-        unknown = [n for n in names if n not in self._index and n not in self._unknown_names]
+        unknown = [n for n in names if n not in self.joint_states.index and n not in self._unknown_names]
         if unknown:
             self._unknown_names.update(unknown)
             self.log.warning(f"safety_monitor: ignoring joints {unknown}, not joints of the cell")
         was_ready = self.ready
         t = float(t)
-        for name, value in zip(names, values):
-            i = self._index.get(name)
-            if i is not None:
-                self._q[i] = value
-                self._seen[i] = True
-                self._stamp[i] = t
-                self._history[i].append((t, value))
+        self.joint_states.add(names, values, t)
         if not self.ready:
             self.say_waiting()
             return None
         if not was_ready:
-            self.log.info(f"safety_monitor: every joint seen; monitoring {len(self.joint_names)} joints")
+            self.log.info(f"safety_monitor: every joint seen; monitoring {len(self.cell.joint_names)} joints")
             if self._checked_until is None:
-                self._checked_until = float(t)
+                self._checked_until = t
         return self._check_joint_state(t)
 
-    def aligned_state(self, t):
-        """(time, full-cell state) at which every arm's position is known from its joint states: the arms publish
-        separately and a loaded machine delays some messages, so pairing each arm's *latest* message would pair
-        states of different instants. The time is the oldest latest stamp among joints heard of within STALE of
-        t (one that went quiet, e.g. a dead controller, holds its last value); each joint is interpolated there
-        from its own recent messages. (None, None) when that time was checked already."""
-        fresh = self._stamp >= t - STALE
-        at = float(self._stamp[fresh].min()) if fresh.any() else t
-        if at <= self._aligned_until:
-            return None, None
-        q = self._q.copy()
-        for i in np.nonzero(fresh)[0]:
-            times, values = zip(*self._history[i])
-            q[i] = np.interp(at, times, values)
-        return at, q
-
     def _check_joint_state(self, t):
-        t, q = self.aligned_state(t)
+        t, q = self.joint_states.next_aligned(t)
         if q is None:
             return None
-        self._aligned_until = t
         result = self.cell.check_contacts(q)
         clearance = self.cell.clearance(q)
         self.min_arm_arm = float(clearance["arm_arm"])
@@ -216,72 +166,22 @@ class SafetyMonitor:
 
     # --- trajectories sent to the controllers --------------------------------------------------------------
     def on_goal(self, arm, trajectory, t, goal_id="", goal_stamp=0.0):
-        """The controller of `arm` was sent `trajectory` (a Trajectory, start_time absolute) at time t; it replaces
-        the arm's previous goal from t on. `goal_id`, `goal_stamp`: actionlib's GoalID, for cancel and status.
-        Returns the spliced trajectory the monitor will sample, or None when the goal cannot be executed (a
-        warning says why)."""
+        """The controller of `arm` was sent `trajectory` (a Trajectory, start_time absolute) at time t.
+        `goal_id`, `goal_stamp`: actionlib's GoalID, for cancel and status. Returns the trajectory the monitor
+        will sample (ControllerModel.on_goal), or None when the goal cannot be executed (a warning says why)."""
+        current = self.joint_states.latest()[self._slices[arm]] if arm in self._slices else None
         try:
-            spliced = self._splice(arm, trajectory, float(t))
+            return self.controllers.on_goal(arm, trajectory, float(t), current, goal_id, goal_stamp)
         except ValueError as e:
             self.log.warning(f"safety_monitor: ignoring a goal for {arm}: {e}")
             return None
-        self._plans[arm].append(_Plan(spliced, float(t), str(goal_id), float(goal_stamp)))
-        return spliced
-
-    def _splice(self, arm, trajectory, t):
-        if arm not in self._plans:
-            raise ValueError(f"unknown arm {arm!r}: the cell has {list(self._plans)}")
-        wanted = self._arm_names[arm]
-        names = list(trajectory.joint_names)
-        if sorted(names) != sorted(wanted):
-            raise ValueError(f"its joints {names} are not the joints of {arm} {wanted}")
-        ordered = trajectory.reordered(wanted)
-        at = t - float(trajectory.start_time)  # trajectory time when the goal arrives
-        if at >= ordered.times[-1]:
-            raise ValueError(f"it ended {at - ordered.times[-1]:.3f} s before it arrived")
-        current = self._q[self._slices[arm]]
-        if (at > 0 or ordered.times[0] > 0) and np.all(np.isfinite(current)):
-            return ordered.spliced(current, at)
-        return ordered
-
-    def on_cancel(self, arm, t, goal_id="", goal_stamp=0.0):
-        """A cancel request (actionlib GoalID) for `arm`'s controller at time t: with an empty id and a zero stamp it
-        cancels every goal, else the goal with that id and every goal stamped at or before goal_stamp (when
-        non-zero). The arm stops where it is: from t on it is at its latest joint state."""
-        plans = self._plans.get(arm)
-        if not plans:
-            return
-        current = plans[-1]
-        everything = not goal_id and not goal_stamp
-        if everything or (goal_id and goal_id == current.goal_id) or (goal_stamp and current.goal_stamp <= goal_stamp):
-            current.canceled = min(current.canceled, float(t))
-
-    def on_rejected(self, arm, goal_id):
-        """`arm`'s controller rejected (or recalled) the goal `goal_id`: it never ran and replaced nothing."""
-        plans = self._plans.get(arm)
-        if plans and goal_id:
-            self._plans[arm] = [p for p in plans if p.goal_id != goal_id]
-
-    def trajectory(self, arm, t):
-        """The trajectory `arm` is on at time t, or None (waiting for a start, stopped, finished, no goal)."""
-        plans = self._plans[arm]
-        for k in range(len(plans) - 1, -1, -1):
-            plan = plans[k]
-            if plan.received > t:
-                continue
-            until = plan.canceled if k + 1 == len(plans) else min(plan.canceled, plans[k + 1].received)
-            traj = plan.trajectory
-            if t < until and traj.start_time <= t <= traj.end_time:
-                return traj
-            return None
-        return None
 
     def planned_state(self, t):
         """(full-cell state at time t, whether any arm is on a trajectory then)."""
-        q = self._q.copy()
+        q = self.joint_states.latest()
         moving = False
         for arm, sl in self._slices.items():
-            traj = self.trajectory(arm, t)
+            traj = self.controllers.trajectory(arm, t)
             if traj is not None:
                 q[sl] = traj.sample(t)
                 moving = True
@@ -317,17 +217,8 @@ class SafetyMonitor:
             if event is not None:
                 events.append(event)
         self._checked_until = max(begin, t_end)
-        self._prune(self._checked_until - PRUNE_MARGIN)
+        self.controllers.prune(self._checked_until - PRUNE_MARGIN)
         return events
-
-    def _prune(self, before):
-        """Forgets the goals that ended before `before` (their ends increase along each arm's list)."""
-        for arm, plans in self._plans.items():
-            while plans:
-                until = plans[0].canceled if len(plans) == 1 else min(plans[0].canceled, plans[1].received)
-                if min(until, plans[0].trajectory.end_time) >= before:
-                    break
-                plans.pop(0)
 
     # --- events ---------------------------------------------------------------------------------------------
     def _judge(self, episode, kind, t, result):
@@ -454,13 +345,13 @@ class SafetyMonitorNode:
     def _on_cancel(self, msg, arm):
         t = self._now()
         with self._lock:
-            self.monitor.on_cancel(arm, t, msg.id, msg.stamp.to_sec())
+            self.monitor.controllers.on_cancel(arm, t, msg.id, msg.stamp.to_sec())
 
     def _on_status(self, msg, arm):
         with self._lock:
             for s in msg.status_list:
                 if s.status in (_REJECTED, _RECALLED):
-                    self.monitor.on_rejected(arm, s.goal_id.id)
+                    self.monitor.controllers.on_rejected(arm, s.goal_id.id)
 
     def _on_check(self, event):
         t = self._now()

@@ -1,6 +1,10 @@
 """Tests of the safety monitor's logic (multi_arm_planner.safety_monitor.SafetyMonitor), ROS-free: joint states and
 the controllers' trajectories are fed with explicit times.
 
+The monitor judges with the default cell's FCL backend and samples trajectories with the system's Trajectory
+routine; the tests' oracle is independent of both: collisions from the same cell on the Bullet backend (ORACLE),
+motion from quintic_oracle (the quintic Hermite spline through the trajectory's points, solved with numpy).
+
 The crossing state comes from the brief: the left arm at (0, -0.2, 0, 0, 0, 0) reaches over into the upright right
 arm."""
 
@@ -11,6 +15,7 @@ import pytest
 
 from multi_arm_planner import Cell, Trajectory
 from multi_arm_planner.safety_monitor import SafetyMonitor, load_cell
+from quintic_oracle import spline_state
 
 CROSSING_LEFT = np.array([0.0, -0.2, 0.0, 0.0, 0.0, 0.0])
 
@@ -30,6 +35,14 @@ class Log:
 
     def of(self, level, word=""):
         return [t for lv, t in self.lines if lv == level and word in t]
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    """The default cell on the Bullet backend: the collision oracle for a monitor that judges with FCL."""
+    oracle = Cell.load(backend="bullet")
+    assert oracle.backend == "bullet" and Cell.load().backend == "fcl"
+    return oracle
 
 
 @pytest.fixture
@@ -67,26 +80,42 @@ def home_left(cell):
     return arm_q(cell, "left_arm", cell.home)
 
 
-def grid_collisions(cell, traj, step, t1):
-    """Independently: the grid times (multiples of step up to t1) at which the left arm on traj, the right arm at home,
-    collide, and how many separate collision episodes they form."""
-    right = arm_q(cell, "right_arm", cell.home)
+def along(*trajectories):
+    """The left arm's positions at time t on the oracle spline of each trajectory in turn (each until its end, the
+    last one from then on): what a controller executes when each trajectory starts where and when the one before
+    ends."""
+    def at(t):
+        for traj in trajectories:
+            if t <= traj.end_time or traj is trajectories[-1]:
+                return spline_state(traj.start_time, traj.times, traj.positions, traj.velocities, traj.accelerations,
+                                    t)[0]
+    return at
+
+
+def grid_collisions(oracle, left, step, t1):
+    """Independently: the grid times (multiples of step up to t1) at which the left arm at left(t), the right arm at
+    home, collide by the oracle, and how many separate collision episodes they form."""
+    right = arm_q(oracle, "right_arm", oracle.home)
     times = [k * step for k in range(1, int(math.floor(t1 / step)) + 1)]
-    bad = [not cell.check(np.concatenate([traj.sample(t), right])) for t in times]
+    bad = [not oracle.check(np.concatenate([left(t), right])) for t in times]
     episodes = sum(1 for k, b in enumerate(bad) if b and (k == 0 or not bad[k - 1]))
     return [t for t, b in zip(times, bad) if b], episodes
 
 
-def test_home_is_no_event(monitor, cell):
+def test_home_is_no_event(monitor, cell, oracle):
+    assert oracle.check(cell.home)
     assert feed(monitor, cell.home, 1.0) == []
     s = monitor.status()
     assert s.collisions == 0 and s.last_collision == ""
+    clearance = oracle.clearance(cell.home)
     assert 0 < s.min_arm_arm_distance < math.inf
-    assert 0 < s.min_arm_environment_distance < math.inf
+    assert s.min_arm_arm_distance == pytest.approx(clearance["arm_arm"], abs=1e-6)
+    assert s.min_arm_environment_distance == pytest.approx(clearance["arm_environment"], abs=1e-6)
     assert s.min_arm_arm_distance_ever == s.min_arm_arm_distance
 
 
-def test_crossing_is_one_event(monitor, cell, log):
+def test_crossing_is_one_event(monitor, cell, oracle, log):
+    assert not oracle.check(crossing(cell))
     feed(monitor, cell.home, 1.0)
     events = feed(monitor, crossing(cell), 1.1)
     assert len(events) == 1
@@ -156,14 +185,14 @@ def test_unknown_and_malformed_joint_states(monitor, cell, log):
     assert monitor.on_joint_state(["gripper_joint"], [0.5], 1.1) is None
     assert monitor.on_joint_state(["left_shoulder_lift_joint"], [], 1.2) is None
     assert monitor.on_joint_state(["left_shoulder_lift_joint"], [math.nan], 1.3) is None
-    np.testing.assert_array_equal(monitor.latest(), cell.home)
+    np.testing.assert_array_equal(monitor.joint_states.latest(), cell.home)
     assert len(log.of("warning")) == 3
     # A message with some of an arm's joints moves only those.
     event = monitor.on_joint_state(["left_shoulder_lift_joint", "gripper_joint"], [-0.2, 0.0], 1.4)
     assert event is not None and monitor.status().collisions == 1
 
 
-def test_planned_collision_between_joint_state_samples(monitor, cell, log):
+def test_planned_collision_between_joint_state_samples(monitor, cell, oracle, log):
     """The left arm home -> crossing, checked densely: an event although every joint state fed shows home."""
     feed(monitor, cell.home, 0.0)
     traj = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.5)
@@ -171,7 +200,7 @@ def test_planned_collision_between_joint_state_samples(monitor, cell, log):
     assert monitor.check_planned(0.45) == []  # before the start
     events = monitor.check_planned(traj.end_time + 0.5)
     # On its way the left arm's wrist grazes the right forearm, clears, then the upper arms meet: two episodes.
-    colliding, episodes = grid_collisions(cell, traj, monitor.dense_step, traj.end_time + 0.5)
+    colliding, episodes = grid_collisions(oracle, along(traj), monitor.dense_step, traj.end_time + 0.5)
     assert episodes >= 1 and len(events) == episodes
     assert all(e.kind == "planned-motion" for e in events)
     assert traj.start_time < events[0].time < traj.end_time
@@ -182,13 +211,13 @@ def test_planned_collision_between_joint_state_samples(monitor, cell, log):
     assert all(not e.contacts or e.depth == max(c[2] for c in e.contacts) for e in events)
 
 
-def test_planned_collision_window_inside_the_motion(monitor, cell):
+def test_planned_collision_window_inside_the_motion(monitor, cell, oracle):
     """Out and back (lift -1.0 rad: the forearms touch for ~0.37 s around the turn), joint states at home before and
     after only: one event, though checked in many small windows."""
     feed(monitor, cell.home, 0.0)
     out = home_left(cell) + [0, 0.5707963267948966, 0, 0, 0, 0]  # (0, -1.0, 0, 0, 0, 0)
     traj = left_goal(cell, [home_left(cell), out, home_left(cell)], start=0.2)
-    assert grid_collisions(cell, traj, monitor.dense_step, traj.end_time)[1] == 1
+    assert grid_collisions(oracle, along(traj), monitor.dense_step, traj.end_time)[1] == 1
     monitor.on_goal("left_arm", traj, 0.1)
     events = []
     for t in np.arange(0.05, traj.end_time + 0.3, 0.05):
@@ -222,11 +251,11 @@ def test_cancel_stops_the_planned_motion(monitor, cell):
     traj = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2)
     monitor.on_goal("left_arm", traj, 0.1, goal_id="g1", goal_stamp=0.1)
     monitor.check_planned(0.3)
-    monitor.on_cancel("left_arm", 0.35, goal_id="other")  # not this goal
-    assert monitor.trajectory("left_arm", 0.4) is not None
-    monitor.on_cancel("left_arm", 0.4, goal_id="g1")
-    assert monitor.trajectory("left_arm", 0.39) is not None
-    assert monitor.trajectory("left_arm", 0.41) is None
+    monitor.controllers.on_cancel("left_arm", 0.35, goal_id="other")  # not this goal
+    assert monitor.controllers.trajectory("left_arm", 0.4) is not None
+    monitor.controllers.on_cancel("left_arm", 0.4, goal_id="g1")
+    assert monitor.controllers.trajectory("left_arm", 0.39) is not None
+    assert monitor.controllers.trajectory("left_arm", 0.41) is None
     assert monitor.check_planned(traj.end_time + 0.5) == []
     assert monitor.status().collisions == 0
 
@@ -235,34 +264,62 @@ def test_cancel_stops_the_planned_motion(monitor, cell):
 def test_cancel_all_and_by_stamp(monitor, cell, goal_id, stamp):
     feed(monitor, cell.home, 0.0)
     monitor.on_goal("left_arm", left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2), 0.1, "g1", 0.1)
-    monitor.on_cancel("left_arm", 0.3, goal_id, stamp)
-    assert monitor.trajectory("left_arm", 0.31) is None
+    monitor.controllers.on_cancel("left_arm", 0.3, goal_id, stamp)
+    assert monitor.controllers.trajectory("left_arm", 0.31) is None
 
 
-def test_new_goal_replaces_the_old_one(monitor, cell):
+def test_a_new_goal_replaces_the_old_one_from_its_start(monitor, cell):
+    """JTC's replacement: the first goal runs until the second one's start, then the second one, bridged from the
+    first one's moving state there."""
     feed(monitor, cell.home, 0.0)
-    monitor.on_goal("left_arm", left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2), 0.1, "g1")
+    first = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2)
+    running = monitor.on_goal("left_arm", first, 0.1, "g1")
     monitor.check_planned(0.3)
-    safe = left_goal(cell, [home_left(cell), home_left(cell) + [-0.3, 0, 0, 0, 0, 0]], start=0.5)
-    monitor.on_goal("left_arm", safe, 0.35, "g2")
-    assert monitor.trajectory("left_arm", 0.34) is not None  # the first goal until the second arrived
-    assert monitor.trajectory("left_arm", 0.4) is None  # stopped, waiting for the second start
-    assert monitor.check_planned(safe.end_time + 1.0) == []
-    assert monitor.status().collisions == 0
+    # "Be back home 1 s after 0.5 s": a single point, reached from wherever the first goal has taken the arm then.
+    back = Trajectory(cell.arm_joint_names("left_arm"), [1.0], [home_left(cell)], start_time=0.5)
+    executed = monitor.on_goal("left_arm", back, 0.35, "g2")
+    assert monitor.controllers.trajectory("left_arm", 0.34) is running
+    assert monitor.controllers.trajectory("left_arm", 0.4) is executed
+    first_state = lambda t: spline_state(first.start_time, first.times, first.positions, first.velocities,  # noqa
+                                         first.accelerations, t)
+    for t in (0.35, 0.4, 0.45, 0.5):  # still the first goal's motion, until the second start
+        np.testing.assert_allclose(executed.sample(t), first_state(t)[0], atol=1e-9)
+    q, qd, _ = executed.state(0.5)
+    assert np.abs(first_state(0.5)[1]).max() > 0.1  # the arm moves at the switch ...
+    np.testing.assert_allclose(qd, first_state(0.5)[1], atol=1e-9)  # ... and the bridge starts at its velocity
+    np.testing.assert_allclose(executed.sample(1.5), home_left(cell), atol=1e-12)
+    assert monitor.controllers.trajectory("left_arm", 1.6) is None
 
 
-def test_rejected_goal_never_replaced_the_running_one(monitor, cell):
+def test_a_collision_of_the_old_goal_before_the_new_start_is_seen(monitor, cell, oracle):
+    """The second goal is sent early, for the end of the first (the commander's next motion while the current one
+    runs): the first goal's collision, after the second goal arrived, is still a planned-motion event, and the two
+    goals' motions are checked as one continuous motion."""
+    feed(monitor, cell.home, 0.0)
+    first = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2)
+    second = left_goal(cell, [CROSSING_LEFT, home_left(cell)], start=first.end_time)
+    colliding, episodes = grid_collisions(oracle, along(first, second), monitor.dense_step, second.end_time + 0.5)
+    assert colliding[0] > 0.3 and episodes >= 1
+    monitor.on_goal("left_arm", first, 0.1, "g1")
+    monitor.on_goal("left_arm", second, 0.3, "g2")  # before the first collision
+    events = monitor.check_planned(second.end_time + 0.5)
+    assert len(events) == episodes
+    assert events[0].time == pytest.approx(colliding[0], abs=1e-9)
+
+
+def test_rejected_goal_never_replaced_the_running_one(monitor, cell, oracle):
     feed(monitor, cell.home, 0.0)
     traj = left_goal(cell, [home_left(cell), CROSSING_LEFT], start=0.2)
     monitor.on_goal("left_arm", traj, 0.1, "g1")
     monitor.on_goal("left_arm", left_goal(cell, [home_left(cell), home_left(cell)], start=0.3), 0.25, "bad")
-    monitor.on_rejected("left_arm", "bad")
-    assert len(monitor.check_planned(traj.end_time + 0.1)) == grid_collisions(cell, traj, 0.005, traj.end_time)[1]
+    monitor.controllers.on_rejected("left_arm", "bad")
+    expected = grid_collisions(oracle, along(traj), monitor.dense_step, traj.end_time)[1]
+    assert len(monitor.check_planned(traj.end_time + 0.1)) == expected
     # A rejected goal alone is never sampled.
     monitor2 = SafetyMonitor(cell, log=Log())
     feed(monitor2, cell.home, 0.0)
     monitor2.on_goal("left_arm", traj, 0.1, "g1")
-    monitor2.on_rejected("left_arm", "g1")
+    monitor2.controllers.on_rejected("left_arm", "g1")
     assert monitor2.check_planned(traj.end_time + 0.1) == []
 
 
@@ -332,7 +389,7 @@ def test_parameters_validated(cell, tmp_path):
     assert load_cell().arms == ["left_arm", "right_arm"]
 
 
-def test_arms_are_paired_at_the_same_instant_not_by_their_latest_messages(monitor, cell):
+def test_arms_are_paired_at_the_same_instant_not_by_their_latest_messages(monitor, cell, oracle):
     """The right arm leaves as the left arm comes in; the right arm's message for that instant arrives after the
     left's. Pairing the latest messages would see the left arm in the right arm's old place; at the same instant
     they never meet."""
@@ -340,9 +397,9 @@ def test_arms_are_paired_at_the_same_instant_not_by_their_latest_messages(monito
     left_in = np.array([-0.203, -0.867, 0.152, -2.956, 2.821, -1.815])  # where the right arm is at home
     both = cell.home.copy()
     both[cell.arm_slice("left_arm")] = left_in
-    assert not cell.check(both)                       # left in, right at home: collide
+    assert not oracle.check(both)                     # left in, right at home: collide
     both[cell.arm_slice("right_arm")] = right_away
-    assert cell.check(both)                           # left in, right away: free
+    assert oracle.check(both)                         # left in, right away: free
     right, left = cell.arm_joint_names("right_arm"), cell.arm_joint_names("left_arm")
     home_right = arm_q(cell, "right_arm", cell.home)
     events = [monitor.on_joint_state(right, home_right, 0.98), monitor.on_joint_state(left, home_left(cell), 0.98),
