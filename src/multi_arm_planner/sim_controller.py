@@ -180,6 +180,7 @@ class SimController:
         self.goal_time_tolerance = float(goal_time_tolerance)
         self.check_step = float(check_step)
         self._goal = None
+        self._stepped = None  # the time of the latest control cycle
 
     # --- settings -------------------------------------------------------------------------------------------
     def set_speed_scaling(self, scale, now=None):
@@ -281,7 +282,9 @@ class SimController:
             clock, hold_until = _TrajectoryClock(start, self.speed_scaling), start
             base = Trajectory(self.joint_names, [0.0], [self.position], now)
             begin = start
-        at = clock(now)  # the trajectory time it is now
+        # The goal joins the arm's motion at its latest control cycle: the node runs cycles the OS delayed late,
+        # stamped at their own (earlier) times, and every cycle from here on must sample the joined trajectory.
+        at = clock(now if self._stepped is None else min(now, self._stepped))
         if begin >= at and times[0] == 0:
             expected = base.sample(begin)
             deviation = np.abs(parsed.positions[0] - expected)
@@ -354,6 +357,7 @@ class SimController:
     def step(self, now):
         """Advances the arm to wall time `now`. Returns (Feedback or None, Outcome or None); the arm's state is
         then in position / velocity / acceleration."""
+        self._stepped = now
         g = self._goal
         if g is None:
             return None, None

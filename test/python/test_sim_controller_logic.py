@@ -185,3 +185,18 @@ def test_malformed_messages_are_rejected_by_the_one_validator_with_the_goal_code
             sim.accept("X", goal_of(msg), 30.0)
         assert e.value.code == code, e.value.message
     assert sim.active_handle is None
+
+
+def test_cycles_run_late_after_a_replacement_still_follow_the_old_trajectory(cell, sim, home):
+    """The node runs control cycles the OS delayed late, stamped at their own earlier times: a goal accepted at
+    0.8 s after the cycle of 0.776 s is followed by cycles stamped 0.784 s, 0.792 s, ..., which must still be on
+    the old trajectory (not at its state of 0.8 s, nor at rest)."""
+    msg = cell.time_parameterize(ARM, [home, home + OFFSET], start_time=0.5).to_msg()
+    sim.accept("A", goal_of(msg), 0.0)
+    run(sim, 0.0, 0.776)
+    c = raw_msg(cell.arm_joint_names(ARM), [1.0], [home], stamp=0.0)  # stamp 0: from its arrival
+    sim.accept("C", goal_of(c), 0.8)
+    late, _ = run(sim, 0.776, 0.8)
+    assert len(late) == 3
+    assert_follows(late, msg, 0.776, 0.8)
+    assert min(np.abs(v).max() for _, _, v in late) > 0.3

@@ -2,11 +2,16 @@
 """rostest of the simulated arm controllers (launch/sim_controllers.launch, default two-arm cell, /two_arms).
 
 Checks: joint_states at >= 100 Hz per arm; a goal built with Cell.time_parameterize succeeds and ends where it
-should; the positions and velocities published during a motion are Trajectory.from_msg(goal).state(stamp) to
-1e-6 (the system's one interpolation routine); both arms move at once; a goal stamped 1 s ahead waits; cancel and
-preemption stop the arm where it is; malformed goals are rejected with the matching error code.
+should; the positions and velocities published during a motion are the sent trajectory's quintic spline at the
+messages' stamps to 1e-6 -- evaluated by the test's own oracle (test/python/quintic_oracle.py, numpy), not by the
+system's Trajectory routine the simulator samples -- and the feedback agrees with the joint_states of the same
+stamp; both arms move at once; a goal stamped 1 s ahead waits; cancel stops the arm where it is; a new goal
+preempts the running one (PREEMPTED at once) but the arm follows the old trajectory until the new start, then the
+new one without a stop; malformed goals are rejected with the matching error code.
 """
 import math
+import os
+import sys
 import threading
 import time
 import unittest
@@ -22,6 +27,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from multi_arm_planner import Cell, Trajectory
 from multi_arm_planner.msg import FollowJointTrajectoryAction, FollowJointTrajectoryGoal
 from multi_arm_planner.msg import FollowJointTrajectoryResult as Result
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+from quintic_oracle import msg_spline_state  # noqa: E402 -- the tests' independent spline
 
 NS = "/two_arms/"
 CELL = Cell.load()
@@ -49,6 +57,11 @@ class Recorder:
     def between(self, arm, t0, t1):
         with self.lock:
             return [m for m in self.msgs[arm] if t0 <= m[0] <= t1]
+
+    def at(self, arm, stamp):
+        """The message stamped `stamp` (to 1 us), or None."""
+        with self.lock:
+            return next((m for m in self.msgs[arm] if abs(m[0] - stamp) < 1e-6), None)
 
     def latest(self, arm):
         with self.lock:
@@ -132,6 +145,16 @@ class TestSimController(unittest.TestCase):
         self.assertIsNotNone(state, f"{arm}: no result within {timeout} s")
         return state, result
 
+    def assert_follows(self, arm, msg, t0, t1, atol=1e-6):
+        """The joint_states published in [t0, t1] are msg's spline by the oracle (positions and velocities)."""
+        msgs = self.rec.between(arm, t0, t1)
+        self.assertGreater(len(msgs), 100 * (t1 - t0) * 0.8, f"{len(msgs)} joint_states in {t1 - t0:.2f} s")
+        worst_q = max(np.abs(q - msg_spline_state(msg, t)[0]).max() for t, q, _ in msgs)
+        worst_v = max(np.abs(v - msg_spline_state(msg, t)[1]).max() for t, _, v in msgs)
+        self.assertLess(worst_q, atol, f"positions off the sent spline by {worst_q:.3g} rad in [{t0:.3f}, {t1:.3f}]")
+        self.assertLess(worst_v, atol, f"velocities off the sent spline by {worst_v:.3g} rad/s")
+        return msgs
+
     def assert_rejected(self, arm, goal, code, words=()):
         before = self.current(arm).copy()
         state, result = self.execute(arm, goal, 5.0)
@@ -162,22 +185,22 @@ class TestSimController(unittest.TestCase):
         state, result = self.execute(arm, goal, expected.duration + 5, feedback.append)
         self.assertEqual(state, GoalStatus.SUCCEEDED, result.error_string)
         self.assertEqual(result.error_code, Result.SUCCESSFUL)
-        self.assertGreater(len(feedback), 50)
-        fb = feedback[len(feedback) // 2]
-        self.assertEqual(list(fb.joint_names), NAMES[arm])
-        np.testing.assert_allclose(fb.desired.positions, expected.sample(fb.header.stamp.to_sec()), atol=1e-6)
-        np.testing.assert_allclose(fb.actual.positions, fb.desired.positions, atol=1e-12)
-        np.testing.assert_allclose(fb.error.positions, np.zeros(6), atol=1e-12)
         time.sleep(0.1)
         np.testing.assert_allclose(self.current(arm), target, atol=1e-3)
-        # The published motion is the Trajectory sampled at the messages' stamps.
-        msgs = self.rec.between(arm, expected.start_time, expected.end_time)
-        self.assertGreater(len(msgs), 100 * expected.duration * 0.9)
-        worst_q = max(np.abs(q - expected.sample(t)).max() for t, q, _ in msgs)
-        worst_v = max(np.abs(v - expected.state(t)[1]).max() for t, _, v in msgs)
-        self.assertLess(worst_q, 1e-6)
-        self.assertLess(worst_v, 1e-6)
+        # The published motion is the sent spline (by the oracle) at the messages' stamps.
+        msgs = self.assert_follows(arm, msg, expected.start_time, expected.end_time)
         self.assertGreater(max(np.abs(v).max() for _, _, v in msgs), 0.5)  # it really moved
+        # The feedback during the motion: desired on the sent spline, actual what joint_states published then.
+        moving = [fb for fb in feedback if expected.start_time < fb.header.stamp.to_sec() < expected.end_time]
+        self.assertGreater(len(moving), 50)
+        for fb in moving[::10]:
+            stamp = fb.header.stamp.to_sec()
+            self.assertEqual(list(fb.joint_names), NAMES[arm])
+            np.testing.assert_allclose(fb.desired.positions, msg_spline_state(msg, stamp)[0], atol=1e-6)
+            published = self.rec.at(arm, stamp)
+            self.assertIsNotNone(published, f"no joint_states stamped {stamp:.6f}")
+            np.testing.assert_allclose(fb.actual.positions, published[1], atol=1e-12)
+            np.testing.assert_allclose(fb.actual.velocities, published[2], atol=1e-12)
 
     def test_both_arms_at_once(self):
         goals = {arm: self.motion(arm, self.target(arm), delay=0.3) for arm in ARMS}
@@ -231,14 +254,15 @@ class TestSimController(unittest.TestCase):
         self.assertGreater(np.abs(held - start_q).max(), 0.05, "stopped before it moved")
         self.assertGreater(np.abs(held - target).max(), 0.05, "reached the target before the cancel")
 
-    def test_new_goal_preempts(self):
+    def test_new_goal_preempts_and_takes_over_from_the_moving_arm(self):
         arm = "right_arm"
         target = self.target(arm, OFFSET_FAR)
         first, _ = self.motion(arm, target, delay=0.1)
         old = self.send(arm, first)
         time.sleep(0.8)
-        # "Go to home in 2 s": a single point after the start, reached from the current state (the splice).
+        # "Go to home in 2 s" from now: a single point, bridged from the arm's moving state when it arrives.
         second = raw_goal(NAMES[arm], [point(2.0, HOME[arm])])
+        sent = now()
         state, result = self.execute(arm, second, 10)
         old_state, old_result = old.wait(2)
         self.assertEqual(old_state, GoalStatus.PREEMPTED)
@@ -246,6 +270,43 @@ class TestSimController(unittest.TestCase):
         self.assertEqual(state, GoalStatus.SUCCEEDED, result.error_string)
         time.sleep(0.05)
         np.testing.assert_allclose(self.current(arm), HOME[arm], atol=1e-3)
+        # No stop at the replacement: the arm moves through it, its speed continuous (no jump to rest).
+        around = self.rec.between(arm, sent - 0.1, sent + 0.2)
+        self.assertGreater(len(around), 10)
+        speeds = [(round(t - sent, 3), round(float(np.abs(v).max()), 3)) for t, _, v in around]
+        self.assertGreater(min(v for _, v in speeds), 0.05, f"(time from the second goal, speed): {speeds}")
+        jumps = max(np.abs(b[2] - a[2]).max() for a, b in zip(around, around[1:]))
+        self.assertLess(jumps, 0.1, f"the speed jumped by {jumps:.3f} rad/s between two cycles")
+
+    def test_a_goal_for_the_end_of_the_running_one_continues_it(self):
+        """The commander's pipelining: the next motion, starting exactly where and when the current one ends (at
+        rest), sent while the current one runs."""
+        arm = "left_arm"
+        start_q = self.current(arm).copy()
+        target = self.target(arm)
+        first_goal, first = self.motion(arm, target, delay=0.3)
+        first_end = Trajectory.from_msg(first).end_time
+        old = self.send(arm, first_goal)
+        time.sleep(0.6)  # the first motion is under way
+        second = CELL.time_parameterize(arm, [target, start_q], start_time=first_end).to_msg()
+        second_end = Trajectory.from_msg(second).end_time
+        new = self.send(arm, FollowJointTrajectoryGoal(trajectory=second))
+        old_state, old_result = old.wait(2)
+        self.assertEqual(old_state, GoalStatus.PREEMPTED, "the first goal was not preempted at once")
+        state, result = new.wait(second_end - now() + 5)
+        self.assertEqual(state, GoalStatus.SUCCEEDED, result and result.error_string)
+        start = first.header.stamp.to_sec()
+        self.assertLess(now(), second_end + 1.0)
+        # The first trajectory to its end, then the second one, by the oracle.
+        self.assert_follows(arm, first, start, first_end)
+        self.assert_follows(arm, second, first_end, second_end)
+        # Continuously: between the first start and the second end the arm rests for no more than an instant.
+        moving = [t for t, _, v in self.rec.between(arm, start, second_end) if np.abs(v).max() > 1e-6]
+        self.assertLess(moving[0] - start, 0.05)
+        self.assertLess(second_end - moving[-1], 0.05)
+        gap = max(np.diff(moving))
+        self.assertLess(gap, 0.05, f"the arm held still for {gap:.3f} s between the two motions")
+        np.testing.assert_allclose(self.current(arm), start_q, atol=1e-3)
 
     def test_malformed_goals_rejected(self):
         arm = "left_arm"
