@@ -165,6 +165,35 @@ class TestSafetyMonitor(unittest.TestCase):
         self.assertEqual(self.rec.last().collisions, settled)
         self.assertEqual(len(self.rec.errors), settled)
 
+    def test_3_collision_of_a_replaced_trajectory_before_the_new_start(self):
+        """The commander's pipelining: the next goal (back home) is sent while the left arm is on its way into the
+        right arm, for the moment that motion ends. The controller follows the old trajectory until then (JTC's
+        replacement), and so must the monitor's model of it: the planned-motion event comes from the old trajectory,
+        before the new start -- not from the new goal's first point at its start."""
+        arm = "left_arm"
+        state, _ = self.execute(arm, [CELL.home[CELL.arm_slice(arm)]])  # out of the contact of test_2
+        self.assertEqual(state, GoalStatus.SUCCEEDED)
+        time.sleep(0.3)
+        before = self.rec.last().collisions
+        errors_before = len(self.rec.errors)
+        into = CELL.time_parameterize(arm, [self.rec.current(arm), CROSSING_LEFT], start_time=now() + 0.3)
+        back = CELL.time_parameterize(arm, [CROSSING_LEFT, self.rec.current(arm)], start_time=into.end_time)
+        done = threading.Event()
+        first = self.clients[arm].send_goal(FollowJointTrajectoryGoal(trajectory=into.to_msg()))
+        time.sleep(0.2)  # before the first motion starts: the second goal arrives long before the contact
+        second = self.clients[arm].send_goal(
+            FollowJointTrajectoryGoal(trajectory=back.to_msg()),
+            lambda gh: done.set() if gh.get_comm_state() == actionlib.CommState.DONE else None)
+        self.assertTrue(done.wait(back.end_time - now() + 10), "no result for the second goal")
+        self.assertEqual(first.get_goal_status(), GoalStatus.PREEMPTED)
+        self.assertEqual(second.get_goal_status(), GoalStatus.SUCCEEDED)
+        self.assertTrue(wait_for(lambda: self.rec.last().collisions > before, 3), f"last: {self.rec.last()}")
+        planned = [e for e in self.rec.errors[errors_before:] if "planned-motion" in e]
+        self.assertTrue(planned, self.rec.errors[errors_before:])
+        t = float(re.search(r"at t = ([0-9.]+)", planned[0]).group(1))
+        self.assertTrue(into.start_time < t < back.start_time - 0.05,
+                        f"event at {t:.3f}, the old trajectory runs {into.start_time:.3f}..{back.start_time:.3f}")
+
 
 if __name__ == "__main__":
     rostest.rosrun("multi_arm_planner", "safety_monitor", TestSafetyMonitor)
