@@ -284,7 +284,7 @@ class SimController:
             begin = start
         # The goal joins the arm's motion at its latest control cycle: the node runs cycles the OS delayed late,
         # stamped at their own (earlier) times, and every cycle from here on must sample the joined trajectory.
-        at = clock(now if self._stepped is None else min(now, self._stepped))
+        at = clock.extrapolated(now if self._stepped is None else min(now, self._stepped))
         if begin >= at and times[0] == 0:
             expected = base.sample(begin)
             deviation = np.abs(parsed.positions[0] - expected)

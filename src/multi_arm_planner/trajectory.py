@@ -188,7 +188,7 @@ class Trajectory:
         new = new.reordered(self.joint_names)
         at = float(at)
         new_times = new.start_time + np.asarray(new.times, dtype=float)
-        if new_times[-1] <= at:
+        if new_times[-1] < at:
             raise ValueError(f"the trajectory ended {at - new_times[-1]:.3f} s before it arrived")
         switch = max(float(new.start_time), at)
         own_times = self.start_time + np.asarray(self.times, dtype=float)

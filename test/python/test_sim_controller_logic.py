@@ -200,3 +200,14 @@ def test_cycles_run_late_after_a_replacement_still_follow_the_old_trajectory(cel
     assert len(late) == 3
     assert_follows(late, msg, 0.776, 0.8)
     assert min(np.abs(v).max() for _, _, v in late) > 0.3
+
+
+@pytest.mark.parametrize("stamp", [0.0, 2.0])
+def test_a_single_point_at_its_start_holds_the_arm_there(cell, sim, home, stamp):
+    """What the commander sends for a goal the arm is at already: one point at time_from_start 0, now or later."""
+    run(sim, 0.0, 1.0)
+    msg = raw_msg(cell.arm_joint_names(ARM), [0.0], [home + 0.0005], stamp=stamp)  # within the start tolerance
+    sim.accept("H", goal_of(msg), 1.0)
+    states, outcomes = run(sim, 1.0, 2.5)
+    assert [(o.handle, o.status) for o in outcomes] == [("H", "succeeded")]
+    assert max(np.abs(q - home).max() for _, q, _ in states) <= 0.0005 + 1e-12
