@@ -102,21 +102,6 @@ class Trajectory:
         return Trajectory(names, self.times, self.positions[:, order], self.start_time,
                           self.velocities[:, order], self.accelerations[:, order])
 
-    def spliced(self, current, at, start_time=None):
-        """What joint_trajectory_controller executes when it receives this trajectory `at` seconds of trajectory
-        time after its start (negative: before it starts) with the arm at rest at `current`: the current state at
-        trajectory time max(at, 0), then every later point. The controllers and the safety monitor both use it."""
-        at = max(float(at), 0.0)
-        times = self.times
-        keep = times > at
-        if not keep.any():
-            raise ValueError(f"the trajectory ended {at - times[-1]:.3f} s before it arrived")
-        zeros = np.zeros((1, len(self.joint_names)))
-        return Trajectory(self.joint_names, np.concatenate([[at], times[keep]]),
-                          np.vstack([np.asarray(current, dtype=float)[None, :], self.positions[keep]]),
-                          self.start_time if start_time is None else start_time,
-                          np.vstack([zeros, self.velocities[keep]]), np.vstack([zeros, self.accelerations[keep]]))
-
     def progressed(self, at, start_time, rate=1.0):
         """The rest of this motion from `at` seconds of trajectory time on, run from absolute `start_time` at
         `rate` times its speed (0 < rate). The same path and, since a quintic cut at `at` or stretched in time is
@@ -165,6 +150,31 @@ class Trajectory:
             list(msg.joint_names), [p.time_from_start.to_sec() for p in points], [p.positions for p in points],
             [p.velocities for p in points], [p.accelerations for p in points], msg.header.stamp.to_sec())
         return cls.wrap(msg.joint_names, core)
+
+    def followed_by(self, new, at):
+        """What joint_trajectory_controller executes when, running this trajectory, it accepts `new` at absolute
+        time `at` (`new.start_time` on the same clock): this trajectory until the switch, max(new's start, `at`),
+        then `new`'s points after the switch, the first of them reached by a quintic bridge from the state
+        (position, velocity, acceleration) this trajectory has at the switch. A point of `new` at the switch itself
+        (time_from_start 0 of a start still ahead) is taken to be that state: JTC would jump to it, a real arm
+        cannot, and the controllers accept it only within their start tolerance. The result starts at `at`, in this
+        trajectory's joint order; an arm at rest at q runs the one-point Trajectory(names, [0], [q]). The simulated
+        controllers and the safety monitor both use it. ValueError when `new` ends before `at`."""
+        new = new.reordered(self.joint_names)
+        at = float(at)
+        new_times = new.start_time + np.asarray(new.times, dtype=float)
+        if new_times[-1] < at:
+            raise ValueError(f"the trajectory ended {at - new_times[-1]:.3f} s before it arrived")
+        switch = max(float(new.start_time), at)
+        own_times = self.start_time + np.asarray(self.times, dtype=float)
+        own = [(t, self.positions[k], self.velocities[k], self.accelerations[k])
+               for k, t in enumerate(own_times) if at < t < switch]
+        ends = [(at, *self.state(at))] + own + ([(switch, *self.state(switch))] if switch > at else [])
+        later = [(t, new.positions[k], new.velocities[k], new.accelerations[k])
+                 for k, t in enumerate(new_times) if t > switch]
+        points = ends + later
+        return Trajectory(self.joint_names, [p[0] - at for p in points], [p[1] for p in points], at,
+                          [p[2] for p in points], [p[3] for p in points])
 
 
 def concatenate(pieces):
