@@ -1,5 +1,6 @@
 # The default harvest (make demo): a tomato row in front of the two arms of the default cell.
-# Format: docs/demo.md. Every pose is in `world` (metres, radians; rpy as in config/two_arms.yaml).
+# Format: docs/demo.md. Every pose is in `world` (metres, radians; rpy as in config/two_arms.yaml). A fruit without
+# `expect` is expected `reached`: any other outcome fails the run.
 #
 # Each fruit's xyz/rpy is the pose of the tool link (tool0) that picks it, pointing into the row (+y). The poses
 # were chosen by computation with the canopy added: Cell.naive_plan from home for each arm (which arm reaches,

@@ -1,5 +1,6 @@
 # A tiny harvest for the end-to-end test (test/python/test_demo.py) and a quick look: one stem, three fruit the
-# arms reach (each only by one arm, apart from each other), one that no arm reaches. Format: docs/demo.md.
+# arms reach (each only by one arm, apart from each other), one that no arm reaches. Format: docs/demo.md (a fruit
+# without `expect` is expected `reached`).
 name: test_small
 description: Three fruit, one per side and one in the middle, and one out of reach.
 planner: rrt

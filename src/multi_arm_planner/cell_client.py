@@ -261,6 +261,26 @@ class CellClient:
             self._sent.append(response.goal_id)
         return response
 
+    def edit_environment(self, operation, name, kind="", dimensions=(), pose=None, timeout=10.0):
+        """Adds (kind, dimensions, 4x4 pose), moves (pose) or removes (name only) an obstacle through the cell's
+        edit_environment service; returns its response (success, error, objects). The `environment` topic shows the
+        change a moment later (environment())."""
+        from geometry_msgs.msg import Pose
+
+        from .msg import EnvironmentObject
+        from .srv import EditEnvironment
+
+        rospy = self._rospy
+        msg = EnvironmentObject(name=name, type=kind, dimensions=[float(d) for d in dimensions], pose=Pose())
+        msg.pose.orientation.w = 1.0
+        if pose is not None:
+            pose = np.asarray(pose, dtype=float)
+            p, o = msg.pose.position, msg.pose.orientation
+            p.x, p.y, p.z = (float(v) for v in pose[:3, 3])
+            o.x, o.y, o.z, o.w = quaternion_from_matrix(pose[:3, :3])
+        rospy.wait_for_service(self.ns + "edit_environment", timeout=timeout)
+        return rospy.ServiceProxy(self.ns + "edit_environment", EditEnvironment)(operation=operation, object=msg)
+
     def publish(self, msg):
         """Publishes a GoalPose on goal_pose, as `rostopic pub` does: no id comes back (see `received`)."""
         self._goal_pub.publish(msg)

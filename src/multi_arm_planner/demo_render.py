@@ -1,4 +1,4 @@
-"""The harvest demo's pictures, from a run's record (see demo.Recorder.record): `render_timeline` (a Gantt chart of
+"""The harvest demo's pictures, from a run's record (see demo_recorder.Recorder.record): `render_timeline` (a Gantt chart of
 each arm planning, waiting and moving, the arm-arm distance below it) and `render_animation` (the arms moving as
 the joint states recorded them, drawn from the cell's collision primitives, with the canopy and the fruit).
 
@@ -15,7 +15,9 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from . import cell_config
-from .demo import executed_commits, pose_matrix, waited
+from .demo_recorder import executed_commits, waited
+from .demo_report import arm_states
+from .demo_scenario import pose_matrix
 
 ARM_COLOURS = ("tab:blue", "tab:orange", "tab:purple", "tab:cyan")
 PHASE_COLOURS = {"planning": "tab:red", "waiting": "0.75", "moving": "tab:green", "reworked": "tab:olive"}
@@ -94,13 +96,6 @@ def shaded(faces, colour):
         light = abs(n @ LIGHT) / norm if norm > 1e-12 else 0.5
         out[i] = base * (0.45 + 0.55 * light)
     return out
-
-
-def joints_at(joint_states, arm, t):
-    """The arm's last recorded joints at or before t (the first ones before that)."""
-    times = joint_states[arm]["t"]
-    i = max(int(np.searchsorted(times, t, side="right")) - 1, 0)
-    return np.asarray(joint_states[arm]["q"][i], dtype=float)
 
 
 # ---- timeline ------------------------------------------------------------------------------------------------------
@@ -199,8 +194,8 @@ def render_animation(cell, record, path, max_frames=150, fps=10, size=(4.8, 3.8)
     n = int(min(max_frames, max(2, math.ceil(duration / 0.2) + 1)))
     times = np.linspace(0.0, duration, n)
     primitives = arm_primitives(cell)
-    frames = [{arm: arm_faces(cell, primitives, arm, joints_at(record["joint_states"], arm, t)) for arm in arms}
-              for t in times]
+    states = arm_states(record["joint_states"], arms, times)
+    frames = [{arm: arm_faces(cell, primitives, arm, states[arm][k]) for arm in arms} for k in range(len(times))]
 
     # The cell's own small objects and the canopy: drawn in one collection with the arms, so that mplot3d
     # depth-sorts all their faces together.

@@ -1,6 +1,7 @@
-"""The harvest demo: scenario files and their validation, the Recorder, the report built from a synthetic record,
-the pictures of a tiny synthetic record, and one end-to-end run of scripts/demo on config/scenarios/test_small.yaml
-(the whole simulated cell under a private ROS master)."""
+"""The harvest demo: scenario files and their validation, the Recorder fed with GoalEvent messages, the arm-arm
+distance at common instants, the report and its verdict on a synthetic record, the pictures of it, and one
+end-to-end run of scripts/demo on config/scenarios/test_small.yaml (the whole simulated cell under a private ROS
+master)."""
 
 import json
 import math
@@ -9,15 +10,18 @@ import re
 import subprocess
 import sys
 
+import genpy
 import numpy as np
 import pytest
 from PIL import Image, ImageChops
 
 from multi_arm_planner import Cell
-from multi_arm_planner.demo import (Recorder, ScenarioError, arm_distances, build_report, executed_commits,
-                                    json_ready, load_scenario, parse_scenario, pose_matrix, report_markdown,
-                                    rotation_rpy, summary_table)
+from multi_arm_planner.demo_recorder import Recorder, executed_commits
 from multi_arm_planner.demo_render import motion_intervals, render_animation, render_timeline
+from multi_arm_planner.demo_report import (arm_distances, arm_states, build_report, json_ready, report_markdown,
+                                           summary_table)
+from multi_arm_planner.demo_scenario import ScenarioError, load_scenario, parse_scenario, pose_matrix, rotation_rpy
+from multi_arm_planner.msg import DualCommanderStatus, GoalEvent, GroupCommanderStatus, SafetyStatus
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"
@@ -46,7 +50,7 @@ def test_a_valid_scenario_parses_with_defaults():
                                                                  ("leaf", "box", [0.1, 0.1, 0.01])]
     np.testing.assert_allclose(s.canopy[0].pose, pose_matrix([0.0, 0.7, 0.45], [0, 0, 0]))
     a, b = s.fruit
-    assert (a.assign_to, a.priority, a.wave, a.expect) == ("", 0, 0, None)
+    assert (a.assign_to, a.priority, a.wave, a.expect) == ("", 0, 0, "reached")  # expect's default
     assert (b.assign_to, b.priority, b.wave, b.expect) == ("right_arm", 2, 1, "reached")
     np.testing.assert_allclose(b.pose[:3, 3], [0.3, 0.45, 0.5])
 
@@ -159,77 +163,164 @@ def test_every_shipped_scenario_parses(cell):
 
 
 # ---- a synthetic run -----------------------------------------------------------------------------------------------
-def synthetic_record(cell):
-    """Two arms each picking one fruit along real naive plans (joint states sampled every 50 ms), one fruit no arm
-    reaches; the right arm's plan was reworked in its first second."""
-    s = parse_scenario("""
+def event(kind, goal_id, t, arm="", start=None, end=None, **fields):
+    """A GoalEvent message as the commander publishes it (no master needed to build one)."""
+    e = GoalEvent(goal_id=goal_id, event=kind, arm=arm, **fields)
+    e.header.stamp = genpy.Time.from_sec(t)
+    if start is not None:
+        e.start_time, e.end_time = genpy.Time.from_sec(start), genpy.Time.from_sec(end)
+    return e
+
+
+def status(t, states, reworks=0, **counters):
+    msg = DualCommanderStatus(reworks=reworks, arms=[GroupCommanderStatus(arm=a, status=s) for a, s in states.items()],
+                              **counters)
+    msg.header.stamp = genpy.Time.from_sec(t)
+    return msg
+
+
+def safety(t, collisions=0, last="", min_ever=0.05):
+    msg = SafetyStatus(collisions=collisions, last_collision=last, min_arm_arm_distance_ever=min_ever)
+    msg.header.stamp = genpy.Time.from_sec(t)
+    return msg
+
+
+SYNTHETIC = """
 name: synthetic
 canopy: [{name: stem, type: cylinder, radius: 0.012, length: 0.8, xyz: [0.0, 0.7, 0.45]}]
 fruit:
   - {name: a, xyz: [-0.3, 0.45, 0.5], rpy: [-1.5708, 0, 0], assign_to: left_arm}
   - {name: b, xyz: [0.3, 0.45, 0.6], rpy: [-1.5708, 0, 0], assign_to: right_arm, expect: reached}
   - {name: c, xyz: [1.5, 0.0, 0.5], rpy: [-1.5708, 0, 0], expect: rejected}
-""", cell.arms)
-    goals = {i + 1: f for i, f in enumerate(s.fruit)}
-    rec = Recorder({a: cell.arm_joint_names(a) for a in cell.arms}, goals, t0=100.0)
+"""
+IDS = (11, 12, 13)  # the ids the commander answered (an earlier client had sent ten goals)
+LEFT_PERIOD, RIGHT_OFFSET = 0.05, 0.025  # each arm's joint states at its own instants
+
+
+def synthetic_record(cell):
+    """Two arms each picking one fruit along real naive plans, one fruit no arm reaches; the right arm's plan was
+    reworked in its first second after a refused attempt, and the left arm made way for it. The arms' joint states
+    are sampled every 50 ms, the right arm's 25 ms after the left's."""
+    s = parse_scenario(SYNTHETIC, cell.arms)
+    rec = Recorder(cell.arms, t0=100.0)
+    for goal_id, f in zip(IDS, s.fruit):
+        rec.add_goal(goal_id, f)
     trajectories = {}
-    for goal_id, f, start in ((1, s.fruit[0], 100.4), (2, s.fruit[1], 100.5)):
+    events = [event("received", i, 100.0) for i in IDS] + [event("received", 99, 100.0), event("reached", 99, 100.01)]
+    events += [event("refused", 13, 100.02, "left_arm", reason_code="unreachable", reason="no IK solution"),
+               event("rejected", 13, 100.05, "right_arm", reason_code="unreachable",
+                     reason="no arm can reach the pose (...)"),
+               event("refused", 12, 100.1, "right_arm", attempt=1, reason_code="commit_conflict",
+                     reason="the plan conflicts with what was committed"),
+               event("make_way", 12, 100.2, "left_arm", reason_code="goal_blocked", reason="in the way"),
+               event("committed", 0, 100.2, "left_arm", start=100.2, end=100.21)]  # the move home: no goal's
+    for goal_id, f, start in ((11, s.fruit[0], 100.4), (12, s.fruit[1], 100.5)):
         arm = f.assign_to
         plan = cell.naive_plan(arm, cell.home[cell.arm_slice(arm)], f.pose, start, 1.0)
         assert plan.success
         trajectories[arm] = plan.trajectory
-        rec.on_committed(goal_id, arm, committed=start - 0.1, planning_started=start - 0.25, planning_time=0.02,
-                         estimate=0.15, attempt=goal_id, reworks=goal_id - 1,
-                         reworked=[(0.0, 1.0)] if goal_id == 2 else [], start=start,
-                         duration=plan.trajectory.duration)
-    rec.on_log_line(100.1, "10:00:00 WARN  [commander] goal 2: the plan conflicts with what was committed")
-    rec.on_log_line(100.2, "10:00:00 INFO  [commander] left_arm: making way, home in 1.20 s")
-    rec.on_log_line(100.2, "10:00:00 WARN  [commander] goal 99: not one of ours")
+        reworked = [(0.0, 1.0)] if goal_id == 12 else []
+        events += [event("committed", goal_id, start - 0.1, arm, start, plan.trajectory.end_time,
+                         planning_time=0.02, estimate=0.15, attempt=goal_id - 10, reworks=len(reworked),
+                         reworked_start=[a for a, _ in reworked], reworked_end=[b for _, b in reworked]),
+                   event("started", goal_id, start, arm),
+                   event("reached", goal_id, plan.trajectory.end_time, arm)]
+    for e in sorted(events, key=lambda e: e.header.stamp.to_sec()):
+        rec.on_event(e)
     end = max(t.end_time for t in trajectories.values()) + 0.2
-    for t in np.arange(100.0, end, 0.05):
-        for arm, traj in trajectories.items():  # one message per arm, as the simulated controllers publish
-            names = cell.arm_joint_names(arm)
-            rec.on_joint_state(t, names, list(traj.sample(t)))
-    rec.on_safety(end, 0, "", 0.05)
-    status = {"left_arm": ("idle", "", ["1: reached"]),
-              "right_arm": ("idle", "", ["2: reached", "3: rejected (no arm can reach the pose (...))", "7: reached"])}
-    rec.on_status(end, status, {"reached": 2, "rejected": 1}, reworks=1, queue=0)
-    return rec, rec.record(s, end)
+    history = {arm: [(t, traj.sample(t)) for t in np.arange(100.0 + (RIGHT_OFFSET if arm == "right_arm" else 0.0),
+                                                                end, LEFT_PERIOD)]
+               for arm, traj in trajectories.items()}
+    rec.on_safety(safety(end))
+    rec.on_status(status(end, {a: "idle" for a in cell.arms}, reworks=1, reached=2, rejected=1, received=3))
+    return rec, rec.record(s, end, history), trajectories
 
 
 @pytest.fixture(scope="module")
 def synthetic(cell):
-    return synthetic_record(cell)
+    rec, record, _ = synthetic_record(cell)
+    return rec, record
 
 
-def test_the_recorder_keeps_outcomes_commits_refusals_and_joint_states(synthetic):
+def test_a_fruit_without_expect_is_expected_reached():
+    a, b, c = parse_scenario(SYNTHETIC, ARMS).fruit
+    assert (a.expect, b.expect, c.expect) == ("reached", "reached", "rejected")
+
+
+def test_the_recorder_keeps_outcomes_commits_refusals_and_make_way_from_the_events(synthetic):
     rec, r = synthetic
-    assert {g: o["outcome"] for g, o in r["outcomes"].items()} == {1: "reached", 2: "reached", 3: "rejected"}
-    assert r["outcomes"][3]["reason"] == "no arm can reach the pose (...)"
-    assert rec.finished([1, 2, 3]) and not rec.finished([1, 4])
-    assert [(c["goal_id"], c["arm"], c["reworks"]) for c in r["commits"]] == [(1, "left_arm", 0), (2, "right_arm", 1)]
-    assert r["commits"][0]["start"] == pytest.approx(0.4)
-    assert r["refusals"] == [{"goal_id": 2, "reason": "the plan conflicts with what was committed",
-                              "t": pytest.approx(0.1)}]
-    assert r["make_way"] == [{"arm": "left_arm", "t": pytest.approx(0.2)}]
-    js = r["joint_states"]["left_arm"]
-    assert len(js["t"]) == len(js["q"]) > 10 and js["t"][0] == pytest.approx(0.0) and len(js["q"][0]) == 6
+    assert {g: o["outcome"] for g, o in r["outcomes"].items()} == {11: "reached", 12: "reached", 13: "rejected"}
+    assert r["outcomes"][13]["reason"] == "no arm can reach the pose (...)"
+    assert r["outcomes"][13]["reason_code"] == "unreachable" and r["outcomes"][13]["arm"] == "right_arm"
+    assert rec.finished(IDS) and not rec.finished([11, 14])
+    assert [(c["goal_id"], c["arm"], c["reworks"]) for c in r["commits"]] == [(11, "left_arm", 0), (12, "right_arm", 1)]
+    assert r["commits"][0]["start"] == pytest.approx(0.4) and r["commits"][0]["started"] == pytest.approx(0.4)
+    assert r["commits"][0]["planning_started"] == pytest.approx(0.3 - 0.02)
+    assert r["commits"][1]["reworked"] == [[0.0, 1.0]]
+    assert r["refusals"][1] == {"goal_id": 12, "arm": "right_arm", "event": "refused", "reason_code": "commit_conflict",
+                                "reason": "the plan conflicts with what was committed", "t": pytest.approx(0.1)}
+    assert [x["goal_id"] for x in r["refusals"]] == [13, 12]
+    assert r["make_way"] == [{"arm": "left_arm", "for_goal": 12, "t": pytest.approx(0.2)}]
+    assert r["counters"]["reached"] == 2 and r["reworks"] == 1
+    js = r["joint_states"]["right_arm"]
+    assert len(js["t"]) == len(js["q"]) > 10 and js["t"][0] == pytest.approx(RIGHT_OFFSET) and len(js["q"][0]) == 6
     lines = rec.take_lines()
-    assert any("right_arm takes b (goal 2, attempt 2)" in line and "1 rework(s)" in line for line in lines)
-    assert any("c REJECTED" in line for line in lines) and any("left_arm makes way" in line for line in lines)
-    assert not any("goal 99" in line or "goal 7" in line for line in lines)
+    assert any("right_arm takes b (goal 12, attempt 2)" in line and "1 rework(s)" in line for line in lines)
+    assert any("c REJECTED (right_arm tried last): no arm can reach" in line for line in lines)
+    assert any("b refused (right_arm, commit_conflict)" in line for line in lines)
+    assert any("left_arm makes way for b" in line for line in lines)
+    assert not any("goal 99" in line or "goal 0" in line for line in lines)
     assert rec.take_lines() == []
 
 
-def test_arm_distances_are_the_cells_clearance_of_the_recorded_states(cell, synthetic):
-    _, r = synthetic
-    times, d = arm_distances(cell, r["joint_states"])
-    assert len(times) == len(r["joint_states"]["left_arm"]["t"])
-    q = cell.home.copy()
-    for arm in cell.arms:
-        q[cell.arm_slice(arm)] = r["joint_states"][arm]["q"][7]
-    assert d[7] == pytest.approx(cell.clearance(q)["arm_arm"])
+def test_the_recorder_refuses_what_cannot_happen(cell):
+    rec = Recorder(cell.arms, t0=0.0)
+    f = parse_scenario(SYNTHETIC, cell.arms).fruit[0]
+    rec.add_goal(1, f)
+    with pytest.raises(ValueError, match="added twice"):
+        rec.add_goal(1, f)
+    rec.on_event(event("reached", 1, 1.0, "left_arm"))
+    with pytest.raises(ValueError, match="second outcome: discarded after reached"):
+        rec.on_event(event("discarded", 1, 2.0, "left_arm"))
+
+
+def test_the_progress_line_says_what_each_arm_does(cell):
+    s = parse_scenario(SYNTHETIC, cell.arms)
+    rec = Recorder(cell.arms, t0=10.0)
+    rec.add_goal(4, s.fruit[0])
+    rec.add_goal(5, s.fruit[1])
+    rec.on_event(event("committed", 4, 11.0, "left_arm", 11.2, 13.0))
+    rec.on_event(event("committed", 0, 11.0, "right_arm", 11.1, 12.0))
+    rec.on_status(status(11.5, {"left_arm": "moving", "right_arm": "moving"}, reworks=7))
+    line = rec.progress_line(11.5)
+    assert line.startswith("[   1.5 s] 0/2 goals done, 0 queued; left_arm moving a; right_arm moving home; 7 reworks")
+    assert line.endswith("no safety status yet")
+    rec.on_event(event("reached", 4, 13.0, "left_arm"))
+    rec.on_status(status(13.1, {"left_arm": "idle", "right_arm": "planning"}))
+    rec.on_safety(safety(13.1, collisions=1, last="left_tool0 / right_tool0 at 13.0", min_ever=-0.01))
+    assert "1/2 goals done, 0 queued; left_arm idle; right_arm planning; 0 reworks; 1 collisions" in \
+        rec.progress_line(13.1)
+    assert any("COLLISION seen by the safety monitor (1 so far)" in line for line in rec.take_lines())
+
+
+def test_arm_distances_pair_the_arms_at_the_same_instant(cell):
+    """The right arm's samples fall between the left arm's: at a left arm stamp the right arm is where the
+    midpoint of its two neighbouring samples puts it (linear interpolation), not where its last message did."""
+    _, r, trajectories = synthetic_record(cell)
+    js = r["joint_states"]
+    times, d = arm_distances(cell, js)
+    left_t, right_t = np.array(js["left_arm"]["t"]), np.array(js["right_arm"]["t"])
+    assert times[0] == pytest.approx(right_t[0]) and times[-1] <= min(left_t[-1], right_t[-1]) + 1e-9
+    np.testing.assert_allclose(times, np.unique(np.concatenate([left_t, right_t]))[1:len(times) + 1])
+    for k in (20, 21, 30):  # left arm stamps inside the motion
+        i = int(np.searchsorted(times, left_t[k]))
+        q = cell.home.copy()
+        q[cell.arm_slice("left_arm")] = js["left_arm"]["q"][k]
+        q[cell.arm_slice("right_arm")] = (np.array(js["right_arm"]["q"][k - 1]) + js["right_arm"]["q"][k]) / 2
+        assert d[i] == pytest.approx(cell.clearance(q)["arm_arm"], abs=1e-9)
     assert np.all(d > 0)
+    states = arm_states(js, cell.arms, np.array([right_t[3]]))
+    np.testing.assert_allclose(states["right_arm"][0], js["right_arm"]["q"][3])  # a sample's own instant: itself
 
 
 def test_the_report_of_a_clean_run(cell, synthetic):
@@ -239,29 +330,45 @@ def test_the_report_of_a_clean_run(cell, synthetic):
     assert report["success"], report["problems"]
     goals = {g["fruit"]: g for g in report["goals"]}
     assert goals["b"]["arm"] == "right_arm" and goals["b"]["outcome"] == "reached" and goals["b"]["as_expected"]
+    assert goals["b"]["goal_id"] == 12 and goals["b"]["attempt"] == 2
     assert goals["b"]["reworks"] == 1 and goals["b"]["reworked_s"] == pytest.approx(1.0)
     assert goals["b"]["planning_ms"] == pytest.approx(20.0) and goals["b"]["refused"] == 1
-    assert goals["a"]["waited_s"] == pytest.approx(0.4 - 0.15 - 0.02)
+    assert goals["b"]["refusal_reasons"] == ["commit_conflict: the plan conflicts with what was committed"]
+    assert goals["a"]["waited_s"] == pytest.approx(0.1)  # from the end of planning (its commit) to its start
     assert goals["a"]["executed_s"] == pytest.approx(r["commits"][0]["end"] - r["commits"][0]["start"])
     assert goals["c"]["outcome"] == "rejected" and goals["c"]["arm"] == "" and goals["c"]["executed_s"] is None
     t = report["totals"]
     assert t["outcomes"]["reached"] == 2 and t["outcomes"]["rejected"] == 1 and t["reworks"] == 1
     assert t["min_arm_arm_distance"] == pytest.approx(float(np.min(d))) and t["collisions"] == 0
-    assert t["refused_attempts"] == 1 and t["make_way_moves"] == 1
-    assert report["per_arm"]["left_arm"]["reached"] == 1
+    assert t["refused_attempts"] == 2 and t["make_way_moves"] == 1
+    assert t["refusals_by_reason"] == {"unreachable": 1, "commit_conflict": 1}
+    assert report["per_arm"]["left_arm"]["reached"] == 1 and report["per_arm"]["left_arm"]["commits"] == 1
     text = json.dumps(json_ready(report))  # strict JSON: no NaN or infinity
     assert "Infinity" not in text and "NaN" not in text
     md = report_markdown(report)
-    assert "| b | 2 | right_arm | reached |" in md and "timeline.png" in md and "cell.gif" in md
+    assert "| b | 12 | right_arm | reached |" in md and "timeline.png" in md and "cell.gif" in md
+    assert "- 1 × commit_conflict" in md
     summary = summary_table(report, "/somewhere/demo_output")
     assert summary.splitlines()[-1] == "Report and pictures: /somewhere/demo_output" and "Result: success" in summary
+
+
+def test_a_discarded_fruit_without_expect_fails_the_run(cell, synthetic):
+    _, r = synthetic
+    _, d = arm_distances(cell, r["joint_states"])
+    assert r["fruit"][0]["name"] == "a" and r["fruit"][0]["expect"] == "reached"  # the file gives a no expect
+    for outcome in ("discarded", "expired", "cleared"):
+        bad = dict(r, outcomes={**r["outcomes"], 11: dict(r["outcomes"][11], outcome=outcome, reason="why")})
+        report = build_report(bad, d)
+        assert not report["success"] and report["problems"] == [f"a: expected reached, got {outcome} (why)"]
+        assert f"{outcome} (!)" in report_markdown(report) and "Result: FAILED: a: expected reached" in \
+            summary_table(report, "out")
 
 
 def test_the_report_fails_a_run_with_a_collision_a_surprise_or_a_cell_failure(cell, synthetic):
     _, r = synthetic
     _, d = arm_distances(cell, r["joint_states"])
     bad = dict(r, safety=dict(r["safety"], collisions=2, last_collision="left_tool0 / right_tool0 at 3.2"),
-               outcomes={**r["outcomes"], 2: dict(r["outcomes"][2], outcome="discarded", reason="retries")},
+               outcomes={**r["outcomes"], 12: dict(r["outcomes"][12], outcome="discarded", reason="retries")},
                failure="the commander stopped publishing its status")
     report = build_report(bad, np.concatenate([d, [-0.01]]))
     assert not report["success"]
@@ -269,17 +376,19 @@ def test_the_report_fails_a_run_with_a_collision_a_surprise_or_a_cell_failure(ce
     assert "the commander stopped" in problems and "2 collision(s)" in problems
     assert "b: expected reached, got discarded (retries)" in problems and "1 recorded joint states" in problems
     assert "FAILED" in summary_table(report, "out")
-    unfinished = build_report(dict(r, outcomes={1: r["outcomes"][1]}), d)
+    unfinished = build_report(dict(r, outcomes={11: r["outcomes"][11]}), d)
     assert [g["outcome"] for g in unfinished["goals"]] == ["reached", "unfinished", "unfinished"]
-    assert not unfinished["success"]  # c was expected rejected
+    assert not unfinished["success"]
+    assert build_report(dict(r, safety=None), d)["problems"] == ["no status from the safety monitor"]
 
 
 def test_a_stopped_motion_ends_where_the_next_attempt_began():
-    commits = [{"arm": "a", "planning_started": 1.0, "start": 1.2, "end": 5.0},
-               {"arm": "a", "planning_started": 3.0, "start": 3.2, "end": 4.0},
-               {"arm": "b", "planning_started": 0.0, "start": 0.2, "end": 9.0}]
+    commits = [{"arm": "a", "planning_started": 1.0, "start": 1.2, "end": 5.0, "started": 1.2},
+               {"arm": "a", "planning_started": 3.0, "start": 3.2, "end": 4.0, "started": 3.2},
+               {"arm": "a", "planning_started": 6.0, "start": 6.5, "end": 8.0, "started": None},
+               {"arm": "b", "planning_started": 0.0, "start": 0.2, "end": 9.0, "started": 0.2}]
     out = executed_commits({"commits": commits}, "a")
-    assert [(c["start"], c["end"]) for c in out] == [(1.2, 3.0), (3.2, 4.0)]
+    assert [(c["start"], c["end"]) for c in out] == [(1.2, 3.0), (3.2, 4.0), (6.5, 6.5)]  # the last never started
 
 
 def test_motion_intervals_bridge_short_pauses():
