@@ -1,5 +1,5 @@
-"""The cell drawn for rviz: goal poses, the committed trajectories' tool paths and collision contacts, as
-visualization_msgs/Marker data.
+"""The cell drawn for rviz: the environment, goal poses, the committed trajectories' tool paths and collision
+contacts, as visualization_msgs/Marker data.
 
 `CellMarkers` is the logic, ROS-free (it builds message objects, which need no master): feed it what the cell
 publishes and `markers()` returns every Marker to show, in the cell frame (`world`), led by a DELETEALL so that one
@@ -7,20 +7,19 @@ MarkerArray of them replaces whatever the display showed before. `version` grows
 `CellMarkersNode` wires it to ROS, relative to the node's namespace (`/two_arms` in the default cell), and publishes
 `cell_markers` (visualization_msgs/MarkerArray, latched) at most `~rate` times a second, when the picture changed:
 
-* `dual_commander/goal_pose` (GoalPose): an arrow along the tool's z axis (the approach) ending at each goal, and a
-  label "goal N: outcome", both coloured by the goal's state (OUTCOME_COLOURS; "open" until an outcome is known).
-  The DualCommander numbers the goals it receives 1, 2, ... (malformed ones included); this node numbers them the
-  same way, counting on from `received` of the first status it saw before its first goal (0 when a goal came first).
-  That holds while the node sees every goal the commander sees, in the same order (one sender, or a node started
-  with the cell). Goals that cannot be placed in the cell frame (a value not finite, a zero quaternion, another
-  frame: tf is not consulted) are counted, not drawn; every other goal is drawn, the ones the commander rejects too.
-  The latest MAX_GOALS goals are drawn.
-* `dual_commander/status` (DualCommanderStatus): the outcomes, from every arm's goals_list ("id: outcome (reason)");
-  an outcome, once seen, stays (the lists keep only recent entries). A goal whose outcome is not listed stays "open".
-* `dual_commander/committed` (CommittedPlan): the latest plan of each arm as a line strip of its tool path (Cell.fk
-  along the trajectory, sampled every PATH_STEP s on the system's one spline), in the arm's colour (ARM_COLOURS);
-  its reworked stretches (reworked_start/end, seconds after the trajectory's start) drawn over it, wider, in
-  REWORKED_COLOUR.
+* `environment` (Environment, latched; state_validity_server publishes it at start and after every edit): every
+  object as a solid at its pose (box: CUBE, sphere: SPHERE, cylinder: CYLINDER, capsule: a CYLINDER and a SPHERE at
+  each end), in ENVIRONMENT_COLOUR; each new message replaces the previous one (an object removed disappears). The
+  node's Cell takes the same objects, so that the contacts it finds are those of the cell.
+* `dual_commander/events` (GoalEvent): a goal is drawn from the first event of it seen (`received`, which carries
+  the goal as received; every later event carries it too), with the id the commander gave it: an arrow along the
+  tool's z axis (the approach) ending at the pose, and a label "goal N: outcome", both coloured by the goal's state
+  (OUTCOME_COLOURS; "open" until its final event). Goals that cannot be placed in the cell frame (a value not
+  finite, a zero quaternion, another frame: tf is not consulted) are not drawn; every other goal is, the ones the
+  commander rejects too. The latest MAX_GOALS goals are drawn. A `committed` event (a goal's or an arm's make-way
+  move home) draws the arm's plan as a line strip of its tool path (Cell.fk along the trajectory, sampled every
+  PATH_STEP s on the system's one spline) in the arm's colour (ARM_COLOURS), replacing its previous one, with its
+  reworked stretches (reworked_start/end, s after the trajectory's start) drawn over it, wider, in REWORKED_COLOUR.
 * `safety` (SafetyStatus) with `joint_states`: when the monitor counts a new collision, the contact points of the
   joint state recorded nearest the event's time (last_collision "body_a / body_b at t") that is in contact
   (Cell.check_contacts, states within CONTACT_WINDOW s), as red spheres, and a label "collision #N: last_collision".
@@ -42,8 +41,10 @@ from geometry_msgs.msg import Point, Quaternion, Vector3
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker
 
+from . import goal_events as ev
 from .cell import load_for_node
-from .goal_input import matrix_from_pose
+from .environment_mirror import apply_environment, objects_from_msg
+from .goal_input import matrix_from_pose, quaternion_from_matrix
 from .trajectory import Trajectory
 
 MAX_GOALS = 50  # goals drawn (the latest)
@@ -58,14 +59,37 @@ LABEL_ABOVE_CELL = (0.0, 0.0, 1.2)  # where a collision label goes when no conta
 ARM_COLOURS = [(0.0, 0.8, 1.0), (1.0, 0.6, 0.0), (0.5, 0.9, 0.3), (0.7, 0.5, 1.0)]  # by arm, in cell order
 REWORKED_COLOUR = (1.0, 0.0, 1.0)
 CONTACT_COLOUR = (1.0, 0.0, 0.0)
+ENVIRONMENT_COLOUR = (0.72, 0.55, 0.35)  # tan: apart from the robot's grey and every marker colour
 OUTCOME_COLOURS = {"open": (0.95, 0.95, 0.95), "reached": (0.2, 0.85, 0.2), "rejected": (0.9, 0.1, 0.1),
                    "discarded": (0.6, 0.15, 0.1), "cleared": (0.5, 0.5, 0.5), "expired": (0.55, 0.35, 0.85)}
 UNKNOWN_OUTCOME_COLOUR = (0.5, 0.5, 0.5)
 
-ENTRY = re.compile(r"^(\d+): (\w+)")  # a goals_list entry "id: outcome (reason)"
 EVENT_TIME = re.compile(r" at (-?\d+(?:\.\d*)?)$")  # the end of SafetyStatus.last_collision
 
 _Goal = collections.namedtuple("_Goal", "position approach")
+
+
+def shape_markers(kind, dimensions, pose):
+    """[(Marker type, scale (x, y, z), 4x4 pose)] that draw one environment object (a capsule: its cylinder and a
+    sphere at each end of it, along the object's z)."""
+    d = [float(v) for v in dimensions]
+    expected = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}
+    if kind not in expected:
+        raise ValueError(f"unknown environment object type {kind!r} (expected {', '.join(expected)})")
+    if len(d) != expected[kind]:
+        raise ValueError(f"a {kind} takes {expected[kind]} dimensions, got {len(d)}")
+    if kind == "box":
+        return [(Marker.CUBE, tuple(d), pose)]
+    if kind == "sphere":
+        return [(Marker.SPHERE, (2 * d[0],) * 3, pose)]
+    r, length = d
+    out = [(Marker.CYLINDER, (2 * r, 2 * r, length), pose)] if length > 0 else []
+    if kind == "capsule":
+        for end in (-0.5, 0.5):
+            at = pose.copy()
+            at[:3, 3] = pose[:3, 3] + end * length * pose[:3, 2]
+            out.append((Marker.SPHERE, (2 * r,) * 3, at))
+    return out
 
 
 class CellMarkers:
@@ -75,8 +99,8 @@ class CellMarkers:
         self.cell = cell
         self.frame = str(cell.config.get("frame", "world"))
         self.version = 1  # grows with every change of the picture
-        self._first_id = None  # the id the first goal this object saw got from the commander
-        self._goals_seen = 0
+        self._environment = []  # [(Marker type, scale, 4x4)] of the latest Environment message
+        self._seen = set()  # ids of every goal seen (drawn or not)
         self._goals = collections.OrderedDict()  # id -> _Goal, oldest first
         self._outcomes = {}  # id -> outcome, for drawn goals
         self._paths = {}  # arm -> (tool path points, [reworked stretch points])
@@ -86,56 +110,58 @@ class CellMarkers:
         self._collisions = 0
         self._contacts = None  # (contact points, label) of the latest collision event
 
-    # --- goals ----------------------------------------------------------------------------------------------
-    def on_goal(self, msg):
-        """A GoalPose as the commander receives it; returns the id the commander gives it."""
-        if self._first_id is None:
-            self._first_id = 1
-        goal_id = self._first_id + self._goals_seen
-        self._goals_seen += 1
-        pose = self._placed(msg.pose)
-        if pose is None:
-            return goal_id
-        self._goals[goal_id] = _Goal(pose[:3, 3].copy(), pose[:3, 2].copy())
-        while len(self._goals) > MAX_GOALS:
-            old, _ = self._goals.popitem(last=False)
-            self._outcomes.pop(old, None)
+    # --- the environment ------------------------------------------------------------------------------------
+    def on_environment(self, msg):
+        """An Environment message: its objects replace the drawn ones, and the Cell holds them (checked on a copy
+        first: a bad object changes nothing)."""
+        objects = objects_from_msg(msg)
+        shapes = [m for _, kind, dims, pose in objects for m in shape_markers(kind, dims, pose)]
+        cell = self.cell.copy()
+        apply_environment(cell, objects)  # raises ValueError on a shape the collision scene refuses
+        self.cell = cell
+        self._environment = shapes
         self.version += 1
-        return goal_id
 
-    def _placed(self, stamped):
-        """The 4x4 of a PoseStamped in the cell frame, or None when it has none (without tf)."""
+    # --- goals ----------------------------------------------------------------------------------------------
+    def on_event(self, msg):
+        """A GoalEvent: a goal not seen before is drawn from the goal it carries; a final event gives it its
+        outcome; a `committed` event's trajectory becomes its arm's tool path."""
+        path = self._committed_path(msg) if msg.event == ev.COMMITTED else None  # checked before anything changes
+        goal_id = int(msg.goal_id)
+        changed = False
+        if goal_id and goal_id not in self._seen:
+            self._seen.add(goal_id)
+            changed = self._add_goal(goal_id, msg.goal.pose)
+        if path is not None:
+            self._paths[msg.arm] = path
+            changed = True
+        if msg.event in ev.OUTCOMES and goal_id in self._goals and self._outcomes.get(goal_id) != msg.event:
+            self._outcomes[goal_id] = msg.event
+            changed = True
+        if changed:
+            self.version += 1
+
+    def _add_goal(self, goal_id, stamped):
+        """Draws the goal at a PoseStamped; False when it has no place in the cell frame (without tf)."""
         p, o = stamped.pose.position, stamped.pose.orientation
         values = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
         if (not all(math.isfinite(v) for v in values) or math.sqrt(sum(v * v for v in values[3:])) < 1e-9
                 or stamped.header.frame_id.lstrip("/") not in ("", self.frame)):
-            return None
-        return matrix_from_pose(stamped.pose)
-
-    def on_status(self, msg):
-        """A DualCommanderStatus: the outcomes in every arm's goals_list."""
-        if self._first_id is None:
-            self._first_id = int(msg.received) + 1
-        changed = False
-        for arm in list(msg.arms) or [msg.left_arm, msg.right_arm]:
-            for entry in arm.goals_list:
-                m = ENTRY.match(entry)
-                if not m:
-                    continue
-                goal_id, outcome = int(m.group(1)), m.group(2)
-                if goal_id in self._goals and self._outcomes.get(goal_id) != outcome:
-                    self._outcomes[goal_id] = outcome
-                    changed = True
-        if changed:
-            self.version += 1
+            return False
+        pose = matrix_from_pose(stamped.pose)
+        self._goals[goal_id] = _Goal(pose[:3, 3].copy(), pose[:3, 2].copy())
+        while len(self._goals) > MAX_GOALS:
+            old, _ = self._goals.popitem(last=False)
+            self._outcomes.pop(old, None)
+        return True
 
     def goal_state(self, goal_id):
         """The goal's outcome, or "open"."""
         return self._outcomes.get(goal_id, "open")
 
     # --- committed plans ------------------------------------------------------------------------------------
-    def on_committed(self, msg):
-        """A CommittedPlan: the arm's tool path (and reworked stretches) replace its previous one."""
+    def _committed_path(self, msg):
+        """(tool path, [reworked stretch paths]) of a `committed` event's trajectory."""
         arm = msg.arm
         if arm not in self.cell.arms:
             raise ValueError(f"committed plan for unknown arm {arm!r} (the cell has {self.cell.arms})")
@@ -149,8 +175,7 @@ class CellMarkers:
             a, b = max(float(a), 0.0), min(float(b), duration)
             if b > a:
                 stretches.append(self._tool_path(arm, trajectory, a, b))
-        self._paths[arm] = (self._tool_path(arm, trajectory, 0.0, duration), stretches)
-        self.version += 1
+        return self._tool_path(arm, trajectory, 0.0, duration), stretches
 
     def _tool_path(self, arm, trajectory, begin, end):
         """Tool positions along `trajectory` from `begin` to `end` s after its start."""
@@ -200,6 +225,11 @@ class CellMarkers:
         clear = Marker(action=Marker.DELETEALL)
         clear.header.frame_id = self.frame  # rviz passes every marker, this one too, through its tf filter
         out = [clear]
+        for k, (kind, scale, pose) in enumerate(self._environment):
+            m = self._marker("environment", k, kind, Vector3(*scale), ENVIRONMENT_COLOUR)
+            m.pose.position = Point(*(float(v) for v in pose[:3, 3]))
+            m.pose.orientation = Quaternion(*quaternion_from_matrix(pose[:3, :3]))
+            out.append(m)
         for goal_id, goal in self._goals.items():
             state = self.goal_state(goal_id)
             colour = OUTCOME_COLOURS.get(state, UNKNOWN_OUTCOME_COLOUR)
@@ -260,7 +290,7 @@ class CellMarkersNode:
         from sensor_msgs.msg import JointState
         from visualization_msgs.msg import MarkerArray
 
-        from .msg import CommittedPlan, DualCommanderStatus, GoalPose, SafetyStatus
+        from .msg import Environment, GoalEvent, SafetyStatus
 
         rate = float(rate)
         if not (math.isfinite(rate) and rate > 0):
@@ -272,21 +302,17 @@ class CellMarkersNode:
         self._published = 0
         self._publisher = rospy.Publisher("cell_markers", MarkerArray, queue_size=2, latch=True)
         self._subscribers = [
-            # Every goal must be seen to number them as the commander does: no limit (with one, rospy silently
-            # keeps only the newest messages of each socket read), as the commander's own subscriber.
-            rospy.Subscriber("dual_commander/goal_pose", GoalPose,
-                             lambda msg: self._guarded("goal", self.markers.on_goal, msg), queue_size=None),
-            rospy.Subscriber("dual_commander/status", DualCommanderStatus,
-                             lambda msg: self._guarded("status", self.markers.on_status, msg), queue_size=10),
-            rospy.Subscriber("dual_commander/committed", CommittedPlan,
-                             lambda msg: self._guarded("committed plan", self.markers.on_committed, msg),
-                             queue_size=20),
+            rospy.Subscriber("environment", Environment,
+                             lambda msg: self._guarded("environment", self.markers.on_environment, msg), queue_size=2),
+            # A goal's events come in bursts (received, queued, planned, committed within ms): keep them all.
+            rospy.Subscriber("dual_commander/events", GoalEvent,
+                             lambda msg: self._guarded("goal event", self.markers.on_event, msg), queue_size=1000),
             rospy.Subscriber("safety", SafetyStatus,
                              lambda msg: self._guarded("safety status", self.markers.on_safety, msg), queue_size=10),
             rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=100)]
         self._timer = rospy.Timer(rospy.Duration.from_sec(1.0 / rate), self._on_timer)
-        rospy.loginfo("cell_markers: drawing %s's goals, committed plans and collisions on %s", cell.arms,
-                      rospy.resolve_name("cell_markers"))
+        rospy.loginfo("cell_markers: drawing the environment and %s's goals, committed plans and collisions on %s",
+                      cell.arms, rospy.resolve_name("cell_markers"))
 
     @classmethod
     def from_params(cls):

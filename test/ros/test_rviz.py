@@ -1,15 +1,18 @@
 #!/usr/bin/python3
-"""rostest of the cell in rviz: `roslaunch multi_arm_planner two_arms.launch rviz:=true` under Xvfb renders the robot
-and the cell's markers.
+"""rostest of the cell in rviz: `roslaunch multi_arm_planner two_arms.launch rviz:=true` under Xvfb renders the robot,
+the environment and the cell's markers.
 
 The test starts its own Xvfb (a display number Xvfb picks itself, a 1280x960 screen written to an XWD file by
 -fbdir) and runs two_arms.launch rviz:=true with DISPLAY set and Mesa's software renderer, as a user would, against
-rostest's master. It sends one goal per arm (the two outer-side poses of two_arms.test, which never interfere), waits
-for both to be reached and for /two_arms/cell_markers to hold both tool paths and both goals in the "reached"
-colour, then reads the framebuffer until rviz has drawn them: in its 3D view (the rows and columns mostly of the
-configured background colour) many distinct colours, not uniform, the robot's material colour (from
-robot_description) on thousands of pixels, each arm's tool path colour (or the rework colour where the plan was
-reworked) and the reached colour present. The frame is saved as rviz_frame.png in the test results folder.
+rostest's master; it drives the cell through CellClient. It adds a box through edit_environment and waits for
+/two_arms/cell_markers to draw it (beside the ground and the base box) at its pose and size; sends one goal per arm
+(the two outer-side poses of two_arms.test, which never interfere), waits for both to be reached and for
+cell_markers to hold both tool paths and both goals in the "reached" colour, then reads the framebuffer until rviz
+has drawn them: in its 3D view (the columns mostly, the rows partly of the configured background colour: the
+ground covers the bottom of the view) many distinct colours, not uniform, the robot's material colour (from
+robot_description) on thousands of pixels, the environment's colour, each arm's tool path colour (or the rework
+colour where the plan was reworked) and the reached colour present. The frame is saved as rviz_frame.png in the
+test results folder. Last, the box is removed through edit_environment and its marker must disappear.
 """
 import ctypes
 import os
@@ -33,16 +36,20 @@ import yaml
 from PIL import Image
 from visualization_msgs.msg import MarkerArray
 
-from multi_arm_planner import Cell
-from multi_arm_planner.cell_markers import ARM_COLOURS, ENTRY, OUTCOME_COLOURS, REWORKED_COLOUR
-from multi_arm_planner.goal_input import quaternion_from_matrix
-from multi_arm_planner.msg import CommittedPlan, DualCommanderStatus, GoalPose
+from multi_arm_planner import Cell, goal_events as ev
+from multi_arm_planner.cell_client import CellClient
+from multi_arm_planner.cell_markers import ARM_COLOURS, ENVIRONMENT_COLOUR, OUTCOME_COLOURS, REWORKED_COLOUR
+from multi_arm_planner.goal_input import matrix_from_pose
 
 NS = "/two_arms/"
 SCREEN = (1280, 960)
 CELL = Cell.load()
 GOALS = {"left_arm": np.array([2.3, -1.2, 1.0, -0.8, 1.2, 0.0]),   # outer sides: no interference
          "right_arm": np.array([0.8, -1.2, 1.0, -0.8, 1.2, 0.0])}
+# In front of the arms, between them, on the ground: in view and in neither outer-side motion's way.
+BOX_SIZE = [0.2, 0.2, 0.2]
+BOX_POSE = np.eye(4)
+BOX_POSE[:3, 3] = [0.0, 0.6, 0.1]
 RVIZ_CONFIG = os.path.join(rospkg.RosPack().get_path("multi_arm_planner"), "config", "rviz", "two_arms.rviz")
 COLOUR_TOLERANCE = 40  # per channel, 0..255: unlit line strips come out within it of their colour
 MIN_ROBOT_PIXELS = 5000
@@ -66,11 +73,14 @@ def read_xwd(path):
 
 
 def view_area(rgb, background):
-    """The part of the frame that is rviz's 3D view: the rows and columns at least 30 % background."""
+    """The part of the frame that is rviz's 3D view: the columns at least 30 % background (the sky above the cell),
+    the rows at least 2 % background within them (the ground, drawn, covers most of the view's lower rows)."""
     is_background = np.all(rgb == background, axis=-1)
-    rows = np.nonzero(is_background.mean(axis=1) >= 0.3)[0]
     cols = np.nonzero(is_background.mean(axis=0) >= 0.3)[0]
-    if not rows.size or not cols.size:
+    if not cols.size:
+        return None
+    rows = np.nonzero(is_background[:, cols[0]:cols[-1] + 1].mean(axis=1) >= 0.02)[0]
+    if not rows.size:
         return None
     return rgb[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
 
@@ -107,7 +117,8 @@ def frame_problems(rgb, background, robot_colour, marker_colours):
     if robot < MIN_ROBOT_PIXELS:
         problems.append(f"{robot} pixels of the robot's colour {robot_colour} (< {MIN_ROBOT_PIXELS})")
     for name, colour in marker_colours.items():
-        n = count_shaded(view, colour) if name.startswith("goal") else count_near(view, colour)
+        lit = name.startswith(("goal", "environment"))  # solids are shaded; line strips are not
+        n = count_shaded(view, colour) if lit else count_near(view, colour)
         if n < MIN_MARKER_PIXELS:
             problems.append(f"{n} pixels of the {name} colour {colour} (< {MIN_MARKER_PIXELS})")
     return problems
@@ -177,16 +188,6 @@ def stop(proc, sig, timeout):
         proc.wait(timeout=10)
 
 
-def pose_msg(T):
-    p = GoalPose()
-    p.pose.header.frame_id = "world"
-    p.pose.header.stamp = rospy.Time.now()
-    p.pose.pose.position.x, p.pose.pose.position.y, p.pose.pose.position.z = (float(v) for v in T[:3, 3])
-    o = p.pose.pose.orientation
-    o.x, o.y, o.z, o.w = quaternion_from_matrix(np.asarray(T)[:3, :3])
-    return p
-
-
 def wait_for(predicate, timeout, what):
     deadline = time.time() + timeout
     while time.time() < deadline and not rospy.is_shutdown():
@@ -211,14 +212,10 @@ class TestRviz(unittest.TestCase):
                                         stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                                         preexec_fn=_die_with_parent)
         rospy.init_node("test_rviz")
+        cls.client = CellClient.for_cell(CELL)
         cls.lock = threading.Lock()
-        cls.status = None
-        cls.committed = {}
         cls.markers = None
-        cls.subs = [rospy.Subscriber(NS + "dual_commander/status", DualCommanderStatus, cls._on_status),
-                    rospy.Subscriber(NS + "dual_commander/committed", CommittedPlan, cls._on_committed),
-                    rospy.Subscriber(NS + "cell_markers", MarkerArray, cls._on_markers)]
-        cls.goal_pub = rospy.Publisher(NS + "dual_commander/goal_pose", GoalPose, queue_size=10)
+        cls.subs = [rospy.Subscriber(NS + "cell_markers", MarkerArray, cls._on_markers)]
 
     @classmethod
     def tearDownClass(cls):
@@ -227,16 +224,6 @@ class TestRviz(unittest.TestCase):
             cls.xvfb.terminate()
             cls.xvfb.wait(timeout=10)
         shutil.rmtree(cls.tmp, ignore_errors=True)
-
-    @classmethod
-    def _on_status(cls, msg):
-        with cls.lock:
-            cls.status = msg
-
-    @classmethod
-    def _on_committed(cls, msg):
-        with cls.lock:
-            cls.committed[msg.arm] = msg
 
     @classmethod
     def _on_markers(cls, msg):
@@ -252,23 +239,24 @@ class TestRviz(unittest.TestCase):
                            + "".join(f.readlines()[-40:]))
         return "\n".join(out)
 
-    def _outcomes(self):
+    def _latest_markers(self, ns):
         with self.lock:
-            status = self.status
-        if status is None:
-            return {}
-        matches = [ENTRY.match(entry) for arm in status.arms for entry in arm.goals_list]
-        return {int(m.group(1)): m.group(2) for m in matches if m}
+            array = self.markers
+        return [] if array is None else [m for m in array.markers if m.ns == ns]
+
+    def _box_drawn(self):
+        """The environment markers include a cube of the box's size at its pose (with the ground and the base
+        box: one marker per box of the environment)."""
+        drawn = self._latest_markers("environment")
+        return len(drawn) == 3 and any(
+            m.type == m.CUBE and np.allclose([m.scale.x, m.scale.y, m.scale.z], BOX_SIZE)
+            and np.allclose(matrix_from_pose(m.pose), BOX_POSE, atol=1e-9) for m in drawn)
 
     def _markers_show(self, goal_ids):
         """cell_markers holds both tool paths and these goals' arrows in the reached colour."""
-        with self.lock:
-            array = self.markers
-        if array is None:
-            return False
-        paths = {m.id for m in array.markers if m.ns == "tool_paths"}
-        reached = {m.id for m in array.markers if m.ns == "goals"
-                   and np.allclose((m.color.r, m.color.g, m.color.b), OUTCOME_COLOURS["reached"], atol=1e-3)}
+        paths = {m.id for m in self._latest_markers("tool_paths")}
+        reached = {m.id for m in self._latest_markers("goals")
+                   if np.allclose((m.color.r, m.color.g, m.color.b), OUTCOME_COLOURS["reached"], atol=1e-3)}
         return paths == {0, 1} and set(goal_ids) <= reached
 
     def _wait(self, predicate, timeout, what):
@@ -277,31 +265,28 @@ class TestRviz(unittest.TestCase):
         except AssertionError as e:
             self.fail(f"{e}\n{self._logs()}")
 
-    def test_rviz_renders_robot_and_markers(self):
-        self._wait(lambda: self.status is not None, 60, "the cell (dual_commander/status)")
+    def test_rviz_renders_robot_environment_and_markers(self):
+        client = self.client
+        missing = client.wait_ready(timeout=90)
+        self.assertEqual(missing, "", self._logs())
         master = rosgraph.Master("/test_rviz")
         self._wait(lambda: any(t == NS + "cell_markers" and NS + "rviz" in nodes
                                for t, nodes in master.getSystemState()[1]), 60, "rviz subscribing cell_markers")
-        # the commander and cell_markers both number the goals: both must hear them
-        self._wait(lambda: self.goal_pub.get_num_connections() >= 2, 30, "goal_pose subscribers")
-        # cell_markers numbers goals from the status it saw before the first one (10 Hz): let it see one.
-        time.sleep(1.0)
-        with self.lock:
-            first = self.status.received + 1
-        ids = {}
-        for k, (arm, q) in enumerate(GOALS.items()):
-            goal = pose_msg(CELL.fk(arm, q))
-            goal.assign_to = arm
-            self.goal_pub.publish(goal)
-            ids[arm] = first + k
-            time.sleep(0.1)  # one after the other: the ids follow the order of reception
-        self._wait(lambda: all(self._outcomes().get(i) == "reached" for i in ids.values()), 60,
-                   f"goals {sorted(ids.values())} reached")
+        self._wait(lambda: len(self._latest_markers("environment")) == 2, 20,
+                   "cell_markers drawing the ground and the base box")
+        reply = client.edit_environment("add", "test_box", "box", BOX_SIZE, BOX_POSE)
+        self.assertTrue(reply.success, reply.error)
+        self._wait(self._box_drawn, 20, "cell_markers drawing the box added through edit_environment")
+        time.sleep(0.5)  # the commander's mirror applies the version in its own callback
+        ids = {arm: client.send(CELL.fk(arm, q), assign_to=arm) for arm, q in GOALS.items()}
+        outcomes = client.wait_outcomes(ids.values(), timeout=60)
+        self.assertEqual({g: e.event for g, e in outcomes.items()}, {g: ev.REACHED for g in ids.values()},
+                         self._logs())
         self._wait(lambda: self._markers_show(ids.values()), 20, "cell_markers showing both paths and goals")
 
-        expected = {"goal reached": OUTCOME_COLOURS["reached"]}
+        expected = {"goal reached": OUTCOME_COLOURS["reached"], "environment": ENVIRONMENT_COLOUR}
         for k, arm in enumerate(CELL.arms):
-            plan = self.committed[arm]
+            plan = client.committed(ids[arm])[-1]
             expected[f"{arm} path"] = REWORKED_COLOUR if plan.reworked_start else ARM_COLOURS[k]
         background = rviz_background()
         colour = robot_colour(rospy.get_param(NS + "robot_description"))
@@ -320,6 +305,11 @@ class TestRviz(unittest.TestCase):
         self.assertEqual(frame.shape, (SCREEN[1], SCREEN[0], 3))
         self.assertEqual(problems, [], f"frame saved as {png}")
         rospy.loginfo("test_rviz: frame saved as %s", png)
+
+        reply = client.edit_environment("remove", "test_box")
+        self.assertTrue(reply.success, reply.error)
+        self._wait(lambda: len(self._latest_markers("environment")) == 2 and not self._box_drawn(), 20,
+                   "the box's marker gone after its removal")
 
 
 if __name__ == "__main__":
