@@ -22,6 +22,7 @@ class Recorder:
         self._refusals = []
         self._make_way = []
         self._doing = {}  # arm -> the goal id of its committed motion (0: going home), until it ends
+        self._started = {}  # (arm, start_time (secs, nsecs)) -> when that trajectory's `started` event came
         self._safety = None
         self._status = {"counters": {}, "reworks": 0, "queue": 0, "arms": {}}
 
@@ -42,6 +43,11 @@ class Recorder:
         """One GoalEvent."""
         goal_id, kind, arm = int(e.goal_id), e.event, e.arm
         t = e.header.stamp.to_sec() - self.t0
+        if kind == ev.STARTED:
+            # Matched to its commit by arm and start time, not goal id: the watcher that reports the start can
+            # report it before the commit's own event, without the goal (commander.Commander._started).
+            self._started[(arm, _key(e.start_time))] = t
+            return
         if goal_id == 0:  # an arm's make-way move home
             if kind == ev.COMMITTED:
                 self._doing[arm] = 0
@@ -69,15 +75,10 @@ class Recorder:
                  "planning_time": float(e.planning_time), "estimate": float(e.estimate), "attempt": int(e.attempt),
                  "reworks": int(e.reworks),
                  "reworked": [[float(a), float(b)] for a, b in zip(e.reworked_start, e.reworked_end)],
-                 "start": start, "end": end, "started": None}
+                 "start": start, "end": end, "start_key": _key(e.start_time)}
             self._commits.append(c)
             self._doing[arm] = goal_id
             self._say(t, commit_line(fruit, c))
-        elif kind == ev.STARTED:
-            for c in reversed(self._commits):
-                if c["goal_id"] == goal_id and c["arm"] == arm:
-                    c["started"] = t
-                    break
         elif kind in (ev.REFUSED, ev.FAILED):
             self._refusals.append({"goal_id": goal_id, "arm": arm, "event": kind, "reason_code": e.reason_code,
                                    "reason": e.reason, "t": t})
@@ -143,12 +144,19 @@ class Recorder:
             "arms": list(self.arms), "fruit": fruit,
             "canopy": [{"name": o.name, "type": o.type, "dimensions": o.dimensions, "pose": o.pose.tolist()}
                        for o in scenario.canopy],
-            "outcomes": dict(self._outcomes), "commits": [dict(c) for c in self._commits],
+            "outcomes": dict(self._outcomes),
+            "commits": [dict({k: v for k, v in c.items() if k != "start_key"},
+                             started=self._started.get((c["arm"], c["start_key"]))) for c in self._commits],
             "refusals": list(self._refusals), "make_way": list(self._make_way), "joint_states": joint_states,
             "safety": dict(self._safety) if self._safety else None,
             "counters": dict(self._status["counters"]), "reworks": self._status["reworks"],
             "duration": end - self.t0, "failure": failure,
         }
+
+
+def _key(stamp):
+    """A ROS time as an exact key."""
+    return (int(stamp.secs), int(stamp.nsecs))
 
 
 def commit_line(fruit, c):

@@ -220,12 +220,14 @@ def synthetic_record(cell):
         assert plan.success
         trajectories[arm] = plan.trajectory
         reworked = [(0.0, 1.0)] if goal_id == 12 else []
-        events += [event("committed", goal_id, start - 0.1, arm, start, plan.trajectory.end_time,
-                         planning_time=0.02, estimate=0.15, attempt=goal_id - 10, reworks=len(reworked),
-                         reworked_start=[a for a, _ in reworked], reworked_end=[b for _, b in reworked]),
-                   event("started", goal_id, start, arm),
-                   event("reached", goal_id, plan.trajectory.end_time, arm)]
-    for e in sorted(events, key=lambda e: e.header.stamp.to_sec()):
+        committed = event("committed", goal_id, start - 0.1, arm, start, plan.trajectory.end_time,
+                          planning_time=0.02, estimate=0.15, attempt=goal_id - 10, reworks=len(reworked),
+                          reworked_start=[a for a, _ in reworked], reworked_end=[b for _, b in reworked])
+        # The right arm's start is reported before its commit, without the goal, as the commander's watcher can.
+        started = event("started", goal_id if arm == "left_arm" else 0, start, arm, start, plan.trajectory.end_time)
+        events += [committed, started] if arm == "left_arm" else [started, committed]
+        events += [event("reached", goal_id, plan.trajectory.end_time, arm)]
+    for e in events:
         rec.on_event(e)
     end = max(t.end_time for t in trajectories.values()) + 0.2
     history = {arm: [(t, traj.sample(t)) for t in np.arange(100.0 + (RIGHT_OFFSET if arm == "right_arm" else 0.0),
@@ -256,7 +258,7 @@ def test_the_recorder_keeps_outcomes_commits_refusals_and_make_way_from_the_even
     assert [(c["goal_id"], c["arm"], c["reworks"]) for c in r["commits"]] == [(11, "left_arm", 0), (12, "right_arm", 1)]
     assert r["commits"][0]["start"] == pytest.approx(0.4) and r["commits"][0]["started"] == pytest.approx(0.4)
     assert r["commits"][0]["planning_started"] == pytest.approx(0.3 - 0.02)
-    assert r["commits"][1]["reworked"] == [[0.0, 1.0]]
+    assert r["commits"][1]["reworked"] == [[0.0, 1.0]] and r["commits"][1]["started"] == pytest.approx(0.5)
     assert r["refusals"][1] == {"goal_id": 12, "arm": "right_arm", "event": "refused", "reason_code": "commit_conflict",
                                 "reason": "the plan conflicts with what was committed", "t": pytest.approx(0.1)}
     assert [x["goal_id"] for x in r["refusals"]] == [13, 12]
