@@ -1,24 +1,21 @@
 """What the whole-cell benchmarks (e2e_benchmark, soak) share: random reachable goals, one run of
-launch/two_arms.launch on them, the outcomes read from the commander's status, its log file parsed, and the checks
-made on a run.
+launch/two_arms.launch on them through the cell's one client (multi_arm_planner.cell_client.CellClient), what
+happened to every goal read from its GoalEvents, and the checks made on a run.
 
 A run is a worker process (this file, run as a script): rospy allows one node per process, and every run gets a
-fresh cell with its own private roscore and ROS_HOME. The worker sends the goals (all up front, or keeping at most
-`window` of them unfinished), collects each goal's outcome entry "id: outcome (reason)" from the arms' goals_list,
-samples the commander process's resident memory, and stops when every goal has an outcome; then it reads the safety
-monitor's verdict on /two_arms/safety and the commander's log file.
+fresh cell with its own private roscore and ROS_HOME. The worker submits the goals (all up front, or keeping at most
+`window` of them unfinished; submit_goal answers each goal's id), samples the commander process's resident memory,
+and stops when every goal has its final event; then it reads the safety monitor's verdict on /two_arms/safety and
+hands the events of its goals (as plain records, see `event_record`) to the report.
 """
 import argparse
-import glob
 import json
 import math
 import os
 import platform
-import re
 import statistics
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -26,15 +23,10 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
 ARMS = ["left_arm", "right_arm"]
-OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")
+OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")  # goal_events.OUTCOMES, ROS-free here
 Z_MIN = 0.15
 COMMANDER = "/two_arms/dual_commander"
 STALL_S = 300.0  # a run in which no goal was sent and none finished for this long is stuck (or its commander died)
-
-PLANNED = re.compile(r"\[commander\] (\w+): goal (\d+) planned in ([\d.]+) ms, (\d+) rework\(s\), starts in (-?[\d.]+) s")
-MISSED = re.compile(r"\[commander\] goal (\d+): planning took ([\d.]+) s longer than estimated")
-RETRY = re.compile(r"\[commander\] goal (\d+): (.*)$")
-ENTRY = re.compile(r"^(\d+): (\w+)(?: \((.*)\))?$")
 
 
 def machine():
@@ -84,116 +76,64 @@ def read_rss_mb(pid):
     return None
 
 
+def event_record(e):
+    """A GoalEvent message as a JSON-able record (the trajectory left out)."""
+    return {"id": e.goal_id, "event": e.event, "arm": e.arm, "attempt": e.attempt, "code": e.reason_code,
+            "reason": e.reason, "planning_time": e.planning_time, "estimate": e.estimate, "reworks": e.reworks,
+            "stamp": e.header.stamp.to_sec()}
+
+
 def worker(job_in, job_out):
     import xmlrpc.client
 
     import rosgraph
     import rospy
-    from geometry_msgs.msg import PoseStamped
 
-    from multi_arm_planner.goal_input import quaternion_from_matrix
-    from multi_arm_planner.msg import DualCommanderStatus, GoalPose, SafetyStatus
+    from multi_arm_planner import Cell
+    from multi_arm_planner.cell_client import CellClient
     from multi_arm_planner.ros_launch import PrivateRos
 
     with open(job_in) as f:
         job = json.load(f)
     goals = job["goals"]  # [(assign_to, 4x4)]
     window = job["window"]  # at most this many goals sent and unfinished; 0: every goal up front
-    ros_home = job["ros_home"]
-    os.environ["ROS_HOME"] = ros_home
+    os.environ["ROS_HOME"] = job["ros_home"]
     n = len(goals)
     result = {"run": job["run"], "goals": n}
-
-    lock = threading.Lock()
-    state = {"status": None, "status_t": 0.0, "safety": None, "safety_t": 0.0}
-    outcomes = {}  # goal id -> (arm, outcome, reason), as first seen
-    entries = {}   # goal id -> every distinct outcome entry seen for it (one, unless it was given two outcomes)
-    repeated = set()  # goal ids listed twice in one arm's goals_list of one status message
-
-    def on_status(msg):
-        with lock:
-            state["status"], state["status_t"] = msg, time.time()
-            for s in list(msg.arms) or [msg.left_arm, msg.right_arm]:
-                listed = set()
-                for entry in s.goals_list:
-                    m = ENTRY.match(entry)
-                    if not m:
-                        continue
-                    gid = int(m.group(1))
-                    if gid in listed:
-                        repeated.add(gid)
-                    listed.add(gid)
-                    # A goal rejected before any arm took it is listed by every arm it was for: one entry, same text.
-                    entries.setdefault(gid, set()).add(entry)
-                    if gid not in outcomes:
-                        outcomes[gid] = (s.arm, m.group(2), m.group(3) or "")
-
-    def on_safety(msg):
-        with lock:
-            state["safety"], state["safety_t"] = msg, time.time()
-
-    def get(key):
-        with lock:
-            return state[key], state[key + "_t"]
-
-    def goal_msg(assign_to, T):
-        T = np.asarray(T)
-        msg = GoalPose()
-        msg.pose = PoseStamped()
-        msg.pose.header.frame_id = "world"
-        msg.pose.header.stamp = rospy.Time.now()
-        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (float(v) for v in T[:3, 3])
-        o = msg.pose.pose.orientation
-        o.x, o.y, o.z, o.w = quaternion_from_matrix(T[:3, :3])
-        msg.assign_to = assign_to
-        msg.priority = 0
-        return msg
 
     with PrivateRos() as ros:
         ros.launch("two_arms.launch", *job["launch_args"])
         rospy.init_node("cell_run_client", anonymous=True, disable_signals=True)
-        rospy.Subscriber(f"{COMMANDER}/status", DualCommanderStatus, on_status, queue_size=50)
-        rospy.Subscriber("/two_arms/safety", SafetyStatus, on_safety, queue_size=20)
-        pub = rospy.Publisher(f"{COMMANDER}/goal_pose", GoalPose, queue_size=(window or n) + 10)
-        deadline = time.time() + 90
-        while True:
-            s, _ = get("status")
-            if (s is not None and all(a.status == "idle" for a in s.arms) and get("safety")[0] is not None
-                    and pub.get_num_connections() > 0):
-                break
-            if time.time() > deadline:
-                raise RuntimeError(f"the cell did not come up within 90 s (last status: {s})")
-            time.sleep(0.05)
-        time.sleep(0.5)  # let the connections settle both ways
-        start = {k: getattr(get("status")[0], k) for k in ("received",) + OUTCOMES}
-        base = start["received"]  # goal ids: base + 1, base + 2, ...
+        client = CellClient.for_cell(Cell.load())
+        missing = client.wait_ready(timeout=90.0)
+        if missing:
+            raise RuntimeError(f"the cell did not come up within 90 s ({missing})")
+        start = client.counters()
         # The node's own answer to who it is (XML-RPC getPid), so the memory sampled is the commander's.
         caller = rospy.get_name()
         pid = xmlrpc.client.ServerProxy(rosgraph.Master(caller).lookupNode(COMMANDER)).getPid(caller)[2]
 
         t0 = time.time()
-        sent, last_done, last_progress, last_sample, last_print = 0, -1, t0, -math.inf, 0.0
+        ids, last_done, last_progress, last_sample, last_print = [], -1, t0, -math.inf, 0.0
         rss = []  # [s since the first goal, MB, goals finished]
         timed_out = stalled = False
         while True:
-            s, ts = get("status")
-            done = sum(getattr(s, k) - start[k] for k in OUTCOMES)  # outcomes so far, rejects included
+            done = sum(1 for g in ids if client.outcome(g))  # final events so far, rejects included
             now = time.time()
             if now - last_sample >= job["rss_period"]:
                 rss.append([now - t0, read_rss_mb(pid), done])
                 last_sample = now
-            if sent == n and s.received - base >= n and done >= n:
-                t_end = ts
+            if len(ids) == n and done == n:
+                t_end = now
                 break
-            batch = n - sent if not window else max(0, min(n - sent, window - (sent - done)))
-            for assign_to, T in goals[sent:sent + batch]:
-                pub.publish(goal_msg(assign_to, T))
-            sent += batch
+            batch = n - len(ids) if not window else max(0, min(n - len(ids), window - (len(ids) - done)))
+            for assign_to, T in goals[len(ids):len(ids) + batch]:
+                ids.append(client.send(np.asarray(T), assign_to))
             if batch or done != last_done:
                 last_progress, last_done = now, done
             if now - last_print > 1.0:
-                print(f"\r  {job['run']}: {done}/{n} goals done, {s.received - base} received, "
-                      f"{now - t0:.0f} s", end="", file=sys.stderr, flush=True)
+                print(f"\r  {job['run']}: {done}/{n} goals done, {len(ids)} sent, {now - t0:.0f} s", end="",
+                      file=sys.stderr, flush=True)
                 last_print = now
             timed_out = now - t0 > job["timeout"]
             stalled = now - last_progress > STALL_S
@@ -204,32 +144,22 @@ def worker(job_in, job_out):
         print(f"\r  {job['run']}: {done}/{n} goals done in {t_end - t0:.1f} s"
               + (" (TIMED OUT)" if timed_out else f" (STALLED: nothing for {STALL_S:.0f} s)" if stalled else "")
               + " " * 20, file=sys.stderr, flush=True)
-        # The safety monitor's verdict: a message published after the last outcome.
-        t_check = time.time()
-        while get("safety")[1] < t_check + 0.2 and time.time() < t_check + 5.0:
-            time.sleep(0.05)
+        # The status (10 Hz) catches up with the last outcomes; then the safety monitor's verdict published after.
+        client.wait_until(lambda: sum(client.counters()[k] - start[k] for k in OUTCOMES) >= len(ids), 3.0)
+        safety = client.wait_safety_after(time.monotonic() + 0.2, timeout=5.0) or client.safety()[0]
         rss.append([time.time() - t0, read_rss_mb(pid), done])
-        safety, _ = get("safety")
-        s, _ = get("status")
-        with lock:
-            several = {str(k): sorted(v) for k, v in sorted(entries.items()) if len(v) > 1 or k in repeated}
-            seen = {str(k): v for k, v in sorted(outcomes.items())}
+        counters = client.counters()
+        mine = set(ids)
         result.update(
-            wall_s=t_end - t0, timed_out=timed_out or stalled, stalled=stalled, base_id=base, sent=sent,
-            window=window, launch_args=job["launch_args"],
-            counters={k: getattr(s, k) - start[k] for k in ("received",) + OUTCOMES},
-            reworks_counter=s.reworks, queue_left=len(s.queue),
+            wall_s=t_end - t0, timed_out=timed_out or stalled, stalled=stalled, ids=ids, window=window,
+            launch_args=job["launch_args"],
+            counters={k: counters[k] - start[k] for k in ("received",) + OUTCOMES},
+            reworks_counter=counters["reworks"], queue_left=len(client.status().queue),
             collisions=safety.collisions, last_collision=safety.last_collision,
-            min_arm_arm_distance_ever=safety.min_arm_arm_distance_ever,
-            outcomes=seen, several_outcomes=several, commander_pid=pid, rss=rss,
+            min_arm_arm_distance_ever=safety.min_arm_arm_distance_ever, commander_pid=pid, rss=rss,
+            events=[event_record(e) for e in client.events() if e.goal_id in mine],
         )
         rospy.signal_shutdown("cell_run: run done")
-    logs = sorted(glob.glob(os.path.join(ros_home, "multi_arm_planner", "*.log")))
-    result["log_files"] = logs
-    result["log"] = []
-    for path in logs:
-        with open(path) as f:
-            result["log"] += f.read().splitlines()
     with open(job_out, "w") as f:
         json.dump(result, f)
 
@@ -260,96 +190,89 @@ def run_cell(name, goals, tmp, launch_args=(), window=0, timeout=None, rss_perio
         return json.load(f)
 
 
-# ---- the commander's log ------------------------------------------------------------------------------------------
-def generic(reason):
-    """A failure reason with its numbers replaced by #, so equal reasons group (joint names keep their digits)."""
-    return re.sub(r"(?<![\w.])-?\d+(\.\d+)?(e-?\d+)?(?![\w])", "#", reason)[:140]
+# ---- what the events say (pure) -----------------------------------------------------------------------------------
+def of_kind(events, *kinds):
+    return [e for e in events if e["event"] in kinds]
 
 
-def parse_log(lines, first, last):
-    """The commander's log lines about goals first..last, in log order: (committed plans [{"arm", "goal", "ms",
-    "reworks", "starts_in"}], estimate misses [{"goal", "overrun_s"}], other failed attempts [(goal, reason)])."""
-    planned, misses, failed = [], [], []
-    for line in lines:
-        m = PLANNED.search(line)
-        if m and first <= int(m.group(2)) <= last:
-            planned.append({"arm": m.group(1), "goal": int(m.group(2)), "ms": float(m.group(3)),
-                            "reworks": int(m.group(4)), "starts_in": float(m.group(5))})
-            continue
-        m = MISSED.search(line)
-        if m and first <= int(m.group(1)) <= last:
-            misses.append({"goal": int(m.group(1)), "overrun_s": float(m.group(2))})
-            continue
-        m = RETRY.search(line)
-        if m and first <= int(m.group(1)) <= last:  # Dispatch's "goal N: <why this attempt failed>"
-            failed.append((int(m.group(1)), m.group(2)))
-    return planned, misses, failed
+def by_code(events):
+    """{reason_code: [count, an example reason]} of the events, most frequent first."""
+    counts = {}
+    for e in events:
+        entry = counts.setdefault(e["code"] or "(none)", [0, e["reason"]])
+        entry[0] += 1
+    return dict(sorted(counts.items(), key=lambda kv: -kv[1][0]))
 
 
 def analyse(r):
-    """Latencies, reworks and estimate misses from the run's commander log lines."""
-    planned, misses, failed = parse_log(r["log"], r["base_id"] + 1, r["base_id"] + r["goals"])
-    other_retries = {}
-    for _goal, reason in failed:
-        other_retries[generic(reason)] = other_retries.get(generic(reason), 0) + 1
-    ms = [p["ms"] for p in planned]
-    # Attempts that produced a plan and were judged against the estimate: the committed ones ("planned in"), the
-    # overruns, and the ones that lost the commit race afterwards (their planning met the estimate).
-    lost = sum(v for k, v in other_retries.items() if k.startswith(("another arm committed", "the plan's start time")))
-    judged = len(planned) + len(misses) + lost
-    reworked = [p for p in planned if p["reworks"] > 0]
-    # Every planning attempt: the committed ones, and every failed one except execution failures (those were
-    # committed first). Rework ran in the committed plans with reworks and in every attempt whose rework failed.
-    failed_rework = sum(v for k, v in other_retries.items() if k.startswith("rework failed"))
-    attempts = len(planned) + len(misses) + sum(v for k, v in other_retries.items()
-                                                if not k.startswith("execution failed"))
+    """Latencies, reworks, estimate misses and failed attempts of a run, from its goals' events (make-way moves,
+    goal_id 0, are not the run's goals and not among them)."""
+    events = r["events"]
+    committed = of_kind(events, "committed")
+    ms = [e["planning_time"] * 1e3 for e in committed]
+    # Every plan Plan found was judged against its estimate: committed, refused as an overrun, or refused because
+    # something was committed meanwhile (commit_conflict).
+    planned = of_kind(events, "planned")
+    refused = of_kind(events, "refused")
+    misses = [e for e in refused if e["code"] == "overrun"]
+    # A refused rework_failed attempt with reworks > 0 ran Rework and it failed; with 0, no time was left to run it.
+    failed_rework = [e for e in refused if e["code"] == "rework_failed" and e["reworks"] > 0]
+    no_time = [e for e in refused if e["code"] == "rework_failed" and e["reworks"] == 0]
+    reworked = [e for e in committed if e["reworks"] > 0]
+    attempts = len(committed) + len(refused)  # every planning attempt ends committed or refused
     return {
-        "planned_attempts": len(planned),
+        "planned_attempts": len(committed),
         "median_ms": statistics.median(ms) if ms else math.nan,
         "p95_ms": float(np.percentile(ms, 95)) if ms else math.nan,
         "max_ms": max(ms) if ms else math.nan,
         "mean_ms": statistics.fmean(ms) if ms else math.nan,
-        "per_arm_median_ms": {arm: statistics.median([p["ms"] for p in planned if p["arm"] == arm])
-                              for arm in ARMS if any(p["arm"] == arm for p in planned)},
-        "reworked_plans": len(reworked), "reworks_total": sum(p["reworks"] for p in planned),
-        "rework_fraction": len(reworked) / len(planned) if planned else math.nan,
-        "planning_attempts": attempts, "failed_rework_attempts": failed_rework,
-        "rework_ran_attempts": len(reworked) + failed_rework,
-        "rework_ran_fraction": (len(reworked) + failed_rework) / attempts if attempts else math.nan,
-        "estimate_judged": judged, "estimate_misses": len(misses),
-        "estimate_met": (judged - len(misses)) / judged if judged else math.nan,
-        "goals_with_a_miss": len({m["goal"] for m in misses}),
-        "overruns_s": sorted(m["overrun_s"] for m in misses),
-        "retry_reasons": dict(sorted(other_retries.items(), key=lambda kv: -kv[1])),
+        "latencies_ms": ms,
+        "per_arm_median_ms": {arm: statistics.median([e["planning_time"] * 1e3 for e in committed if e["arm"] == arm])
+                              for arm in ARMS if any(e["arm"] == arm for e in committed)},
+        "reworked_plans": len(reworked), "reworks_total": sum(e["reworks"] for e in committed),
+        "rework_fraction": len(reworked) / len(committed) if committed else math.nan,
+        "planning_attempts": attempts, "failed_rework_attempts": len(failed_rework),
+        "no_time_for_rework_attempts": len(no_time),
+        "rework_ran_attempts": len(reworked) + len(failed_rework),
+        "rework_ran_fraction": (len(reworked) + len(failed_rework)) / attempts if attempts else math.nan,
+        "estimate_judged": len(planned), "estimate_misses": len(misses),
+        "estimate_met": (len(planned) - len(misses)) / len(planned) if planned else math.nan,
+        "goals_with_a_miss": len({e["id"] for e in misses}),
+        "overruns_s": sorted(e["planning_time"] - e["estimate"] for e in misses),
+        "retry_reasons": by_code(of_kind(events, "refused", "failed")),
+        "not_reached": {f"{kind}: {code}": v for kind in OUTCOMES if kind != "reached"
+                        for code, v in by_code(of_kind(events, kind)).items()},
         "reached_per_min": r["counters"]["reached"] / r["wall_s"] * 60.0 if r["wall_s"] > 0 else math.nan,
         "outcomes_per_min": sum(r["counters"][k] for k in OUTCOMES) / r["wall_s"] * 60.0 if r["wall_s"] > 0 else 0,
     }
 
 
 # ---- checks on a run (pure) ---------------------------------------------------------------------------------------
-def accounting(sent, base_id, counters, outcomes, several, queue_left):
-    """Whether each of the `sent` goals (ids base_id + 1 ... base_id + sent) ended in exactly one outcome: the
-    counters add up (received == sent == reached + rejected + discarded + cleared + expired), every id has exactly one
-    outcome entry (`outcomes`: id -> its entry; `several`: ids seen with more than one), and none is left in the
-    queue. Returns {"ok", "problems": [text], "missing": [ids], "several": [ids]}."""
-    ids = range(base_id + 1, base_id + sent + 1)
-    listed = {int(k) for k in outcomes}
-    twice = {int(k) for k in several}
-    missing = [i for i in ids if i not in listed]
-    duplicated = [i for i in ids if i in twice]
+def accounting(ids, counters, events, queue_left):
+    """Whether each goal sent (`ids`, as submit_goal answered them) ended in exactly one outcome: the counters add up
+    (received == sent == reached + rejected + discarded + cleared + expired), every id has exactly one final event
+    among `events` (event records), and none is left in the queue. Returns {"ok", "problems": [text], "missing":
+    [ids], "several": [ids]}."""
+    finals = {}
+    for e in of_kind(events, *OUTCOMES):
+        finals[e["id"]] = finals.get(e["id"], 0) + 1
+    missing = [i for i in ids if i not in finals]
+    several = [i for i in ids if finals.get(i, 0) > 1]
     finished = sum(counters[k] for k in OUTCOMES)
     problems = []
-    if counters["received"] != sent:
-        problems.append(f"received {counters['received']} of {sent} goals sent")
+    if len(set(ids)) != len(ids):
+        problems.append(f"{len(ids) - len(set(ids))} ids answered twice")
+    if counters["received"] != len(ids):
+        problems.append(f"received {counters['received']} of {len(ids)} goals sent")
     if finished != counters["received"]:
         problems.append(f"the outcome counters add up to {finished}, not the {counters['received']} received")
     if missing:
-        problems.append(f"{len(missing)} goals without an outcome entry (first: {missing[:5]})")
-    if duplicated:
-        problems.append(f"{len(duplicated)} goals with more than one outcome entry (first: {duplicated[:5]})")
+        problems.append(f"{len(missing)} goals without a final event (first: {missing[:5]})")
+    if several:
+        problems.append(f"{len(several)} goals with more than one final event (first: {several[:5]})")
     if queue_left:
         problems.append(f"{queue_left} goals left in the queue")
-    return {"ok": not problems, "problems": problems, "missing": missing, "several": duplicated}
+    return {"ok": not problems, "problems": problems, "missing": missing, "several": several}
 
 
 def trend(xs, ys):
@@ -382,24 +305,24 @@ def verdict(ok, miss):
     return "met" if ok else f"**missed** ({miss})"
 
 
+def grouped(counts):
+    """'code ×N (e.g. reason); ...' of by_code's counts."""
+    return "; ".join(f"{k} ×{n}" + (f" (e.g. {reason[:120]})" if reason else "") for k, (n, reason) in counts.items())
+
+
 def run_paragraph(name, r, x):
     """A run's outcomes, planning, reworks, estimate misses and safety (r: the worker's result, x: analyse(r)), as
     markdown lines."""
     c = r["counters"]
-    reasons = {}
-    for _arm, outcome, reason in r["outcomes"].values():
-        if outcome != "reached":
-            key = f"{outcome}: {generic(reason)}"
-            reasons[key] = reasons.get(key, 0) + 1
     lines = [f"**{name}** — {r['goals']} goals, {r['wall_s']:.1f} s wall"
              + (" (**timed out**)" if r["timed_out"] else "") + ": "
              + ", ".join(f"{k} {c[k]}" for k in ("received",) + OUTCOMES)
              + f"; {r['queue_left']} left in the queue. {x['planning_attempts']} planning attempts, "
                f"{x['planned_attempts']} committed. Reworks: {x['reworks_total']} stretches in "
                f"{x['reworked_plans']} committed plans (commander counter {r['reworks_counter']}), plus "
-               f"{x['failed_rework_attempts']} attempts whose Rework failed (not timed by the log, not judged "
-               f"against the estimate). Latency median {x['median_ms']:.1f} ms, p95 {x['p95_ms']:.1f} ms, "
-               f"max {x['max_ms']:.1f} ms. Estimate misses: {x['estimate_misses']} attempts of "
+               f"{x['failed_rework_attempts']} attempts whose Rework failed and {x['no_time_for_rework_attempts']} "
+               f"refused with no time left to run one. Latency median {x['median_ms']:.1f} ms, p95 "
+               f"{x['p95_ms']:.1f} ms, max {x['max_ms']:.1f} ms. Estimate misses: {x['estimate_misses']} attempts of "
                f"{x['goals_with_a_miss']} goals"
              + (f" (overruns {', '.join(f'{o * 1e3:.1f}' for o in x['overruns_s'][-5:])} ms, largest last)"
                 if x["overruns_s"] else "")
@@ -407,10 +330,9 @@ def run_paragraph(name, r, x):
                f"{r['min_arm_arm_distance_ever']:.3f} m" + (f", last {r['last_collision']!r}"
                                                            if r["last_collision"] else "") + "."]
     if x["retry_reasons"]:
-        lines.append("  Failed attempts (retried or final), by reason: "
-                     + "; ".join(f"{k} ×{v}" for k, v in x["retry_reasons"].items()) + ".")
-    if reasons:
-        lines.append("  Goals not reached: " + "; ".join(f"{k} ×{v}" for k, v in reasons.items()) + ".")
+        lines.append("  Failed attempts (retried or final), by reason code: " + grouped(x["retry_reasons"]) + ".")
+    if x["not_reached"]:
+        lines.append("  Goals not reached: " + grouped(x["not_reached"]) + ".")
     return lines
 
 

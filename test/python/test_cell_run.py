@@ -1,5 +1,5 @@
 """The pure parts of bench/cell_run.py, shared by the e2e benchmark and the soak: accounting for every goal's
-outcome, growth over a run, the commander's log lines. (Running a cell is the benchmarks' job, too slow here.)"""
+outcome, growth over a run, what a run's goal events say. (Running a cell is the benchmarks' job, too slow here.)"""
 
 import os
 import sys
@@ -14,24 +14,34 @@ def counters(received, **outcomes):
     return {"received": received, **{k: outcomes.get(k, 0) for k in cell_run.OUTCOMES}}
 
 
-def entries(ids):
-    return {str(i): ["left_arm", "reached", ""] for i in ids}
+def event(goal_id, kind, code="", reason="", planning_time=0.0, estimate=0.0, reworks=0, arm="left_arm"):
+    return {"id": goal_id, "event": kind, "arm": arm, "attempt": 1, "code": code, "reason": reason,
+            "planning_time": planning_time, "estimate": estimate, "reworks": reworks, "stamp": 0.0}
+
+
+def finals(ids, kind="reached"):
+    return [event(i, "received") for i in ids] + [event(i, kind) for i in ids]
 
 
 def test_every_goal_with_one_outcome_is_accounted_for():
-    acct = cell_run.accounting(5, 10, counters(5, reached=3, discarded=1, rejected=1), entries(range(11, 16)), {}, 0)
+    events = finals(range(11, 14)) + finals([14], "discarded") + finals([15], "rejected")
+    acct = cell_run.accounting(list(range(11, 16)), counters(5, reached=3, discarded=1, rejected=1), events, 0)
     assert acct == {"ok": True, "problems": [], "missing": [], "several": []}
 
 
-def test_a_goal_without_an_outcome_entry_is_missing():
-    acct = cell_run.accounting(3, 0, counters(3, reached=3), entries([1, 3]), {}, 0)
+def test_a_goal_without_a_final_event_is_missing():
+    acct = cell_run.accounting([1, 2, 3], counters(3, reached=3), finals([1, 3]) + [event(2, "received")], 0)
     assert not acct["ok"] and acct["missing"] == [2]
 
 
-def test_a_goal_with_two_outcome_entries_is_reported():
-    several = {"2": ["2: discarded (x)", "2: reached"]}
-    acct = cell_run.accounting(3, 0, counters(3, reached=3), entries([1, 2, 3]), several, 0)
+def test_a_goal_with_two_final_events_is_reported():
+    acct = cell_run.accounting([1, 2, 3], counters(3, reached=3), finals([1, 2, 3]) + [event(2, "discarded")], 0)
     assert not acct["ok"] and acct["several"] == [2]
+
+
+def test_an_id_answered_twice_is_reported():
+    acct = cell_run.accounting([1, 1], counters(2, reached=2), finals([1]), 0)
+    assert not acct["ok"] and any("answered twice" in p for p in acct["problems"])
 
 
 @pytest.mark.parametrize("sent, count, left, problem", [
@@ -41,7 +51,8 @@ def test_a_goal_with_two_outcome_entries_is_reported():
     (3, counters(3, reached=3), 2, "2 goals left in the queue"),
 ])
 def test_counters_that_do_not_add_up_fail(sent, count, left, problem):
-    acct = cell_run.accounting(sent, 0, count, entries(range(1, sent + 1)), {}, left)
+    ids = list(range(1, sent + 1))
+    acct = cell_run.accounting(ids, count, finals(ids), left)
     assert not acct["ok"]
     assert any(problem in p for p in acct["problems"])
 
@@ -88,27 +99,34 @@ def test_too_few_points_are_not_judged_but_a_failure_still_fails():
     assert growth([100, 100, 130, 130], [3]) == {"memory": False, "latency": None, "ok": False}
 
 
-def test_parse_log_keeps_the_run_goals_lines_in_order():
-    lines = [
-        "10:00:00 INFO  [commander] left_arm: goal 3 planned in 2.5 ms, 0 rework(s), starts in 0.150 s",
-        "10:00:00 INFO  [commander] right_arm: goal 9 planned in 1.0 ms, 0 rework(s), starts in 0.150 s",  # not ours
-        "10:00:01 WARN  [commander] goal 4: planning took 0.010 s longer than estimated",
-        "10:00:01 WARN  [commander] goal 5: rework failed: no collision-free timed path found within the 0.008 s "
-        "budget (3 planner runs, horizon 2.0 s)",
-        "10:00:02 INFO  [commander] right_arm: goal 5 planned in 12.0 ms, 1 rework(s), starts in 0.020 s",
-        "10:00:02 INFO  [group_commander.left_arm] goal 3 sent",
+def test_analyse_reads_latency_reworks_misses_and_failures_from_the_events():
+    events = [
+        event(3, "planned", planning_time=0.0025, estimate=0.05),
+        event(3, "committed", planning_time=0.0025, estimate=0.05),
+        event(4, "planned", planning_time=0.060, estimate=0.050),
+        event(4, "refused", "overrun", "planning took 0.010 s longer than estimated", 0.060, 0.050),
+        event(5, "refused", "rework_failed", "rework failed: no path", 0.008, 0.01, reworks=1, arm="right_arm"),
+        event(5, "refused", "rework_failed", "no time left for a rework", 0.001, 0.01, arm="right_arm"),
+        event(5, "planned", planning_time=0.012, estimate=0.02, reworks=1, arm="right_arm"),
+        event(5, "committed", planning_time=0.012, estimate=0.02, reworks=1, arm="right_arm"),
+        event(5, "failed", "stopped", "execution failed: stopped", arm="right_arm"),
+        event(6, "refused", "goal_blocked", "collides with where left_arm will rest", arm="right_arm"),
+        event(6, "discarded", "goal_blocked", "collides with where left_arm will rest", arm="right_arm"),
     ]
-    planned, misses, failed = cell_run.parse_log(lines, 3, 5)
-    assert [(p["arm"], p["goal"], p["ms"], p["reworks"]) for p in planned] == [("left_arm", 3, 2.5, 0),
-                                                                              ("right_arm", 5, 12.0, 1)]
-    assert misses == [{"goal": 4, "overrun_s": 0.010}]
-    assert [g for g, _ in failed] == [5] and failed[0][1].startswith("rework failed")
-
-
-def test_generic_reasons_group_by_their_words():
-    assert cell_run.generic("rework failed within the 0.008 s budget (3 runs)") == \
-        cell_run.generic("rework failed within the 0.011 s budget (5 runs)")
-    assert "left_arm" in cell_run.generic("collides with where left_arm will rest")
+    run = {"events": events, "counters": counters(4, reached=2, discarded=1), "wall_s": 60.0}
+    x = cell_run.analyse(run)
+    assert x["latencies_ms"] == pytest.approx([2.5, 12.0]) and x["median_ms"] == pytest.approx(7.25)
+    assert x["per_arm_median_ms"] == pytest.approx({"left_arm": 2.5, "right_arm": 12.0})
+    assert (x["planned_attempts"], x["reworked_plans"], x["reworks_total"]) == (2, 1, 1)
+    assert x["planning_attempts"] == 6  # 2 committed + 4 refused
+    assert (x["failed_rework_attempts"], x["no_time_for_rework_attempts"], x["rework_ran_attempts"]) == (1, 1, 2)
+    assert (x["estimate_judged"], x["estimate_misses"], x["goals_with_a_miss"]) == (3, 1, 1)
+    assert x["estimate_met"] == pytest.approx(2 / 3) and x["overruns_s"] == pytest.approx([0.010])
+    assert {k: v[0] for k, v in x["retry_reasons"].items()} == {"rework_failed": 2, "overrun": 1, "stopped": 1,
+                                                                "goal_blocked": 1}
+    assert list(x["retry_reasons"])[0] == "rework_failed"  # the most frequent first, with an example reason
+    assert x["not_reached"] == {"discarded: goal_blocked": [1, "collides with where left_arm will rest"]}
+    assert x["reached_per_min"] == pytest.approx(2.0)
 
 
 def test_rss_of_this_process_and_of_none():
