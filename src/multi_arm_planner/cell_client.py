@@ -25,6 +25,7 @@ from . import goal_events as ev
 from .goal_input import quaternion_from_matrix
 
 JOINT_HISTORY = 200000  # joint states kept per arm (~25 min at 125 Hz)
+STATUS_HISTORY = 6000   # status messages kept (10 min at 10 Hz)
 
 
 class CellClient:
@@ -42,6 +43,7 @@ class CellClient:
         self.arm_joints = {arm: list(names) for arm, names in arm_joints.items()}
         self._lock = threading.Lock()
         self._status = None
+        self._statuses = collections.deque(maxlen=STATUS_HISTORY)
         self._environment = None
         self._safety = (None, 0.0)  # (SafetyStatus, time.monotonic() received)
         self._events = []           # every GoalEvent, in order of arrival
@@ -80,6 +82,7 @@ class CellClient:
     def _on_status(self, msg):
         with self._lock:
             self._status = msg
+            self._statuses.append(msg)
 
     def _on_safety(self, msg):
         with self._lock:
@@ -155,6 +158,11 @@ class CellClient:
             return next((e for e in self.events(goal_id) if e.event in kinds or e.event in ev.OUTCOMES), None)
         return self.wait_until(seen, timeout)
 
+    def wait_committed(self, goal_id, timeout=30.0):
+        """The goal's first `committed` event, or None if it ended (or timed out) without one."""
+        event = self.wait_event(goal_id, (ev.COMMITTED,), timeout)
+        return event if event is not None and event.event == ev.COMMITTED else None
+
     def wait_idle(self, timeout=60.0):
         """Until every goal this client sent has an outcome, the queue is empty and every arm is idle. True then."""
         def idle():
@@ -171,6 +179,22 @@ class CellClient:
     def status(self):
         with self._lock:
             return self._status
+
+    def status_history(self, t0=-np.inf, t1=np.inf):
+        """The status messages stamped (header.stamp, ROS time) between t0 and t1, in order."""
+        with self._lock:
+            return [m for m in self._statuses if t0 <= m.header.stamp.to_sec() <= t1]
+
+    def forget(self):
+        """Forgets every event, outcome, id sent and status heard: a restarted commander numbers goals from 1
+        again, and its ids must not meet the old one's outcomes."""
+        with self._lock:
+            self._events.clear()
+            self._by_goal.clear()
+            self._outcomes.clear()
+            self._sent.clear()
+            self._status = None
+            self._statuses.clear()
 
     def counters(self):
         s = self.status()

@@ -1,32 +1,31 @@
 """The paper's interactive test suite (section IV): pre-selected poses for the running cell, from a single-arm move
 to a collision during execution, plus random poses; `rosrun multi_arm_planner test_suite`.
 
-The suite drives the cell only through its ROS interface (namespace /two_arms in the default cell): goals go out on
-`dual_commander/goal_pose`; outcomes come from `dual_commander/status` (each arm's goals_list "id: outcome (reason)",
-ids given in order of reception), plans from `dual_commander/committed`, positions from `joint_states`, and the
-independent verdict on collisions from `safety`.
+The suite drives the cell only through its ROS interface (namespace /two_arms in the default cell), by the cell's
+one client, `cell_client.CellClient`: goals go in through `dual_commander/submit_goal` (which answers each goal's
+id); outcomes, committed plans and refused attempts come from the goal events (`dual_commander/events`), positions
+from `joint_states`, and the independent verdict on collisions from `safety`.
 
 The pre-selected poses are for the default two-arm cell (config/two_arms.yaml; its namespace may differ: --ns).
 
 Layout: `TESTS` is the table of named tests; each is a function of a `RunningTest`, which sends goals through a
 `CellClient`, records what happened to them and the test's checks. `run_selection` runs one test (after bringing
 the arms home) or the complete suite (home, then every test followed by home); after every test the runner checks
-that the safety monitor's collision counter did not rise. Only `CellClient` touches ROS (imported there), so the
-tables, the random pose generator, the menu and the reports load and run without a master.
+that the safety monitor's collision counter did not rise. Only `CellClient` touches ROS (it imports rospy when
+made), so the tables, the random pose generator, the menu and the reports load and run without a master.
 """
 
 import argparse
 import collections
 import json
 import math
-import re
 import sys
-import threading
 import time
 
 import numpy as np
 
-from .goal_input import quaternion_from_matrix
+from . import goal_events as ev
+from .cell_client import CellClient
 
 HOME = np.array([0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0])  # every arm upright: the cell's home and start
 GOAL_TIMEOUT = 30.0  # s a goal may take to reach its outcome
@@ -54,9 +53,8 @@ CROSS_RIGHT = np.array([-0.83, -2.62, -0.79, 0.53, -0.99, 1.55])
 # Rework is randomised and its deadline is the commander's estimate (as low as ~0.13 s), so it may find no path in
 # time; the goal then waits for the left arm and is reached without one. The collision test tries again from home.
 COLLISION_TRIES = 3
-
-ENTRY = re.compile(r"^(\d+): (\w+)(?: \((.*)\))?$")  # a goals_list entry
-REFUSAL = re.compile(r"^\[commander\] goal (\d+): (.*)$")  # the commander's log line of a failed attempt
+# Refusals because another arm is where the goal would rest (the Planner's error codes).
+REST_CONFLICTS = ("goal_blocked", "rest_blocked")
 
 
 # ---- geometry, homing and random poses (ROS-free) ----------------------------------------------------------------
@@ -137,193 +135,6 @@ def random_goal_pairs(cell, rng, count, z_min=RANDOM_Z_MIN):
     return pairs, tallies
 
 
-# ---- the cell through ROS ----------------------------------------------------------------------------------------
-Outcome = collections.namedtuple("Outcome", "arm outcome reason seen")
-Outcome.__doc__ = "A goal's outcome as the status first showed it: the arm, outcome, reason, time.monotonic() seen."
-
-
-class CellClient:
-    """The running cell as the suite sees it: goals out, status, committed plans, joint states and the safety
-    monitor in. Subscriber callbacks only store messages (under one lock); waiting happens in the caller's thread.
-    The caller's node must be initialised (rospy.init_node)."""
-
-    def __init__(self, arm_joints, ns="/two_arms"):
-        """arm_joints: {arm: joint names in order}, from the Cell (not used in callbacks: a Cell is not thread safe)."""
-        import rospy
-        from rosgraph_msgs.msg import Log
-        from sensor_msgs.msg import JointState
-
-        from .msg import CommittedPlan, DualCommanderStatus, GoalPose, SafetyStatus
-
-        self._rospy, self._goal_type = rospy, GoalPose
-        self.ns = ns.rstrip("/") + "/"
-        self.arm_joints = {arm: list(names) for arm, names in arm_joints.items()}
-        self._lock = threading.Lock()
-        self._status = None
-        self._outcomes = {}  # goal id -> Outcome (goals_list keeps only the newest entries: remember them here)
-        self._committed = collections.defaultdict(list)  # goal id -> [CommittedPlan], one per commit
-        self._refusals = collections.defaultdict(list)  # goal id -> why its attempts failed (the commander's log)
-        self._commander_node = self.ns + "dual_commander"
-        self._safety = (None, 0.0)  # (SafetyStatus, time.monotonic() received)
-        self._joints = {arm: collections.deque(maxlen=20000) for arm in arm_joints}  # (stamp, q), ~80 s each
-        self._last_id = None  # id of the last goal this client sent (ids are given in order of reception)
-        self._subs = [rospy.Subscriber(self.ns + "dual_commander/status", DualCommanderStatus, self._on_status,
-                                       queue_size=50),
-                      rospy.Subscriber(self.ns + "dual_commander/committed", CommittedPlan, self._on_committed,
-                                       queue_size=100),
-                      rospy.Subscriber(self.ns + "safety", SafetyStatus, self._on_safety, queue_size=20),
-                      rospy.Subscriber(self.ns + "joint_states", JointState, self._on_joints, queue_size=2000),
-                      rospy.Subscriber("/rosout", Log, self._on_log, queue_size=1000)]
-        self._goal_pub = rospy.Publisher(self.ns + "dual_commander/goal_pose", GoalPose, queue_size=100)
-
-    # -- callbacks
-    def _on_status(self, msg):
-        t = time.monotonic()
-        with self._lock:
-            self._status = msg
-            for arm_status in msg.arms:
-                for entry in arm_status.goals_list:
-                    m = ENTRY.match(entry)
-                    if m and int(m.group(1)) not in self._outcomes:
-                        self._outcomes[int(m.group(1))] = Outcome(arm_status.arm, m.group(2), m.group(3) or "", t)
-
-    def _on_committed(self, msg):
-        with self._lock:
-            self._committed[msg.goal_id].append(msg)
-
-    def _on_log(self, msg):
-        m = REFUSAL.match(msg.msg) if msg.name == self._commander_node else None
-        if m:
-            with self._lock:
-                self._refusals[int(m.group(1))].append(m.group(2))
-
-    def _on_safety(self, msg):
-        with self._lock:
-            self._safety = (msg, time.monotonic())
-
-    def _on_joints(self, msg):
-        names = list(msg.name)
-        for arm, joints in self.arm_joints.items():
-            if set(names) == set(joints):
-                index = {n: i for i, n in enumerate(names)}
-                q = np.array([msg.position[index[n]] for n in joints])
-                with self._lock:
-                    self._joints[arm].append((msg.header.stamp.to_sec(), q))
-                return
-
-    # -- waiting
-    def wait_until(self, predicate, timeout):
-        """predicate()'s first true value, polled until `timeout` s have passed (then its last value)."""
-        deadline = time.monotonic() + timeout
-        while not self._rospy.is_shutdown():
-            value = predicate()
-            if value or time.monotonic() > deadline:
-                return value
-            time.sleep(0.01)
-        return None
-
-    def wait_ready(self, timeout=60.0):
-        """Until the commander reports every arm idle, every arm's joints and the safety monitor have been heard and
-        the connections stand (a committed plan published before its subscription connects would be missed).
-        Returns '' or what is missing."""
-        def missing():
-            with self._lock:
-                status, safety = self._status, self._safety[0]
-                heard = all(self._joints.values())
-            what = []
-            if status is None or any(a.status != "idle" for a in status.arms):
-                what.append("the commander idle")
-            if not heard:
-                what.append("joint states of every arm")
-            if safety is None:
-                what.append("the safety monitor")
-            if self._goal_pub.get_num_connections() == 0 or any(s.get_num_connections() == 0 for s in self._subs):
-                what.append("topic connections")
-            return what
-        if not self.wait_until(lambda: not missing(), timeout):
-            return "waited for " + ", ".join(missing())
-        time.sleep(0.3)  # let the subscriber connections settle both ways
-        self.resync()
-        return ""
-
-    def resync(self, timeout=3.0):
-        """Until the commander has received every goal this client sent; then goal ids continue from its count (so
-        goals sent by others between two tests do not confuse the ids)."""
-        sent = self._last_id or 0
-        self.wait_until(lambda: self.status().received >= sent, timeout)
-        self._last_id = self.status().received
-
-    # -- state
-    def status(self):
-        with self._lock:
-            return self._status
-
-    def counters(self):
-        s = self.status()
-        return {k: getattr(s, k) for k in ("received", "reached", "rejected", "discarded", "cleared", "expired",
-                                           "reworks")}
-
-    def outcome(self, goal_id):
-        with self._lock:
-            return self._outcomes.get(goal_id)
-
-    def committed(self, goal_id):
-        """Every CommittedPlan of a goal so far (one per commit; a retried goal can be committed again)."""
-        with self._lock:
-            return list(self._committed.get(goal_id, ()))
-
-    def refusals(self, goal_id):
-        """Why the goal's attempts failed so far, as the commander logged them (retried or final)."""
-        with self._lock:
-            return list(self._refusals.get(goal_id, ()))
-
-    def safety(self):
-        with self._lock:
-            return self._safety
-
-    def joints(self, arm, after=None):
-        """The arm's latest joint state (numpy), stamped after `after` (ROS time) if given; None if none yet."""
-        with self._lock:
-            latest = self._joints[arm][-1] if self._joints[arm] else None
-        if latest is None or (after is not None and latest[0] <= after):
-            return None
-        return latest[1]
-
-    def joint_history(self, arm, t0, t1):
-        """[(stamp, q)] of the arm between ROS times t0 and t1."""
-        with self._lock:
-            return [(t, q) for t, q in self._joints[arm] if t0 <= t <= t1]
-
-    def now(self):
-        return self._rospy.get_time()
-
-    # -- goals
-    def send(self, arm, pose, priority=0):
-        """Publishes a goal for `arm` ('' for any arm) to reach the 4x4 tool pose in the cell frame; returns its id."""
-        msg = self._goal_type(assign_to=arm, priority=priority)
-        msg.pose.header.frame_id = "world"
-        msg.pose.header.stamp = self._rospy.Time.now()
-        p, o = msg.pose.pose.position, msg.pose.pose.orientation
-        p.x, p.y, p.z = (float(v) for v in pose[:3, 3])
-        o.x, o.y, o.z, o.w = quaternion_from_matrix(np.asarray(pose)[:3, :3])
-        self._goal_pub.publish(msg)
-        self._last_id += 1
-        return self._last_id
-
-    def wait_outcome(self, goal_id, timeout=GOAL_TIMEOUT):
-        return self.wait_until(lambda: self.outcome(goal_id), timeout)
-
-    def wait_committed(self, goal_id, timeout=GOAL_TIMEOUT):
-        """The goal's first CommittedPlan, or None if it ended (or timed out) without one."""
-        self.wait_until(lambda: self.committed(goal_id) or self.outcome(goal_id), timeout)
-        plans = self.committed(goal_id)
-        return plans[0] if plans else None
-
-    def wait_safety_after(self, t, timeout=3.0):
-        """The first SafetyStatus received after time.monotonic() t (its dense checks lag the motion a little)."""
-        return self.wait_until(lambda: self.safety()[1] > t and self.safety()[0], timeout)
-
-
 # ---- tests -------------------------------------------------------------------------------------------------------
 GoalRecord = collections.namedtuple("GoalRecord", "id arm what outcome outcome_arm reason seconds reworks")
 GoalRecord.__doc__ = ("A goal a test sent: its id, the arm it was assigned to, what it was for; its outcome (None if "
@@ -340,7 +151,7 @@ class RunningTest:
         self.goals = []
         self.checks = []  # (ok, text)
         self.notes = []
-        self.sent = {}  # goal id -> (arm, what, time.monotonic() sent)
+        self.sent = {}  # goal id -> (arm, what, ROS time sent)
         self.seconds = 0.0  # how long the test took, set by Suite.run_test
 
     @property
@@ -357,8 +168,9 @@ class RunningTest:
         return bool(ok)
 
     def send(self, arm, pose, what):
-        goal_id = self.client.send(arm, pose)
-        self.sent[goal_id] = (arm, what, time.monotonic())
+        sent = self.client.now()
+        goal_id = self.client.send(pose, arm)
+        self.sent[goal_id] = (arm, what, sent)
         return goal_id
 
     def send_q(self, arm, q, what):
@@ -367,24 +179,25 @@ class RunningTest:
     def wait(self, goal_id):
         """Waits for the goal's outcome and records it; returns the GoalRecord."""
         arm, what, sent = self.sent[goal_id]
-        out = self.client.wait_outcome(goal_id)
+        out = self.client.wait_outcome(goal_id, GOAL_TIMEOUT)
         plans = self.client.committed(goal_id)
         reworks = plans[-1].reworks if plans else None
         if out is None:
             record = GoalRecord(goal_id, arm, what, None, "", "", None, reworks)
             self.echo(f"  goal {goal_id} ({arm or 'any arm'}, {what}): no outcome within {GOAL_TIMEOUT:g} s")
         else:
-            record = GoalRecord(goal_id, arm, what, out.outcome, out.arm, out.reason, out.seen - sent, reworks)
+            record = GoalRecord(goal_id, arm, what, out.event, out.arm, out.reason,
+                                out.header.stamp.to_sec() - sent, reworks)
             worked = "" if reworks is None else f", {reworks} rework(s)"
-            self.echo(f"  goal {goal_id} {out.arm or arm} ({what}): {out.outcome} after {record.seconds:.2f} s"
+            self.echo(f"  goal {goal_id} {out.arm or arm} ({what}): {out.event} after {record.seconds:.2f} s"
                       + worked + (f": {out.reason}" if out.reason else ""))
         self.goals.append(record)
         return record
 
     def check_reached(self, record):
-        return self.check(record.outcome == "reached" and record.outcome_arm == record.arm,
+        return self.check(record.outcome == ev.REACHED and record.outcome_arm == record.arm,
                           f"goal {record.id} ({record.what}) reached by {record.arm}"
-                          + ("" if record.outcome == "reached" else f" (it ended {record.outcome}: {record.reason})"))
+                          + ("" if record.outcome == ev.REACHED else f" (it ended {record.outcome}: {record.reason})"))
 
     def fresh_joints(self, arm):
         """The arm's joints from a joint state published after now (None if none comes within 2 s)."""
@@ -477,18 +290,18 @@ def end_poses_conflict_test(run):
     left_record, right_record = run.wait(left), run.wait(right)
     run.check_reached(left_record)
     refusals = run.client.refusals(right)
-    run.check(any("left_arm" in r for r in refusals),
-              f"goal {right} (the right arm to where the left arm rests) refused with a reason naming left_arm: "
-              f"{refusals[0] if refusals else 'no refusal in the commander log'}")
+    named = [e for e in refusals if e.reason_code in REST_CONFLICTS and "left_arm" in e.reason]
+    run.check(named, f"goal {right} (the right arm to where the left arm rests) refused ({', '.join(REST_CONFLICTS)})"
+                     f" with a reason naming left_arm: " + (f"{refusals[0].reason_code}: {refusals[0].reason}"
+                                                           if refusals else "no refused event"))
     plans = run.client.committed(right)
-    if right_record.outcome == "reached":  # it waited until the left arm had made way (gone home)
-        points = left_plan.trajectory.points
-        arrived = left_plan.trajectory.header.stamp.to_sec() + (points[-1].time_from_start.to_sec() if points else 0)
-        start = plans[0].trajectory.header.stamp.to_sec() if plans else math.nan
+    if right_record.outcome == ev.REACHED:  # it waited until the left arm had made way (gone home)
+        arrived = left_plan.end_time.to_sec()
+        start = plans[0].start_time.to_sec() if plans else math.nan
         run.check(start >= arrived, f"the right arm set off only after the left arm had arrived: "
                                     f"{start - arrived:.2f} s after, at attempt {plans[0].attempt if plans else '-'}")
     else:
-        run.check(right_record.outcome == "discarded" and right_record.reason,
+        run.check(right_record.outcome == ev.DISCARDED and right_record.reason,
                   f"goal {right} discarded with its reason: {right_record.outcome} ({right_record.reason})")
         run.check(not plans, "no plan was committed for the refused goal")
 
@@ -509,7 +322,7 @@ def collision_during_execution_test(run):
             if run.check_reached(record):
                 run.check_at_pose(record.arm, run.cell.fk(record.arm, q), "the goal")
         right_plans = run.client.committed(right)
-        failed = [r for r in run.client.refusals(right) if r.startswith("rework failed")]
+        failed = [e.reason for e in run.client.refusals(right) if e.reason_code == "rework_failed"]
         if any(p.reworks > 0 for p in right_plans) or not failed:
             break
     stretches = [f"{a:.2f}-{b:.2f} s" for p in right_plans for a, b in zip(p.reworked_start, p.reworked_end)]
@@ -531,10 +344,10 @@ def random_poses_test(run):
         ids = {arm: run.send(arm, T, f"random pose {k + 1}") for arm, (_, T) in pair.items()}
         for arm, goal_id in ids.items():
             record = run.wait(goal_id)
-            if record.outcome == "reached":
+            if record.outcome == ev.REACHED:
                 run.check_at_pose(arm, pair[arm][1], f"random pose {k + 1}")
             else:  # the commander may refuse a goal in conflict with the other arm, but must say why
-                run.check(record.outcome == "discarded" and record.reason,
+                run.check(record.outcome == ev.DISCARDED and record.reason,
                           f"goal {goal_id} not reached: refused with a reason ({record.outcome}: {record.reason})")
 
 
@@ -559,7 +372,6 @@ class Suite:
     def run_test(self, test):
         """Runs one test and then checks the safety monitor saw no new collision; returns the RunningTest."""
         self.echo(f"== {test.name}: {test.title} ==")
-        self.client.resync()
         run = RunningTest(test, self.client, self.cell, self.rng, self.echo, self.random_pairs)
         started = time.monotonic()
         safety_before = self.client.safety()[0]
@@ -674,7 +486,7 @@ def main(argv=None):
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**31)
     rospy.init_node("test_suite", anonymous=True)
     cell = Cell.load()
-    client = CellClient({arm: cell.arm_joint_names(arm) for arm in cell.arms}, args.ns)
+    client = CellClient.for_cell(cell, args.ns)
     print(f"test_suite: waiting for the cell in {client.ns} ...", flush=True)
     missing = client.wait_ready()
     if missing:

@@ -1,26 +1,25 @@
 #!/usr/bin/python3
 """rostest of bad input to the whole running cell (launch/two_arms.launch with goal_timeout 10 s, namespace /two_arms).
 
-Every scenario sends goals the DualCommander must refuse or handle specially, then checks: the goal's outcome and
-reason in the status (each arm's goals_list "id: outcome (reason)"), its line in the commander's log (/rosout), the
-counters, that the commander carries on (a valid goal sent afterwards is reached) and that nothing collided (the
-safety monitor's /two_arms/safety and the test's own full-cell check of every joint state).
+Every scenario sends goals the DualCommander must refuse or handle specially, then checks: the submit_goal answer,
+the goal's events (its final event's reason_code and reason, the attempts it was given), the counters, that the
+commander carries on (a valid goal sent afterwards is reached) and that nothing collided (the safety monitor's
+/two_arms/safety and the test's own full-cell check of every joint state).
 
 The scenarios: malformed goals (NaN or infinite position, zero quaternion, a quaternion far from unit length, an
 empty PoseStamped, an unknown frame_id or assign_to), a tool point inside the base box, inside the ground or below
 z = 0 (all rejected as they arrive); frames tf resolves and near-unit quaternions (accepted); a goal inside where the
-other arm rests (retried, then discarded); priorities 255 and 0; a goal waiting past goal_timeout (expired); a burst
+other arm rests while nothing moves (refused, then discarded at once); priorities 255 and 0; a goal waiting past goal_timeout (expired); a burst
 of 10,000 goals in one second (status still at 10 Hz, every goal accounted for, memory bounded).
 
 The scenario helpers (homing before each scenario, sending, waiting, the safety assertion) are test_two_arms', so both
 tests judge the cell alike. A pose no arm can reach is test_two_arms' scenario 7a.
 """
+import collections
 import itertools
 import math
-import re
 import threading
 import time
-import warnings
 import xmlrpc.client
 
 import numpy as np
@@ -31,11 +30,12 @@ from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Bool
 
 from multi_arm_planner.msg import GoalPose
-from test_two_arms import (A_L, A_R, ARMS, CELL, COMMANDER_NODE, FRUIT, H, LEFT_INTO_RIGHT_HOME, LEFT_SIDE, LONG_FROM,
-                           LONG_TO, NS, CellTestCase, pose_msg)
+from test_two_arms import (A_L, A_R, CELL, FRUIT, H, LEFT_INTO_RIGHT_HOME, LEFT_SIDE, LONG_FROM, LONG_TO, NS,
+                           CellTestCase, describe, now, pose_msg)
 
 GOAL_TIMEOUT = 10.0  # bad_input.test's goal_timeout
 BURST = 10000
+COMMANDER_NODE = NS + "dual_commander"
 
 
 def pose_at(xyz, frame="world"):
@@ -66,19 +66,6 @@ def rss_mib(pid):
 class TestBadInput(CellTestCase):
     client_name = "test_bad_input_client"
 
-    @classmethod
-    def goal_publisher(cls):
-        # Synchronous (queue_size=None): a publisher queue would drop goals of the burst on the test's side, and
-        # writing straight to the socket is also the fastest way rospy sends them (rospy warns about it).
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", SyntaxWarning)
-            return rospy.Publisher(NS + "dual_commander/goal_pose", GoalPose, queue_size=None)
-
-    def assert_logged(self, goal_id, text, timeout=2.0):
-        """The commander logged a line about goal `goal_id` containing `text`."""
-        self.wait_for(lambda: [line for line in self.rosout.matching(text) if f"goal {goal_id} " in line[2]],
-                      timeout, f"a log line of goal {goal_id} with {text!r}")
-
     def assert_tool_at(self, arm, T, what):
         time.sleep(0.1)
         reached = CELL.fk(arm, self.monitor.joints(arm))
@@ -98,30 +85,34 @@ class TestBadInput(CellTestCase):
             return p
 
         o = variant().pose.orientation
-        bad = [("NaN position", variant(x=math.nan), "left_arm", "pose has a NaN or infinite value"),
-               ("infinite position", variant(z=-math.inf), "left_arm", "pose has a NaN or infinite value"),
-               ("zero quaternion", variant(q=(0.0, 0.0, 0.0, 0.0)), "left_arm",
+        bad = [("NaN position", variant(x=math.nan), "left_arm", "malformed", "pose has a NaN or infinite value"),
+               ("infinite position", variant(z=-math.inf), "left_arm", "malformed",
+                "pose has a NaN or infinite value"),
+               ("zero quaternion", variant(q=(0.0, 0.0, 0.0, 0.0)), "left_arm", "malformed",
                 "pose orientation is a zero quaternion"),
                ("quaternion of norm 1.5", variant(q=(1.5 * o.x, 1.5 * o.y, 1.5 * o.z, 1.5 * o.w)), "left_arm",
-                "quaternion has norm 1.5, expected 1"),
-               ("empty PoseStamped", PoseStamped(), "", "pose orientation is a zero quaternion"),
-               ("unknown frame", variant(frame="nowhere_link"), "left_arm", "unknown frame_id 'nowhere_link'"),
-               ("unknown assign_to", variant(), "middle_arm", "unknown assign_to 'middle_arm'"),
-               ("tool inside the base box", pose_at((0.0, 0.0, 0.012)), "",
+                "malformed", "quaternion has norm 1.5, expected 1"),
+               ("empty PoseStamped", PoseStamped(), "", "malformed", "pose orientation is a zero quaternion"),
+               ("unknown frame", variant(frame="nowhere_link"), "left_arm", "unknown_frame",
+                "unknown frame_id 'nowhere_link'"),
+               ("unknown assign_to", variant(), "middle_arm", "unknown_arm", "unknown assign_to 'middle_arm'"),
+               ("tool inside the base box", pose_at((0.0, 0.0, 0.012)), "", "placement",
                 "lies inside the environment object 'base_box'"),
-               ("tool inside the ground", pose_at((0.0, 0.6, -0.02)), "right_arm",
+               ("tool inside the ground", pose_at((0.0, 0.6, -0.02)), "right_arm", "placement",
                 "lies inside the environment object 'ground'"),
-               ("tool below the ground", pose_at((0.0, 0.5, -0.005)), "left_arm", "is below the ground (z < 0)")]
+               ("tool below the ground", pose_at((0.0, 0.5, -0.005)), "left_arm", "placement",
+                "is below the ground (z < 0)")]
         before = self.counters()
-        for what, pose, assign_to, reason in bad:
-            goal = self.send(None, assign_to, pose=pose)
-            out = self.wait_outcome(goal, 3.0)
-            self.assertEqual(out["outcome"], "rejected", f"{what}: {out['entry']}")
-            self.assertIn(reason, out["reason"], what)
-            self.assertNotIn("no arm can reach", out["reason"], f"{what}: not rejected as it arrived")
-            if assign_to in ARMS:
-                self.assertEqual(out["arm"], assign_to, f"{what}: shown in the wrong arm's goals_list")
-            self.assert_logged(goal, f"rejected ({out['reason']})")
+        for what, pose, assign_to, code, reason in bad:
+            answer = self.client.send_msg(GoalPose(pose=pose, assign_to=assign_to))
+            self.assertFalse(answer.accepted, f"{what}: accepted")
+            self.assertEqual(answer.reason_code, code, f"{what}: {answer.reason}")
+            self.assertIn(reason, answer.reason, what)
+            out = self.wait_outcome(answer.goal_id, 3.0)
+            self.assertEqual((out.event, out.reason_code, out.reason), ("rejected", code, answer.reason), what)
+            self.assertEqual(out.goal.assign_to, assign_to, f"{what}: the event does not carry the goal as received")
+            kinds = [e.event for e in self.client.events(answer.goal_id)]
+            self.assertEqual(kinds, ["received", "rejected"], f"{what}: not rejected as it arrived")
         self.wait_for(lambda: self.counters()["rejected"] == before["rejected"] + len(bad), 2.0,
                       f"rejected == {before['rejected'] + len(bad)}")
         # The commander carries on: a valid goal, its quaternion 0.05 % off unit length (normalised).
@@ -163,33 +154,30 @@ class TestBadInput(CellTestCase):
         self.assert_tool_at("right_arm", expected, "the pose given in right_tool0")
         self.assert_no_collisions()
 
-    def test_3_goal_where_the_other_arm_rests_is_retried_then_discarded(self):
+    def test_3_goal_where_the_other_arm_rests_is_discarded_when_nothing_will_move(self):
         # A left-arm pose whose every IK solution collides with the right arm at home, where it rests (an arm at
-        # home does not make way).
+        # home does not make way), and nothing in the cell moves: refused once, not rejected (the right arm could
+        # move on), and discarded at once, as nothing in the cell will change what blocks it.
         before = self.counters()
         goal = self.send_q("left_arm", LEFT_INTO_RIGHT_HOME, priority=0)
         out = self.wait_outcome(goal, 30.0)
-        self.assertEqual(out["outcome"], "discarded", out["entry"])
-        self.assertIn("collides with where right_arm will rest", out["reason"])
-        self.assertEqual(out["arm"], "left_arm")
-        self.assert_logged(goal, "discarded (")
-        # Retried (5 attempts at priority 0), not rejected: the right arm may move on.
-        attempts = self.rosout.matching(f"goal {goal}: the goal configuration collides with where right_arm")
-        self.assertEqual(len(attempts), 5, [a[2] for a in attempts])
+        self.assertEqual((out.event, out.reason_code), ("discarded", "goal_blocked"), describe(out))
+        self.assertIn("collides with where right_arm will rest", out.reason)
+        self.assertTrue(out.reason.endswith("nothing in the cell will change that"), out.reason)
+        self.assertEqual(out.arm, "left_arm")
+        attempts = self.refusals(goal)
+        self.assertEqual([(e.reason_code, e.arm) for e in attempts], [("goal_blocked", "left_arm")],
+                         [describe(e) for e in attempts])
+        self.wait_for(lambda: self.counters()["discarded"] == before["discarded"] + 1, 2.0, "discarded + 1")
         after = self.counters()
         self.assertEqual(after["discarded"], before["discarded"] + 1)
         self.assertEqual(after["rejected"], before["rejected"])
         self.wait_reached(self.send_q("left_arm", A_L), 15.0, "(valid goal after the discarded one)")
         self.assert_no_collisions()
 
-    def log_lines(self, goal_id):
-        """The commander's log lines about goal `goal_id`: [(stamp, text)]."""
-        tag = re.compile(rf"\bgoal {goal_id}\b")
-        return [(t, text) for t, _, text in self.rosout.matching(f"goal {goal_id}") if tag.search(text)]
-
     def first_attempt(self, goal_id):
-        """When the commander first dispatched goal `goal_id`: its first log line but the one saying it was queued."""
-        stamps = [t for t, text in self.log_lines(goal_id) if "queued goal" not in text]
+        """When the commander's first planning attempt of goal `goal_id` ended (planned or refused), or None."""
+        stamps = [e.header.stamp.to_sec() for e in self.client.events(goal_id, ("planned", "refused"))]
         return min(stamps) if stamps else None
 
     def test_4_priorities_255_and_0_are_accepted_and_honoured(self):
@@ -197,14 +185,12 @@ class TestBadInput(CellTestCase):
         long_goal = self.start_long_move()
         low = self.send_q("left_arm", LEFT_SIDE["a"], priority=0)
         high = self.send_q("left_arm", LEFT_SIDE["b"], priority=255)
-        self.wait_received()
-        self.wait_for(lambda: [g.priority for g in self.status.get().queue] == [255, 0], 2.0,
+        self.wait_for(lambda: [g.priority for g in self.client.status().queue] == [255, 0], 2.0,
                       "the queue showing priorities [255, 0]")
-        self.assertIsNone(self.status.outcome(long_goal), "the long move ended before the goals were queued")
+        self.assertIsNone(self.client.outcome(long_goal), "the long move ended before the goals were queued")
         for p, g in ((255, high), (0, low)):
             self.wait_reached(g, 30.0, f"(priority {p})")
         # Honoured: the arm took the priority-255 goal first (a refused attempt may let the other overtake it later).
-        time.sleep(0.3)
         self.assertLess(self.first_attempt(high), self.first_attempt(low), "the priority-0 goal was taken first")
         self.assert_no_collisions()
 
@@ -217,22 +203,20 @@ class TestBadInput(CellTestCase):
         targets = itertools.cycle([LONG_FROM, LONG_TO])
         waiting = [self.send_q("left_arm", next(targets), priority=5) for _ in range(2)]
         before = self.counters()
+        t_sent = now()
         victim = self.send_q("left_arm", LEFT_SIDE["a"], priority=0)
-        t_sent = time.time()
-        while self.status.outcome(victim) is None and time.time() - t_sent < GOAL_TIMEOUT + 10.0:
+        while self.client.outcome(victim) is None and now() - t_sent < GOAL_TIMEOUT + 10.0:
             self.wait_busy("left_arm", waiting[0], timeout=10.0)
             moves.append(waiting.pop(0))
             waiting.append(self.send_q("left_arm", next(targets), priority=5))
         out = self.wait_outcome(victim, 3.0)
-        waited = out["seen"] - t_sent
-        self.assertEqual(out["outcome"], "expired", out["entry"])
-        self.assertEqual(out["reason"], f"waited more than {GOAL_TIMEOUT:g} s in the queue")
+        waited = out.header.stamp.to_sec() - t_sent
+        self.assertEqual((out.event, out.reason_code), ("expired", "timeout"), describe(out))
+        self.assertEqual(out.reason, f"waited more than {GOAL_TIMEOUT:g} s in the queue")
         self.assertGreater(waited, GOAL_TIMEOUT - 0.5)
         self.assertLess(waited, GOAL_TIMEOUT + 3.0)
-        self.assert_logged(victim, f"expired ({out['reason']})")
-        dispatched = [text for _, text in self.log_lines(victim)
-                      if "queued goal" not in text and ": expired (" not in text]
-        self.assertEqual(dispatched, [], "the expired goal was dispatched")
+        self.assertEqual([e.event for e in self.client.events(victim)], ["received", "queued", "expired"],
+                         "the expired goal was dispatched")
         for goal in moves + waiting:
             self.wait_reached(goal, 15.0, "(a long move)")
         self.wait_idle()
@@ -265,18 +249,17 @@ class TestBadInput(CellTestCase):
         sampler.start()
 
         before = self.counters()
-        t0 = time.time()
-        for chunk in range(10):  # 1000 goals every 0.1 s
+        t0, t0_ros = time.time(), now()
+        for chunk in range(10):  # 1000 goals every 0.1 s, on the goal_pose topic (as rostopic pub would)
             for msg in burst[chunk * 1000:(chunk + 1) * 1000]:
-                self.goal_pub.publish(msg)
+                self.client.publish(msg)
             time.sleep(max(0.0, t0 + 0.1 * (chunk + 1) - time.time()))
         sent_in = time.time() - t0
-        type(self).sent += BURST
         self.wait_for(lambda: self.counters()["received"] == before["received"] + BURST, 60.0,
                       f"all {BURST} goals received")
         received_in = time.time() - t0
         self.clear_pub.publish(Bool(data=True))
-        self.wait_for(lambda: not self.status.get().queue, 5.0, "the queue cleared")
+        self.wait_for(lambda: not self.client.status().queue, 5.0, "the queue cleared")
         self.wait_idle(timeout=20.0)
 
         def outcomes():
@@ -293,9 +276,8 @@ class TestBadInput(CellTestCase):
         accounted_in = time.time() - t0
         sampling.set()
         sampler.join()
-        t_end = time.time()
         delta = outcomes()
-        gaps = np.diff([t for t, _ in self.status.history if t0 <= t <= t_end])
+        gaps = np.diff([m.header.stamp.to_sec() for m in self.client.status_history(t0_ros, now())])
         rospy.loginfo(f"burst: sent in {sent_in:.2f} s, all received after {received_in:.2f} s, all ended after "
                       f"{accounted_in:.2f} s, outcomes {delta}; status gaps max {gaps.max():.3f} s, mean "
                       f"{gaps.mean():.3f} s; commander RSS {rss_before:.1f} MiB before, "
@@ -310,11 +292,16 @@ class TestBadInput(CellTestCase):
         self.assertLess(gaps.max(), 1.0, "the status stalled during the burst")
         self.assertLess(gaps.mean(), 0.2, "the status fell well below 10 Hz during the burst")
         self.assertLess(max(rss_samples) - rss_before, 100.0, "the commander's memory grew by more than 100 MiB")
-        # The log: a flood of rejections summarised, not 9000 lines.
-        summaries = self.rosout.matching("more goals rejected in")
-        self.assertTrue(summaries, "no summary of the burst's rejections in the log")
-        self.assertTrue(any("queue full (1000 goals waiting)" in s[2] for s in summaries), summaries[-1][2])
-        self.assertTrue(any("pose has a NaN or infinite value" in s[2] for s in summaries), summaries[-1][2])
+        # Every goal of the burst has its events: received, and one final event, each rejection with its code.
+        ids = [e.goal_id for e in self.client.received(t0_ros)]
+        self.assertEqual(len(ids), BURST, "received events of the burst")
+        finals = self.client.wait_outcomes(ids, 10.0)
+        self.assertEqual(len(finals), BURST, "goals of the burst without a final event")
+        codes = collections.Counter(e.reason_code for e in finals.values() if e.event == "rejected")
+        self.assertEqual(codes["malformed"], BURST // 10, codes)  # every tenth had a NaN position
+        self.assertEqual(codes["queue_full"], delta["rejected"] - BURST // 10, codes)
+        self.assertEqual(collections.Counter(e.event for e in finals.values()),
+                         {k: v for k, v in delta.items() if k != "received" and v}, "events and counters disagree")
         # And the commander carries on.
         self.wait_reached(self.send(FRUIT, ""), 20.0, "(valid goal after the burst)")
         self.assert_no_collisions()

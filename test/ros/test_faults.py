@@ -6,8 +6,8 @@
   fall behind its plan, protects the right arm's motion, and both goals are reached without a collision.
 * A controller killed mid-motion: the commander notices (no joint states), marks the arm unavailable, keeps the
   other arm working, and takes the arm back (its goal reached) once a controller runs again.
-* The commander restarted while an arm moves: the new one waits for the motion it did not send to end before it
-  plans the other arm against it.
+* The commander restarted while an arm moves: the new one shows the arm unavailable and waits for the motion it
+  did not send to end before it plans the other arm against it.
 * state_validity_server and rework_server restarted: the commander keeps checking in-process meanwhile, and the
   restarted server takes up the edited environment.
 * The commander's motion preempted by another client's goal: it ends where the arm stopped, the arm is waited for
@@ -28,7 +28,7 @@ from multi_arm_planner.msg import (Environment, EnvironmentObject, FollowJointTr
                                    FollowJointTrajectoryGoal)
 from multi_arm_planner.srv import CheckStateValidity, EditEnvironment
 
-from test_two_arms import A_R, C_CUT, CELL, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status
+from test_two_arms import A_R, C_CUT, CELL, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status, describe
 
 LEFT_SIM = NS + "left_arm_controller_sim"
 
@@ -50,16 +50,23 @@ class TestFaults(CellTestCase):
     def tearDown(self):
         set_lateness(1.0, 0.0)
 
+    def left_status(self):
+        return arm_status(self.client.status(), "left_arm").status
+
     def test_1_late_arm_in_the_collision_during_execution_scenario(self):
         set_lateness(0.5, 0.3)
         time.sleep(0.3)  # the controller's parameter cache sees the change
+        t0 = now_()
         left = self.send_q("left_arm", L_FRONT)
         time.sleep(0.02)
         right = self.send_q("right_arm", C_CUT)
         self.wait_reached(left, 40.0, "(the late left arm)")
         self.wait_reached(right, 40.0, "(the right arm, whose plan relied on the left's timing)")
-        self.assertTrue(self.rosout.matching("left_arm is") and self.rosout.matching("behind its plan"),
-                        "the commander never saw the left arm fall behind")
+        # The commander saw the left arm fall behind and stopped the right arm, whose motion it could reach.
+        stops = [e for e in self.client.events(kinds=("stopped",)) if e.header.stamp.to_sec() >= t0]
+        self.assertTrue(any(e.reason_code == "late_arm" and e.reason.startswith("left_arm is")
+                            and "behind its plan" in e.reason for e in stops),
+                        f"the commander never said the left arm fell behind: {[describe(e) for e in stops]}")
         self.assert_no_collisions()
 
     def test_2_controller_killed_mid_motion(self):
@@ -72,14 +79,13 @@ class TestFaults(CellTestCase):
         self.wait_for(lambda: np.abs(self.monitor.joints("left_arm") - LONG_FROM).max() > 0.2, 10.0,
                       "the left arm under way")
         rosnode.kill_nodes([LEFT_SIM])
-        self.wait_for(lambda: arm_status(self.status.get(), "left_arm").status == "unavailable", 10.0,
-                      "the left arm marked unavailable")
-        self.assertTrue(self.wait_for(lambda: self.rosout.matching(f"goal {goal}: execution failed: controller lost"),
-                                      5.0, "the lost controller in the log"))
+        self.wait_for(lambda: self.left_status() == "unavailable", 10.0, "the left arm marked unavailable")
+        self.wait_for(lambda: [e for e in self.refusals(goal, "execution_failed") if "controller lost" in e.reason],
+                      5.0, f"goal {goal} failed: controller lost")
         stopped_at = self.monitor.joints("left_arm")
         # The other arm keeps working around where the dead arm was last seen.
         self.wait_reached(self.send_q("right_arm", A_R), 20.0, "(right arm while the left controller is dead)")
-        self.assertIsNone(self.status.outcome(goal), "the dead arm's goal was given up, not kept for the arm")
+        self.assertIsNone(self.client.outcome(goal), "the dead arm's goal was given up, not kept for the arm")
         # A controller comes back where the arm stopped: the arm is taken back and its goal reached.
         set_lateness(1.0, 0.0)
         revived = subprocess.Popen(["rosrun", "multi_arm_planner", "sim_controller", "__name:=left_arm_controller_sim",
@@ -98,17 +104,17 @@ class TestFaults(CellTestCase):
         killed = now_()
         rosnode.kill_nodes([NS + "dual_commander"])
         time.sleep(0.5)
-        self.status.reset()
+        self.client.forget()  # the new commander numbers its goals from 1 again
         commander = subprocess.Popen(["rosrun", "multi_arm_planner", "dual_commander", "__ns:=/two_arms"])
         self.processes.append(commander)
-        self.wait_for(lambda: self.status.get() is not None and self.goal_pub.get_num_connections() > 0, 60.0,
-                      "the restarted commander")
-        type(self).sent = self.status.get().received
+        self.wait_for(lambda: self.client.status() is not None, 60.0, "the restarted commander")
+        rospy.wait_for_service(NS + "dual_commander/submit_goal", timeout=30.0)
+        # The new commander sees the motion it did not send: the left arm is unavailable until it ends.
+        self.wait_for(lambda: self.left_status() == "unavailable", 5.0, "the running motion seen by the new commander")
         # The right goal whose straight path cuts the left's: the new commander must not plan it against the left
         # arm's current position while the left arm still moves.
         right = self.send_q("right_arm", C_CUT)
         out = self.wait_reached(right, 60.0, "(the right arm, after the restart)")
-        self.assertTrue(self.rosout.matching("did not send"), "the new commander did not see the running motion")
         # The right arm moved only once the left motion it did not know had ended.
         left_end = max(t for t, q in self.monitor.between("left_arm", killed, now_())
                        if np.abs(q - L_FRONT).max() > 1e-3)
@@ -116,7 +122,7 @@ class TestFaults(CellTestCase):
         right_moves = [t for (t, q), (_, q0) in zip(right_states[1:], right_states) if np.abs(q - q0).max() > 1e-6]
         self.assertTrue(right_moves and min(right_moves) >= left_end - 0.05,
                         f"the right arm moved at {min(right_moves) if right_moves else None} while the left arm still "
-                        f"moved until {left_end}; {out}")
+                        f"moved until {left_end}; {describe(out)}")
         set_lateness(1.0, 0.0)
         self.assert_no_collisions()
 
@@ -166,9 +172,9 @@ class TestFaults(CellTestCase):
         hold.trajectory.points = [JointTrajectoryPoint(positions=list(here), velocities=[0.0] * 6,
                                                        time_from_start=rospy.Duration(2.0))]
         other.send_goal(hold)
-        self.wait_for(lambda: self.rosout.matching(f"goal {goal}: execution failed"), 10.0,
+        self.wait_for(lambda: self.refusals(goal, "execution_failed"), 10.0,
                       "the commander's motion ending when it was preempted")
-        self.wait_for(lambda: self.rosout.matching("did not send"), 5.0, "the other client's motion noticed")
+        self.wait_for(lambda: self.left_status() == "unavailable", 5.0, "the other client's motion noticed")
         set_lateness(1.0, 0.0)
         self.assertTrue(other.wait_for_result(rospy.Duration(15.0)))
         self.wait_reached(goal, 40.0, "(the preempted goal, taken up again)")

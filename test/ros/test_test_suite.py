@@ -9,18 +9,15 @@
   random pairs are valid, above the ground and lead home; the menu's answers.
 * `test_suite --list`.
 * `test_suite --run all --seed SEED --report FILE`: exit code 0, every test of the complete suite in order and passed,
-  and this test's own witness (the status' goals_list, dual_commander/committed, /two_arms/safety) agreeing: every
+  and this test's own witness (a CellClient of its own: the goal events, the status, /two_arms/safety) agreeing: every
   goal's outcome as reported, the synchronized plans overlapping in time, the conflicting goal waiting or refused,
   the collision test's right-arm plan reworked and the reworks counter up, zero collisions.
 * The menu from stdin: with the left arm parked away, "1\\nq\\n" brings both arms to the home joint state.
 """
-import collections
 import json
 import os
-import re
 import subprocess
 import tempfile
-import threading
 import time
 import unittest
 
@@ -29,19 +26,16 @@ import rospy
 import rostest
 
 from multi_arm_planner import Cell
-from multi_arm_planner.goal_input import quaternion_from_matrix
-from multi_arm_planner.msg import CommittedPlan, DualCommanderStatus, GoalPose, SafetyStatus
+from multi_arm_planner.cell_client import CellClient
 from multi_arm_planner.planner import Planner
 from multi_arm_planner.test_suite import (CROSS_LEFT, CROSS_RIGHT, HOME, MIDDLE, RANDOM_Z_MIN, SINGLE_RIGHT,
                                           SYNC_LEFT, SYNC_RIGHT, home_route, naive_goal, parse_choice,
                                           random_goal_pairs, same_joints)
 
-NS = "/two_arms/"
 CELL = Cell.load()  # main thread only (a Cell is not thread safe)
 SEED = 2021  # the complete suite's random poses, fixed so that a failure can be replayed with --seed
 SUITE_ORDER = ["home", "single_arm", "home", "synchronized", "home", "end_poses_conflict", "home",
                "collision_during_execution", "home", "random_poses", "home"]
-ENTRY = re.compile(r"^(\d+): (\w+)(?: \((.*)\))?$")
 
 
 def full_state(**arms):
@@ -52,66 +46,18 @@ def full_state(**arms):
 
 
 def interval(plan):
-    """(start, end) ROS time of a CommittedPlan's trajectory."""
-    start = plan.trajectory.header.stamp.to_sec()
-    return start, start + plan.trajectory.points[-1].time_from_start.to_sec()
-
-
-class Witness:
-    """This test's own view of the cell: every goal's first outcome in a goals_list, every committed plan, the latest
-    status and safety messages."""
-
-    def __init__(self):
-        self.lock = threading.Lock()
-        self.status = None
-        self.outcomes = {}  # goal id -> (arm, outcome, reason)
-        self.committed = collections.defaultdict(list)
-        self.safety = (None, 0.0)
-        self.subs = [rospy.Subscriber(NS + "dual_commander/status", DualCommanderStatus, self._on_status),
-                     rospy.Subscriber(NS + "dual_commander/committed", CommittedPlan, self._on_committed,
-                                      queue_size=100),
-                     rospy.Subscriber(NS + "safety", SafetyStatus, self._on_safety)]
-
-    def _on_status(self, msg):
-        with self.lock:
-            self.status = msg
-            for s in msg.arms:
-                for entry in s.goals_list:
-                    m = ENTRY.match(entry)
-                    if m and int(m.group(1)) not in self.outcomes:
-                        self.outcomes[int(m.group(1))] = (s.arm, m.group(2), m.group(3) or "")
-
-    def _on_committed(self, msg):
-        with self.lock:
-            self.committed[msg.goal_id].append(msg)
-
-    def _on_safety(self, msg):
-        with self.lock:
-            self.safety = (msg, time.monotonic())
-
-    def get(self, what, *key):
-        with self.lock:
-            value = getattr(self, what)
-            return value.get(*key) if key else value
+    """(start, end) ROS time of a `committed` event's trajectory."""
+    return plan.start_time.to_sec(), plan.end_time.to_sec()
 
 
 class TestTestSuite(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node("test_test_suite")
-        cls.witness = Witness()
-        cls.goal_pub = rospy.Publisher(NS + "dual_commander/goal_pose", GoalPose, queue_size=10)
-        deadline = time.time() + 60
-        while time.time() < deadline:
-            s = cls.witness.get("status")
-            if (s is not None and all(a.status == "idle" for a in s.arms) and cls.witness.get("safety")[0]
-                    and cls.goal_pub.get_num_connections() > 0
-                    and all(sub.get_num_connections() > 0 for sub in cls.witness.subs)):
-                break
-            time.sleep(0.1)
-        else:
-            raise RuntimeError("the cell did not come up within 60 s")
-        time.sleep(0.3)
+        cls.witness = CellClient.for_cell(CELL)
+        missing = cls.witness.wait_ready(60.0)
+        if missing:
+            raise RuntimeError(f"the cell did not come up within 60 s ({missing})")
 
     def wait_for(self, predicate, timeout, what):
         deadline = time.time() + timeout
@@ -132,8 +78,7 @@ class TestTestSuite(unittest.TestCase):
 
     def assert_no_collisions(self):
         t = time.monotonic()
-        msg = self.wait_for(lambda: self.witness.get("safety")[1] > t + 0.2 and self.witness.get("safety")[0], 5.0,
-                            "a safety message")
+        msg = self.wait_for(lambda: self.witness.wait_safety_after(t + 0.2, 0.0), 5.0, "a safety message")
         self.assertEqual(msg.collisions, 0, f"the safety monitor saw collisions, last {msg.last_collision!r}")
         self.assertEqual(msg.last_collision, "")
 
@@ -210,7 +155,7 @@ class TestTestSuite(unittest.TestCase):
                           "collision_during_execution", "random_poses"])
 
     def test_2_complete_suite(self):
-        reworks_before = self.witness.get("status").reworks
+        reworks_before = self.witness.status().reworks
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, "report.json")
             proc = self.run_suite("--run", "all", "--seed", str(SEED), "--report", path)
@@ -219,21 +164,21 @@ class TestTestSuite(unittest.TestCase):
         self.assertEqual(proc.returncode, 0, proc.stderr[-2000:])
         self.assertEqual(proc.stdout.strip().splitlines()[-1], f"{len(SUITE_ORDER)} passed, 0 failed")
         self.assertEqual([t["name"] for t in tests], SUITE_ORDER)
-        time.sleep(0.3)  # the last goals' entries reach the witness with the next status
         for t in tests:
             failed = [c["text"] for c in t["checks"] if not c["ok"]]
             self.assertTrue(t["passed"] and not failed, f"{t['name']}: {failed}")
             self.assertTrue(any(c["text"].startswith("safety monitor: no new collision") for c in t["checks"]),
                             t["name"])
             for g in t["goals"]:
-                self.assertEqual(self.witness.get("outcomes", g["id"])[:2], (g["outcome_arm"], g["outcome"]),
-                                 f"{t['name']}: goal {g['id']} as the status showed it")
+                out = self.wait_for(lambda: self.witness.outcome(g["id"]), 2.0, f"goal {g['id']}'s outcome")
+                self.assertEqual((out.arm, out.event), (g["outcome_arm"], g["outcome"]),
+                                 f"{t['name']}: goal {g['id']} as its events tell it")
         by_name = {t["name"]: t["goals"] for t in tests if t["name"] != "home"}
 
         (single,) = by_name["single_arm"]
         self.assertEqual((single["arm"], single["outcome"]), ("right_arm", "reached"))
 
-        plans = [self.witness.get("committed", g["id"]) for g in by_name["synchronized"]]
+        plans = [self.witness.committed(g["id"]) for g in by_name["synchronized"]]
         self.assertEqual([(g["arm"], g["outcome"]) for g in by_name["synchronized"]],
                          [("left_arm", "reached"), ("right_arm", "reached")])
         self.assertTrue(all(len(p) == 1 and p[0].reworks == 0 for p in plans), plans)
@@ -242,10 +187,11 @@ class TestTestSuite(unittest.TestCase):
 
         left, right = by_name["end_poses_conflict"]
         self.assertEqual(left["outcome"], "reached")
-        right_plans = self.witness.get("committed", right["id"])
+        right_plans = self.witness.committed(right["id"])
         if right["outcome"] == "reached":  # waited for the left arm to make way
             self.assertGreater(right_plans[0].attempt, 1, "the right goal was not refused first")
-            left_arrival = interval(self.witness.get("committed", left["id"])[0])[1]
+            self.assertTrue(self.witness.events(right["id"], ("make_way",)), "the left arm was not asked to make way")
+            left_arrival = interval(self.witness.committed(left["id"])[0])[1]
             self.assertGreaterEqual(interval(right_plans[0])[0], left_arrival, "the right arm set off too early")
         else:
             self.assertEqual(right["outcome"], "discarded")
@@ -254,9 +200,9 @@ class TestTestSuite(unittest.TestCase):
         # The last try's pair (a try whose Rework failed within its budget is repeated from home).
         left, right = [g for g in by_name["collision_during_execution"] if not g["what"].startswith("home")][-2:]
         self.assertEqual([left["outcome"], right["outcome"]], ["reached", "reached"])
-        self.assertTrue(any(p.reworks > 0 for p in self.witness.get("committed", right["id"])),
+        self.assertTrue(any(p.reworks > 0 for p in self.witness.committed(right["id"])),
                         "the collision test's right-arm plan was not reworked")
-        self.assertGreater(self.witness.get("status").reworks, reworks_before)
+        self.assertGreater(self.witness.status().reworks, reworks_before)
 
         randoms = [g for g in by_name["random_poses"] if g["what"].startswith("random pose")]
         self.assertEqual(len(randoms), 4)  # two pairs
@@ -266,29 +212,24 @@ class TestTestSuite(unittest.TestCase):
 
     def test_3_menu_from_stdin(self):
         # The left arm parked away from home first, so that "1" (home) really moves it.
-        received = self.witness.get("status").received
-        goal = GoalPose(assign_to="left_arm")
-        pose = CELL.fk("left_arm", SYNC_LEFT)
-        goal.pose.header.frame_id = "world"
-        p, o = goal.pose.pose.position, goal.pose.pose.orientation
-        p.x, p.y, p.z = pose[:3, 3]
-        o.x, o.y, o.z, o.w = quaternion_from_matrix(pose[:3, :3])
-        self.goal_pub.publish(goal)
-        arm, outcome, _ = self.wait_for(lambda: self.witness.get("outcomes", received + 1), 20.0, "the parking goal")
-        self.assertEqual((arm, outcome), ("left_arm", "reached"))
+        parked = self.witness.wait_outcome(self.witness.send(CELL.fk("left_arm", SYNC_LEFT), "left_arm"), 20.0)
+        self.assertIsNotNone(parked, "the parking goal had no outcome within 20 s")
+        self.assertEqual((parked.arm, parked.event), ("left_arm", "reached"))
 
+        since = self.witness.now()
         proc = self.run_suite(stdin="1\nq\n")
         self.assertEqual(proc.returncode, 0, proc.stderr[-2000:])
         for line in ("  0  Complete suite", "  1  Starting position (home)", "  q  Quit",
                      "== home: Starting position (home) ==", "1 passed, 0 failed"):
             self.assertIn(line, proc.stdout)
         self.assertEqual(proc.stdout.count("choice> "), 2)  # asked again after the test, then quit
-        time.sleep(0.3)
-        status = self.witness.get("status")
-        self.assertGreater(status.received, received + 1, "the menu sent no goal")
-        for goal_id in range(received + 2, status.received + 1):
-            self.assertEqual(self.witness.get("outcomes", goal_id)[1], "reached", f"goal {goal_id}")
-        for s in status.arms:
+        menu_goals = [e.goal_id for e in self.witness.received(since)]
+        self.assertTrue(menu_goals, "the menu sent no goal")
+        for goal_id in menu_goals:
+            out = self.wait_for(lambda: self.witness.outcome(goal_id), 2.0, f"goal {goal_id}'s outcome")
+            self.assertEqual(out.event, "reached", f"goal {goal_id}: {out.event} ({out.reason})")
+        time.sleep(0.3)  # a status published after the last motion ended
+        for s in self.witness.status().arms:
             self.assertTrue(same_joints(np.array(s.joint_positions), HOME), f"{s.arm}: {list(s.joint_positions)}")
         self.assert_no_collisions()
 

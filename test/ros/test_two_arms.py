@@ -1,10 +1,11 @@
 #!/usr/bin/python3
 """rostest of the whole running cell (launch/two_arms.launch, default two-arm cell, namespace /two_arms).
 
-Goals go in on /two_arms/dual_commander/goal_pose (GoalPose), clear_queue on .../clear_queue; the verdicts come from
-/two_arms/dual_commander/status (counters, queue, each arm's goals_list "id: outcome (reason)") and from
-/two_arms/joint_states. Before every scenario both arms are sent home (H goals, waited for), so each starts from a
-known state.
+The cell is driven through its one client, multi_arm_planner.cell_client.CellClient: goals go in through
+/two_arms/dual_commander/submit_goal (which answers each goal's id), clear_queue on .../clear_queue; the verdicts
+come from the goal events (/two_arms/dual_commander/events: outcomes, refusals with their reason_code, commits),
+the status (counters, queue, each arm's status and is_moving) and /two_arms/joint_states. Before every scenario both
+arms are sent home (H goals, waited for), so each starts from a known state.
 
 Safety, twice, asserted at the end of every scenario (its homing included):
 * the cell's independent safety monitor (launch/safety_monitor.launch, part of two_arms.launch): the latest
@@ -12,13 +13,9 @@ Safety, twice, asserted at the end of every scenario (its homing included):
 * the test's own witness: every received joint_states message (one arm's joints) is combined with the other arm's
   latest state, extrapolated to the same stamp with its published velocity, and the full-cell state is checked with
   multi_arm_planner.Cell.check; no invalid state may have been seen.
-
-Goal ids: the DualCommander gives every received goal the next id (1, 2, ...) and counts it in `received`, rejected
-ones included, and only this test sends goals, so the k-th goal sent has id `received at start + k`.
 """
 import collections
 import math
-import re
 import threading
 import time
 import unittest
@@ -27,16 +24,15 @@ import numpy as np
 import rospy
 import rostest
 from geometry_msgs.msg import PoseStamped
-from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from multi_arm_planner import Cell
+from multi_arm_planner.cell_client import CellClient
 from multi_arm_planner.goal_input import quaternion_from_matrix
-from multi_arm_planner.msg import DualCommanderStatus, GoalPose, SafetyStatus
+from multi_arm_planner.msg import GoalPose
 
 NS = "/two_arms/"
-COMMANDER_NODE = NS + "dual_commander"
 CELL = Cell.load()  # main thread only (a Cell is not thread safe); the monitor has its own
 ARMS = ["left_arm", "right_arm"]
 NAMES = {arm: CELL.arm_joint_names(arm) for arm in ARMS}
@@ -64,8 +60,6 @@ LEFT_SIDE = {name: np.array([pan, -1.2, 1.0, -0.8, 1.2, 0.0]) for name, pan in (
 FRUIT = np.eye(4)
 FRUIT[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # tool z = world +y
 FRUIT[:3, 3] = [0.0, 0.45, 0.55]
-
-ENTRY = re.compile(r"^(\d+): (\w+)(?: \((.*)\))?$")
 
 
 def now():
@@ -145,127 +139,35 @@ class Monitor:
             return [e for e in self.invalid if e[0] >= t0]
 
 
-class StatusWatch:
-    """/two_arms/dual_commander/status: the latest message, a short history, and every goal's outcome as it first
-    appeared in an arm's goals_list (kept here, as goals_list holds only the newest 50)."""
-
-    def __init__(self):
-        self.lock = threading.Lock()
-        self.latest = None
-        self.history = collections.deque(maxlen=3000)  # (receive time, msg)
-        self.outcomes = {}  # id -> dict(arm, outcome, reason, seen, order)
-        self._order = 0
-        self.sub = rospy.Subscriber(NS + "dual_commander/status", DualCommanderStatus, self._cb, queue_size=50)
-
-    def _cb(self, msg):
-        t = now()
-        with self.lock:
-            self.latest = msg
-            self.history.append((t, msg))
-            arms = list(msg.arms) or [msg.left_arm, msg.right_arm]
-            for s in arms:
-                for entry in s.goals_list:
-                    m = ENTRY.match(entry)
-                    if not m or int(m.group(1)) in self.outcomes:
-                        continue
-                    self._order += 1
-                    self.outcomes[int(m.group(1))] = dict(arm=s.arm, outcome=m.group(2), reason=m.group(3) or "",
-                                                          seen=t, order=self._order, entry=entry)
-
-    def get(self):
-        with self.lock:
-            return self.latest
-
-    def reset(self):
-        """A new commander (restarted) counts goals from 1 again: forget the old one's outcomes and status."""
-        with self.lock:
-            self.latest = None
-            self.outcomes.clear()
-
-    def outcome(self, goal_id):
-        with self.lock:
-            return self.outcomes.get(goal_id)
-
-    def since(self, t0):
-        with self.lock:
-            return [m for t, m in self.history if t >= t0]
-
-
-class SafetyWatch:
-    """/two_arms/safety: the latest SafetyStatus and when it was received."""
-
-    def __init__(self):
-        self.lock = threading.Lock()
-        self.latest = None
-        self.received = 0.0
-        self.sub = rospy.Subscriber(NS + "safety", SafetyStatus, self._cb, queue_size=20)
-
-    def _cb(self, msg):
-        with self.lock:
-            self.latest, self.received = msg, now()
-
-    def get(self):
-        with self.lock:
-            return self.latest, self.received
-
-
-class RosoutWatch:
-    """The DualCommander's log lines from /rosout."""
-
-    def __init__(self):
-        self.lock = threading.Lock()
-        self.lines = []  # (stamp, level, text)
-        self.sub = rospy.Subscriber("/rosout", Log, self._cb, queue_size=1000)
-
-    def _cb(self, msg):
-        if msg.name == COMMANDER_NODE:
-            with self.lock:
-                self.lines.append((msg.header.stamp.to_sec(), msg.level, msg.msg))
-
-    def matching(self, text):
-        with self.lock:
-            return [line for line in self.lines if text in line[2]]
-
-
 def arm_status(msg, arm):
-    for s in msg.arms:
-        if s.arm == arm:
-            return s
-    return msg.left_arm if arm == "left_arm" else msg.right_arm
+    return next(s for s in msg.arms if s.arm == arm)
+
+
+def describe(event):
+    """A GoalEvent in words, for failure messages."""
+    return (f"goal {event.goal_id} {event.event}" + (f" by {event.arm}" if event.arm else "")
+            + (f" [{event.reason_code}]" if event.reason_code else "") + (f": {event.reason}" if event.reason else ""))
 
 
 class CellTestCase(unittest.TestCase):
-    """A running cell driven through its topics and judged from status, joint_states and /two_arms/safety: the
-    setup and helpers every cell-level rostest shares (no tests of its own)."""
+    """A running cell driven through the cell's one client (CellClient: submit_goal, clear_queue, the goal events,
+    the status) and judged from the events, joint_states and /two_arms/safety: the setup and helpers every
+    cell-level rostest shares (no tests of its own)."""
 
     client_name = "test_two_arms_client"
-
-    @classmethod
-    def goal_publisher(cls):
-        return rospy.Publisher(NS + "dual_commander/goal_pose", GoalPose, queue_size=100)
 
     @classmethod
     def setUpClass(cls):
         rospy.init_node(cls.client_name)
         cls.monitor = Monitor()
-        cls.status = StatusWatch()
-        cls.safety = SafetyWatch()
-        cls.rosout = RosoutWatch()
-        cls.goal_pub = cls.goal_publisher()
+        cls.client = CellClient.for_cell(CELL)
         cls.clear_pub = rospy.Publisher(NS + "dual_commander/clear_queue", Bool, queue_size=10)
-        deadline = time.time() + 60
-        while time.time() < deadline and not rospy.is_shutdown():
-            s = cls.status.get()
-            ready = (s is not None and all(arm_status(s, a).status == "idle" for a in ARMS)
-                     and all(cls.monitor.joints(a) is not None for a in ARMS) and cls.safety.get()[0] is not None
-                     and cls.goal_pub.get_num_connections() > 0 and cls.clear_pub.get_num_connections() > 0)
-            if ready:
-                break
+        missing = cls.client.wait_ready(60.0)
+        deadline = time.time() + 10
+        while time.time() < deadline and cls.clear_pub.get_num_connections() == 0:
             time.sleep(0.05)
-        else:
-            raise RuntimeError(f"the cell did not come up within 60 s (last status: {cls.status.get()})")
-        time.sleep(0.3)  # let the subscriber connections settle both ways
-        cls.sent = cls.status.get().received  # ids of the goals this test sends: sent + 1, sent + 2, ...
+        if missing or any(cls.monitor.joints(a) is None for a in ARMS) or cls.clear_pub.get_num_connections() == 0:
+            raise RuntimeError(f"the cell did not come up within 60 s ({missing or 'clear_queue, joint states'})")
 
     # ---- helpers -----------------------------------------------------------------------------------
     def setUp(self):
@@ -273,14 +175,10 @@ class CellTestCase(unittest.TestCase):
         self.home()
 
     def send(self, T, assign_to="", priority=0, frame="world", pose=None):
-        """Publishes a GoalPose for the 4x4 tool pose T; returns the goal's id."""
-        msg = GoalPose()
-        msg.pose = pose if pose is not None else pose_msg(T, frame)
-        msg.assign_to = assign_to
-        msg.priority = priority
-        self.goal_pub.publish(msg)
-        type(self).sent += 1
-        return type(self).sent
+        """Submits a GoalPose for the 4x4 tool pose T (or the PoseStamped `pose` as it is); returns the goal's id."""
+        msg = GoalPose(pose=pose if pose is not None else pose_msg(T, frame), assign_to=assign_to,
+                       priority=priority)
+        return self.client.send_msg(msg).goal_id
 
     def send_q(self, arm, q, priority=0, assign=True):
         return self.send(CELL.fk(arm, q), arm if assign else "", priority)
@@ -292,53 +190,46 @@ class CellTestCase(unittest.TestCase):
             if value:
                 return value
             time.sleep(0.01)
-        s = self.status.get()
+        s = self.client.status()
         state = "no status" if s is None else (
-            f"counters {self.counters(s)}, queue {[(g.assign_to, g.priority) for g in s.queue]}, " + ", ".join(
-                f"{a}: {arm_status(s, a).status} {arm_status(s, a).current_goal!r} "
-                f"{list(arm_status(s, a).goals_list[-4:])}" for a in ARMS))
+            f"counters {self.counters()}, queue {[(g.assign_to, g.priority) for g in s.queue]}, " + ", ".join(
+                f"{a.arm}: {a.status} {a.current_goal!r}" for a in s.arms))
         self.fail(f"timed out after {timeout} s waiting for {what}; last status: {state}")
 
-    def counters(self, s=None):
-        s = s or self.status.get()
-        return {k: getattr(s, k) for k in ("received", "reached", "rejected", "discarded", "cleared", "expired",
-                                           "reworks")}
-
-    def wait_received(self, timeout=3.0):
-        n = type(self).sent
-        self.wait_for(lambda: self.status.get().received >= n, timeout, f"received >= {n}")
+    def counters(self):
+        return self.client.counters()
 
     def wait_outcome(self, goal_id, timeout):
-        return self.wait_for(lambda: self.status.outcome(goal_id), timeout, f"an outcome of goal {goal_id}")
+        """The goal's final GoalEvent."""
+        return self.wait_for(lambda: self.client.outcome(goal_id), timeout, f"an outcome of goal {goal_id}")
 
     def wait_reached(self, goal_id, timeout, what=""):
         out = self.wait_outcome(goal_id, timeout)
-        self.assertEqual(out["outcome"], "reached", f"goal {goal_id} {what}: {out['entry']}")
+        self.assertEqual(out.event, "reached", f"goal {goal_id} {what}: {describe(out)}")
         return out
 
     def wait_busy(self, arm, goal_id, timeout=5.0):
         """Until `arm` works on goal `goal_id` with its motion committed (waiting for its start or moving)."""
-        tag = f"goal {goal_id} "
-
-        def busy():
-            s = arm_status(self.status.get(), arm)
-            return s.current_goal.startswith(tag) and s.status in ("waiting", "moving")
-        self.wait_for(busy, timeout, f"{arm} busy with goal {goal_id}")
+        self.wait_for(lambda: [e for e in self.client.committed(goal_id) if e.arm == arm], timeout,
+                      f"{arm} busy with goal {goal_id}")
 
     def wait_idle(self, timeout=5.0):
-        self.wait_for(lambda: all(arm_status(self.status.get(), a).status == "idle"
-                                  and not arm_status(self.status.get(), a).current_goal for a in ARMS),
+        self.wait_for(lambda: all(a.status == "idle" and not a.current_goal for a in self.client.status().arms),
                       timeout, "both arms idle")
+
+    def refusals(self, goal_id, code=None):
+        """The goal's refused (and failed) events, of reason_code `code` if given."""
+        return [e for e in self.client.refusals(goal_id) if code is None or e.reason_code == code]
 
     def home(self):
         for attempt in range(2):
             ids = {arm: self.send_q(arm, H) for arm in ARMS}
             outs = {arm: self.wait_outcome(ids[arm], 20.0) for arm in ARMS}
-            if all(o["outcome"] == "reached" for o in outs.values()):
+            if all(o.event == "reached" for o in outs.values()):
                 break
-            rospy.logwarn(f"homing attempt {attempt + 1}: {[o['entry'] for o in outs.values()]}")
+            rospy.logwarn(f"homing attempt {attempt + 1}: {[describe(o) for o in outs.values()]}")
         else:
-            self.fail(f"could not bring both arms home: {[o['entry'] for o in outs.values()]}")
+            self.fail(f"could not bring both arms home: {[describe(o) for o in outs.values()]}")
         self.wait_idle()
         time.sleep(0.05)
         for arm in ARMS:
@@ -357,9 +248,8 @@ class CellTestCase(unittest.TestCase):
         return goal
 
     def assert_no_collisions(self):
-        t_end = now()
-        msg = self.wait_for(lambda: self.safety.get()[1] > t_end + 0.05 and self.safety.get()[0], 3.0,
-                            "a /two_arms/safety message after the scenario")
+        msg = self.client.wait_safety_after(time.monotonic() + 0.05, 3.0)
+        self.assertIsNotNone(msg, "no /two_arms/safety message within 3 s after the scenario")
         self.assertEqual(msg.collisions, 0, f"the safety monitor saw {msg.collisions} collision(s), last: "
                                             f"{msg.last_collision!r}")
         self.assertEqual(msg.last_collision, "")
@@ -407,16 +297,23 @@ class TestTwoArms(CellTestCase):
         self.assert_no_collisions()
 
     def test_3_end_poses_in_conflict(self):
-        # The right arm's goal collides with the idle left arm where it rests: refused with the reason, the left arm
-        # makes way (goes home) and the goal is reached on a later attempt.
+        # The right arm's goal collides with the idle left arm where it rests, and is free with the left arm at home:
+        # refused with the reason, the left arm makes way (goes home) and the goal is reached on a later attempt.
         self.wait_reached(self.send_q("left_arm", L_FRONT), 15.0, "(left parked in front)")
         self.wait_idle()
         goal = self.send_q("right_arm", R_INTO_L_FRONT)
         out = self.wait_reached(goal, 30.0, "(the goal where the left arm was parked)")
-        self.assertEqual(out["arm"], "right_arm")
-        self.wait_for(lambda: self.rosout.matching(f"goal {goal}: the goal configuration collides with where "
-                                                   "left_arm will rest") or None, 3.0, "the refusal with its reason")
-        self.assertTrue(self.rosout.matching("left_arm: making way"), "the left arm did not make way")
+        self.assertEqual(out.arm, "right_arm")
+        refused = self.refusals(goal, "goal_blocked")
+        self.assertTrue(refused, f"goal {goal} was not refused goal_blocked: {[describe(e) for e in self.refusals(goal)]}")
+        self.assertIn("the goal configuration collides with where left_arm will rest", refused[0].reason)
+        made_way = self.client.events(goal, ("make_way",))
+        self.assertEqual([e.arm for e in made_way], ["left_arm"], "the left arm did not make way (once)")
+        home_moves = [e for e in self.client.events(0, ("committed",)) if e.arm == "left_arm"
+                      and e.header.stamp.to_sec() >= made_way[0].header.stamp.to_sec()]
+        self.assertTrue(home_moves, "no make-way move of the left arm was committed")
+        self.assertLess(home_moves[0].start_time.to_sec(), self.client.committed(goal)[-1].start_time.to_sec(),
+                        "the right arm set off before the left arm's make-way move")
         self.wait_idle()
         self.assertLess(np.abs(self.monitor.joints("left_arm") - H).max(), 1e-2, "the left arm is not home")
         self.assert_no_collisions()
@@ -428,23 +325,26 @@ class TestTwoArms(CellTestCase):
         right = self.send_q("right_arm", C_CUT)
         self.wait_reached(left, 20.0)
         self.wait_reached(right, 20.0)
-        self.wait_for(lambda: self.status.get().reworks > before["reworks"], 2.0,
+        self.wait_for(lambda: self.counters()["reworks"] > before["reworks"], 2.0,
                       f"reworks > {before['reworks']}")
+        self.assertTrue(any(e.reworks > 0 for e in self.client.committed(right)),
+                        f"the right arm's committed plan was not reworked: "
+                        f"{[describe(e) for e in self.client.events(right)]}")
         self.assert_no_collisions()
 
     def test_5_priority_order(self):
         self.prepare_long_move()
         long_goal = self.start_long_move()
         goals = {p: self.send_q("left_arm", LEFT_SIDE[name], priority=p) for p, name in ((1, "a"), (5, "b"), (3, "c"))}
-        self.wait_received()
-        self.wait_for(lambda: len(self.status.get().queue) == 3, 2.0, "three goals waiting")
-        s = self.status.get()
-        self.assertIsNone(self.status.outcome(long_goal), "the long move ended before the goals were queued")
+        self.wait_for(lambda: len(self.client.status().queue) == 3, 2.0, "three goals waiting")
+        s = self.client.status()
+        self.assertIsNone(self.client.outcome(long_goal), "the long move ended before the goals were queued")
         self.assertEqual([g.priority for g in s.queue], [5, 3, 1], "queue not in priority order")
         outs = {p: self.wait_reached(g, 30.0, f"(priority {p})") for p, g in goals.items()}
-        order = [p for p, _ in sorted(outs.items(), key=lambda kv: kv[1]["order"])]
+        order = [p for p, _ in sorted(outs.items(), key=lambda kv: kv[1].header.stamp.to_sec())]
         self.assertEqual(order, [5, 3, 1], f"reached in priority order {order}")
-        self.assertLess(self.status.outcome(long_goal)["order"], min(o["order"] for o in outs.values()))
+        self.assertLess(self.client.outcome(long_goal).header.stamp.to_sec(),
+                        min(o.header.stamp.to_sec() for o in outs.values()))
         self.assert_no_collisions()
 
     def test_6_clear_queue(self):
@@ -452,13 +352,12 @@ class TestTwoArms(CellTestCase):
         long_goal = self.start_long_move()
         before = self.counters()
         goals = [self.send_q("left_arm", LEFT_SIDE[name]) for name in ("a", "b", "c")]
-        self.wait_received()
-        self.wait_for(lambda: len(self.status.get().queue) == 3, 2.0, "three goals waiting")
-        self.assertIsNone(self.status.outcome(long_goal), "the long move ended before clear_queue")
+        self.wait_for(lambda: len(self.client.status().queue) == 3, 2.0, "three goals waiting")
+        self.assertIsNone(self.client.outcome(long_goal), "the long move ended before clear_queue")
         self.clear_pub.publish(Bool(data=True))
-        self.wait_for(lambda: self.status.get().cleared == before["cleared"] + 3, 2.0,
+        self.wait_for(lambda: self.counters()["cleared"] == before["cleared"] + 3, 2.0,
                       f"cleared == {before['cleared'] + 3}")
-        self.assertEqual(len(self.status.get().queue), 0)
+        self.assertEqual(len(self.client.status().queue), 0)
         self.wait_reached(long_goal, 15.0, "(the long move)")
         self.wait_idle()
         time.sleep(0.5)
@@ -466,35 +365,28 @@ class TestTwoArms(CellTestCase):
         self.assertEqual(after["reached"], before["reached"] + 1, "a cleared goal was reached")
         self.assertEqual(after["cleared"], before["cleared"] + 3)
         for g in goals:
-            out = self.status.outcome(g)
-            self.assertTrue(out is None or out["outcome"] == "cleared", f"cleared goal {g}: {out}")
+            out = self.wait_outcome(g, 2.0)
+            self.assertEqual((out.event, out.reason_code), ("cleared", "clear_queue"), describe(out))
+            self.assertFalse(self.client.events(g, ("planned", "refused", "committed")), f"cleared goal {g} was tried")
         self.assert_no_collisions()
 
-    def test_7_retries_running_out(self):
-        # A goal that collides with the left arm at home: retryable (the left arm may move on), so it fails 5 times
-        # at priority 1, 5 more at priority 0 (each after a pause: nothing changes in the cell) and is discarded.
+    def test_7_refused_goal_nothing_will_change_is_discarded_at_once(self):
+        # A goal that collides with the left arm at home, where it rests (an arm at home never makes way), while
+        # nothing in the cell moves: refused once, then discarded at once -- no retry can succeed.
         before = self.counters()
-        t0 = now()
         goal = self.send_q("right_arm", RIGHT_INTO_LEFT_HOME, priority=1)
-        out = self.wait_outcome(goal, 30.0)
-        self.assertEqual(out["outcome"], "discarded", out["entry"])
-        self.assertIn("will rest", out["reason"])
-        self.wait_for(lambda: self.status.get().discarded == before["discarded"] + 1, 2.0, "discarded + 1")
-        self.assertEqual(self.status.get().rejected, before["rejected"])
-        # The priority as the status showed it while the goal was retried (current_goal): never increasing.
-        tag = re.compile(rf"^goal {goal} \(priority (\d+),")
-        seen = []
-        for msg in self.status.since(t0):
-            for a in ARMS:
-                m = tag.match(arm_status(msg, a).current_goal)
-                if m:
-                    seen.append(int(m.group(1)))
-        self.assertEqual(seen, sorted(seen, reverse=True), f"priority rose while retrying: {seen}")
-        self.assertTrue(set(seen) <= {0, 1}, seen)
-        # Attempts, from the commander's log: one "goal N: <reason>" warning per failed attempt.
-        time.sleep(0.3)
-        attempts = self.rosout.matching(f"goal {goal}: the goal configuration collides")
-        self.assertEqual(len(attempts), 10, [a[2] for a in attempts])  # 5 at priority 1, 5 at priority 0
+        out = self.wait_outcome(goal, 10.0)
+        self.assertEqual((out.event, out.reason_code), ("discarded", "goal_blocked"), describe(out))
+        self.assertIn("collides with where left_arm will rest", out.reason)
+        self.assertTrue(out.reason.endswith("nothing in the cell will change that"), out.reason)
+        refused = self.refusals(goal)
+        self.assertEqual([(e.reason_code, e.attempt) for e in refused], [("goal_blocked", 1)],
+                         [describe(e) for e in refused])
+        received = self.client.events(goal, ("received",))[0].header.stamp.to_sec()
+        self.assertLess(out.header.stamp.to_sec() - received, 2.0, "the hopeless goal was kept waiting")
+        self.assertFalse(self.client.events(goal, ("make_way",)), "the left arm at home was asked to make way")
+        self.wait_for(lambda: self.counters()["discarded"] == before["discarded"] + 1, 2.0, "discarded + 1")
+        self.assertEqual(self.counters()["rejected"], before["rejected"])
         self.assert_no_collisions()
 
     def test_7a_unreachable_pose_rejected_without_retries(self):
@@ -503,44 +395,43 @@ class TestTwoArms(CellTestCase):
         T[:3, 3] = [3.0, 0.0, 0.5]  # ~3 m from either base: no arm reaches it
         goal = self.send(T, "", priority=3)
         out = self.wait_outcome(goal, 10.0)
-        self.assertEqual(out["outcome"], "rejected", out["entry"])
-        self.assertIn("no arm can reach the pose", out["reason"])
+        self.assertEqual((out.event, out.reason_code), ("rejected", "unreachable"), describe(out))
+        self.assertIn("no arm can reach the pose", out.reason)
         for arm in ARMS:
-            self.assertIn(f"{arm}: naive plan", out["reason"])
-        self.wait_for(lambda: self.status.get().rejected == before["rejected"] + 1, 2.0, "rejected + 1")
-        self.assertEqual(self.status.get().discarded, before["discarded"])
+            self.assertIn(f"{arm}: naive plan", out.reason)
+        self.wait_for(lambda: self.counters()["rejected"] == before["rejected"] + 1, 2.0, "rejected + 1")
+        self.assertEqual(self.counters()["discarded"], before["discarded"])
         # The pose is tried once per arm, never retried.
-        time.sleep(0.3)
-        self.assertEqual(len(self.rosout.matching(f"goal {goal}: left_arm cannot reach it")) +
-                         len(self.rosout.matching(f"goal {goal}: right_arm cannot reach it")), 1)
+        refused = self.refusals(goal)
+        self.assertEqual(sorted(e.arm for e in refused), ARMS, [describe(e) for e in refused])
         self.assert_no_collisions()
 
     # The status shows a retried goal with the priority retries lowered it to, not the one it was sent with.
     def test_7b_retried_goal_shows_its_lowered_priority_in_the_queue(self):
-        # Deterministic variant of scenario 7: the goal (into the right arm at home) is left-arm only, sent with a
-        # priority-0 move back while the left arm is busy; retries are paced (0.5 s, or after a commit), so the goal
-        # waits in the queue between attempts, first at priority 1, then at 0, observable at 10 Hz.
+        # A left-arm goal into the right arm at home (priority 1), refused each time the left arm is free, and
+        # tried again after each of the left arm's priority-0 moves (its motion changed what the goal was blocked
+        # by): after 5 refusals at priority 1 its priority drops to 0, and the status' queue shows it so. Once no
+        # move is left it is discarded at once.
         self.prepare_long_move()
         long_goal = self.start_long_move()
         T = CELL.fk("left_arm", LEFT_INTO_RIGHT_HOME)
         t0 = now()
         goal = self.send(T, "left_arm", priority=1)
-        back = self.send_q("left_arm", LONG_FROM, priority=0)
-        self.wait_received()
-        self.assertIsNone(self.status.outcome(long_goal), "the long move ended before the goals were queued")
-        self.wait_reached(long_goal, 15.0, "(the long move)")
-        self.wait_reached(back, 15.0, "(the move back)")
+        moves = [self.send_q("left_arm", LEFT_SIDE[name], priority=0) for name in ("b", "c", "b", "c", "b", "c", "b")]
+        self.assertIsNone(self.client.outcome(long_goal), "the long move ended before the goals were queued")
+        for g in [long_goal] + moves:
+            self.wait_reached(g, 20.0, "(a left-arm move)")
         out = self.wait_outcome(goal, 15.0)
-        self.assertEqual(out["outcome"], "discarded", out["entry"])
-        self.assertIn("will rest", out["reason"])
-        time.sleep(0.3)
-        attempts = self.rosout.matching(f"goal {goal}: the goal configuration collides")
-        self.assertEqual(len(attempts), 10, [a[2] for a in attempts])  # 5 at priority 1, 5 at priority 0
-        fifth = sorted(a[0] for a in attempts)[4]
+        self.assertEqual(out.event, "discarded", describe(out))
+        self.assertIn("will rest", out.reason)
+        refused = self.refusals(goal, "goal_blocked")
+        self.assertGreaterEqual(len(refused), 6, [describe(e) for e in self.refusals(goal)])
+        self.assertEqual([e.priority for e in refused[:6]], [1] * 5 + [0], [describe(e) for e in refused])
+        fifth = refused[4].header.stamp.to_sec()
         # The status' view of the goal in the queue: (stamp, shown priority, queue order), before and after its
         # priority dropped.
         shown = []
-        for msg in self.status.since(t0):
+        for msg in self.client.status_history(t0):
             entries = [(g.priority, abs(g.pose.pose.position.x - T[0, 3]) < 1e-9) for g in msg.queue]
             for prio, mine in entries:
                 if mine:
@@ -559,14 +450,52 @@ class TestTwoArms(CellTestCase):
         long_goal = self.start_long_move()
         left_goal = self.send_q("left_arm", LEFT_SIDE["a"])
         any_goal = self.send(FRUIT, "", priority=0)
-        self.wait_received()
-        self.assertIsNone(self.status.outcome(long_goal), "the long move ended before the goals were queued")
+        self.assertIsNone(self.client.outcome(long_goal), "the long move ended before the goals were queued")
         fruit = self.wait_reached(any_goal, 20.0, "(the fruit, any arm)")
         left = self.wait_reached(left_goal, 20.0, "(left-arm goal)")
-        self.assertEqual(fruit["arm"], "right_arm")
-        self.assertLess(fruit["order"], left["order"], "the any-arm goal waited for the left-arm goal")
-        self.assertIsNotNone(self.status.outcome(long_goal))
-        self.assertLess(self.status.outcome(long_goal)["order"], left["order"])
+        self.assertEqual(fruit.arm, "right_arm")
+        self.assertLess(fruit.header.stamp.to_sec(), left.header.stamp.to_sec(),
+                        "the any-arm goal waited for the left-arm goal")
+        self.assertIsNotNone(self.client.outcome(long_goal))
+        self.assertLess(self.client.outcome(long_goal).header.stamp.to_sec(), left.header.stamp.to_sec())
+        self.assert_no_collisions()
+
+    def test_9_status_follows_the_arm_through_a_motion(self):
+        # Every status message while the left arm executes (between its goal's `started` and `reached` events) in
+        # which its joints moved since the previous message says is_moving and "moving"; between `committed` and
+        # `started` it says "waiting", before the commit idle or planning, and after `reached` idle.
+        goal = self.send_q("left_arm", A_L)
+        out = self.wait_reached(goal, 15.0)
+        committed, = self.client.committed(goal)
+        started = self.wait_for(lambda: self.client.events(goal, ("started",)), 2.0, "the started event")[0]
+        received = self.client.events(goal, ("received",))[0].header.stamp.to_sec()
+        t_commit, t_start, t_end = (e.header.stamp.to_sec() for e in (committed, started, out))
+        self.assertAlmostEqual(t_start, committed.start_time.to_sec(), places=6)
+        duration = committed.end_time.to_sec() - committed.start_time.to_sec()
+        self.assertTrue(0.8 < duration < 3.0, f"the motion takes {duration:.2f} s")
+        time.sleep(0.5)  # statuses after the end
+        statuses = [(m.header.stamp.to_sec(), arm_status(m, "left_arm")) for m in self.client.status_history(received)]
+        MARGIN = 0.05  # s: a status is stamped just before the arm states in it are read; events a little after
+        moved, still_moving, wrong = 0, 0, []
+        for (t_prev, prev), (t, s) in zip(statuses, statuses[1:]):
+            joints_moved = np.abs(np.array(s.joint_positions) - np.array(prev.joint_positions)).max() > 1e-6
+            if t_start + MARGIN <= t <= t_end - MARGIN:
+                moved += joints_moved
+                if joints_moved and not (s.is_moving and s.status == "moving"):
+                    wrong.append((round(t - t_start, 3), s.status, s.is_moving))
+                still_moving += s.is_moving
+            elif t_commit + MARGIN <= t <= t_start - MARGIN and (s.status, s.is_moving) != ("waiting", False):
+                wrong.append((round(t - t_start, 3), s.status, s.is_moving, "before the start"))
+            elif t < t_commit - MARGIN and (s.status not in ("idle", "planning", "waiting") or s.is_moving):
+                # (waiting: the arm is committed a moment before the event, once its goal is sent)
+                wrong.append((round(t - t_start, 3), s.status, s.is_moving, "before the commit"))
+            elif t > t_end + MARGIN and (s.status, s.is_moving) != ("idle", False):
+                wrong.append((round(t - t_start, 3), s.status, s.is_moving, "after the end"))
+        rospy.loginfo(f"test_9: {len(statuses)} statuses; {moved} during the {duration:.2f} s motion with the joints "
+                      f"moving, {still_moving} with is_moving; seen: {sorted({s.status for _, s in statuses})}")
+        self.assertGreater(moved, 5, "too few statuses with the joints moving to judge")
+        self.assertEqual(wrong, [], "statuses contradicting the arm's motion (s after the start, status, is_moving)")
+        self.assertTrue(any(t > t_end + MARGIN for t, _ in statuses), "no status after the motion")
         self.assert_no_collisions()
 
 
