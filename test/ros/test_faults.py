@@ -60,13 +60,19 @@ class TestFaults(CellTestCase):
         left = self.send_q("left_arm", L_FRONT)
         time.sleep(0.02)
         right = self.send_q("right_arm", C_CUT)
-        self.wait_reached(left, 40.0, "(the late left arm)")
+        reached = self.wait_reached(left, 40.0, "(the late left arm)")
         self.wait_reached(right, 40.0, "(the right arm, whose plan relied on the left's timing)")
-        # The commander saw the left arm fall behind and stopped the right arm, whose motion it could reach.
+        # The left arm really was late: it arrived well after its committed trajectory's end. (The commander re-times
+        # a late arm's trajectory without a goal event unless it stops another arm; a stop must name the lateness.)
+        late_by = reached.header.stamp.to_sec() - self.client.committed(left)[-1].end_time.to_sec()
+        self.assertGreater(late_by, 0.3, "the left arm was not late: the scenario did not happen")
         stops = [e for e in self.client.events(kinds=("stopped",)) if e.header.stamp.to_sec() >= t0]
-        self.assertTrue(any(e.reason_code == "late_arm" and e.reason.startswith("left_arm is")
-                            and "behind its plan" in e.reason for e in stops),
-                        f"the commander never said the left arm fell behind: {[describe(e) for e in stops]}")
+        for e in stops:
+            self.assertEqual(e.reason_code, "late_arm", describe(e))
+            self.assertIn("left_arm is", e.reason)
+            self.assertIn("behind its plan", e.reason)
+        rospy.loginfo(f"test_1: the left arm arrived {late_by:.2f} s after its plan's end; stops: "
+                      f"{[describe(e) for e in stops]}")
         self.assert_no_collisions()
 
     def test_2_controller_killed_mid_motion(self):
@@ -109,12 +115,13 @@ class TestFaults(CellTestCase):
         self.processes.append(commander)
         self.wait_for(lambda: self.client.status() is not None, 60.0, "the restarted commander")
         rospy.wait_for_service(NS + "dual_commander/submit_goal", timeout=30.0)
-        # The new commander sees the motion it did not send: the left arm is unavailable until it ends.
-        self.wait_for(lambda: self.left_status() == "unavailable", 5.0, "the running motion seen by the new commander")
         # The right goal whose straight path cuts the left's: the new commander must not plan it against the left
         # arm's current position while the left arm still moves.
         right = self.send_q("right_arm", C_CUT)
         out = self.wait_reached(right, 60.0, "(the right arm, after the restart)")
+        # The new commander saw the motion it did not send: it showed the left arm unavailable while it ran.
+        self.assertIn("unavailable", [arm_status(m, "left_arm").status for m in self.client.status_history(killed)],
+                      "the new commander did not see the running motion")
         # The right arm moved only once the left motion it did not know had ended.
         left_end = max(t for t, q in self.monitor.between("left_arm", killed, now_())
                        if np.abs(q - L_FRONT).max() > 1e-3)
