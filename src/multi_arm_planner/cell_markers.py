@@ -21,7 +21,7 @@ MarkerArray of them replaces whatever the display showed before. `version` grows
   PATH_STEP s on the system's one spline) in the arm's colour (ARM_COLOURS), replacing its previous one, with its
   reworked stretches (reworked_start/end, s after the trajectory's start) drawn over it, wider, in REWORKED_COLOUR.
 * `safety` (SafetyStatus) with `joint_states`: when the monitor counts a new collision, the contact points of the
-  joint state recorded nearest the event's time (last_collision "body_a / body_b at t") that is in contact
+  joint state recorded nearest the event's time (SafetyStatus.last_collision_time) that is in contact
   (Cell.check_contacts, states within CONTACT_WINDOW s), as red spheres, and a label "collision #N: last_collision".
   Planned-motion events between the recorded states may have no such state: then only the label is drawn.
 
@@ -34,7 +34,6 @@ default 5). Bad input raises ValueError in `CellMarkers`; the node logs it and c
 
 import collections
 import math
-import re
 
 import numpy as np
 from geometry_msgs.msg import Point, Quaternion, Vector3
@@ -64,7 +63,6 @@ OUTCOME_COLOURS = {"open": (0.95, 0.95, 0.95), "reached": (0.2, 0.85, 0.2), "rej
                    "discarded": (0.6, 0.15, 0.1), "cleared": (0.5, 0.5, 0.5), "expired": (0.55, 0.35, 0.85)}
 UNKNOWN_OUTCOME_COLOUR = (0.5, 0.5, 0.5)
 
-EVENT_TIME = re.compile(r" at (-?\d+(?:\.\d*)?)$")  # the end of SafetyStatus.last_collision
 
 _Goal = collections.namedtuple("_Goal", "position approach")
 
@@ -205,8 +203,7 @@ class CellMarkers:
         if collisions == 0:
             self._contacts = None
         else:
-            m = EVENT_TIME.search(msg.last_collision)
-            t = float(m.group(1)) if m else (self._history[-1][0] if self._history else 0.0)
+            t = msg.last_collision_time
             self._contacts = (self._contact_points(t), f"collision #{collisions}: {msg.last_collision}")
         self.version += 1
 

@@ -59,7 +59,8 @@ Event = collections.namedtuple("Event", "number kind time body_a body_b depth co
 Event.__doc__ = ("One collision event: its number (1, 2, ...), kind ('joint-state' or 'planned-motion'), time (s), "
                  "the deepest contact's bodies and depth (m), and every contact as (body_a, body_b, depth).")
 Status = collections.namedtuple(
-    "Status", "min_arm_arm_distance min_arm_environment_distance min_arm_arm_distance_ever collisions last_collision")
+    "Status", "min_arm_arm_distance min_arm_environment_distance min_arm_arm_distance_ever collisions last_collision "
+              "last_collision_time")
 Status.__doc__ = "The fields of multi_arm_planner/SafetyStatus (without the header)."
 
 
@@ -100,6 +101,7 @@ class SafetyMonitor:
         self.min_arm_environment = math.nan
         self.min_arm_arm_ever = math.inf
         self.last_collision = ""
+        self.last_collision_time = 0.0
 
     # --- state ----------------------------------------------------------------------------------------------
     @property
@@ -109,7 +111,7 @@ class SafetyMonitor:
 
     def status(self):
         return Status(self.min_arm_arm, self.min_arm_environment, self.min_arm_arm_ever, self.collisions,
-                      self.last_collision)
+                      self.last_collision, self.last_collision_time)
 
     def say_waiting(self):
         """Logs, once, that the monitor waits for joints it has not seen yet."""
@@ -235,6 +237,7 @@ class SafetyMonitor:
         event = Event(self.collisions, kind, t, body_a, body_b, depth, contacts)
         self.events.append(event)
         self.last_collision = f"{body_a} / {body_b} at {t:.3f}"
+        self.last_collision_time = float(t)
         what = ("in the trajectories sent to the controllers" if kind == "planned-motion"
                 else "in the published joint states")
         others = "; ".join(f"{a} / {b} {d:.4f} m" for a, b, d in contacts) or "none reported"
@@ -368,7 +371,7 @@ class SafetyMonitorNode:
         msg = self._SafetyStatus(min_arm_arm_distance=s.min_arm_arm_distance,
                                  min_arm_environment_distance=s.min_arm_environment_distance,
                                  min_arm_arm_distance_ever=s.min_arm_arm_distance_ever, collisions=s.collisions,
-                                 last_collision=s.last_collision)
+                                 last_collision=s.last_collision, last_collision_time=s.last_collision_time)
         msg.header.stamp = self._rospy.Time.now()
         msg.header.frame_id = self._frame
         self._publisher.publish(msg)

@@ -142,7 +142,8 @@ def test_the_markers_cell_holds_the_environment(cell, fresh_cell, markers):
     post = ("post", "box", [0.1, 0.1, 1.0], translated(cell.fk("left_arm", HOME)[:3, 3] - [0.0, 0.0, 0.3]))
     markers.on_environment(env_msg(default_environment(cell) + [post]))
     feed_state(cell, markers, cell.home.copy(), 4.0)
-    markers.on_safety(SafetyStatus(collisions=1, last_collision="left_wrist_3_link / post at 4.000"))
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="left_wrist_3_link / post at 4.000",
+                                   last_collision_time=4.000))
     fresh_cell.add_object(*post)
     expected = [c["point"] for c in fresh_cell.check_contacts(cell.home)["contacts"]]
     assert expected  # the post is where the left tool is
@@ -340,7 +341,8 @@ def test_collision_event_draws_the_contacts_of_the_recorded_state(cell, markers)
     feed_state(cell, markers, safe, 10.2)
     markers.on_safety(SafetyStatus(collisions=0))
     assert of(markers.markers(), "safety_contacts") == {}
-    markers.on_safety(SafetyStatus(collisions=1, last_collision="left_upper_arm_link / right_upper_arm_link at 10.190"))
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="left_upper_arm_link / right_upper_arm_link at 10.190",
+                                   last_collision_time=10.190))
     out = markers.markers()
     spheres = of(out, "safety_contacts")[0]
     assert spheres.type == Marker.SPHERE_LIST and colour(spheres) == pytest.approx(CONTACT_COLOUR)
@@ -352,7 +354,8 @@ def test_collision_event_draws_the_contacts_of_the_recorded_state(cell, markers)
 
 def test_collision_without_a_state_in_contact_draws_only_the_label(cell, markers):
     feed_state(cell, markers, cell.home.copy(), 10.0)
-    markers.on_safety(SafetyStatus(collisions=2, last_collision="left_forearm_link / right_forearm_link at 10.000"))
+    markers.on_safety(SafetyStatus(collisions=2, last_collision="left_forearm_link / right_forearm_link at 10.000",
+                                   last_collision_time=10.000))
     out = markers.markers()
     assert of(out, "safety_contacts") == {}
     assert of(out, "safety_label")[0].text.startswith("collision #2: ")
@@ -362,7 +365,7 @@ def test_restarted_monitor_clears_the_contacts(cell, markers):
     crossing = cell.home.copy()
     crossing[cell.arm_slice("left_arm")] = CROSSING_LEFT
     feed_state(cell, markers, crossing, 5.0)
-    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 5.000"))
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 5.000", last_collision_time=5.000))
     assert of(markers.markers(), "safety_contacts")
     markers.on_safety(SafetyStatus(collisions=0))
     assert of(markers.markers(), "safety_contacts") == {} and of(markers.markers(), "safety_label") == {}
@@ -372,7 +375,7 @@ def test_states_are_recorded_only_once_every_joint_was_seen(cell, markers):
     crossing = cell.home.copy()
     crossing[cell.arm_slice("left_arm")] = CROSSING_LEFT
     markers.on_joint_state(cell.arm_joint_names("left_arm"), CROSSING_LEFT, 1.0)  # right arm unknown yet
-    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 1.000"))
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 1.000", last_collision_time=1.000))
     assert of(markers.markers(), "safety_contacts") == {}
     with pytest.raises(ValueError, match="2 names and 1 positions"):
         markers.on_joint_state(["a", "b"], [0.0], 1.0)
@@ -403,7 +406,7 @@ def test_every_marker_is_finite_and_in_the_cell_frame(cell, markers):
     crossing = cell.home.copy()
     crossing[cell.arm_slice("left_arm")] = CROSSING_LEFT
     feed_state(cell, markers, crossing, 3.0)
-    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 3.000"))
+    markers.on_safety(SafetyStatus(collisions=1, last_collision="a / b at 3.000", last_collision_time=3.000))
     out = markers.markers()
     assert {m.ns for m in out[1:]} == {"environment", "goals", "goal_labels", "tool_paths", "reworked",
                                        "safety_contacts", "safety_label"}

@@ -8,8 +8,8 @@ Fenced blocks by info string:
   a free port). `roslaunch ...` and the node commands `rosrun multi_arm_planner sim_controller|cell_markers|...` run
   forever, so they are started in the background (a new `roslaunch` first stops the cell started before); the next
   command waits until the status shows every arm of that launch's configuration idle. Every command must exit 0;
-  effects are asserted where the README promises one: the goal sent on `dual_commander/goal_pose` is reached (its
-  id in an arm's goals_list as "N: reached"); `clear_queue` clears the waiting goals (the test queues some first);
+  effects are asserted where the README promises one: the goal sent on `dual_commander/goal_pose` is reached (the
+  status' `reached` counter rises); `clear_queue` clears the waiting goals (the test queues some first);
   services answer with an empty `error` (and `success` true where the answer has one), `check_state_validity` and
   `check_states` with the validity the README states; `generate_urdf` writes every arm of the configuration;
   `test_suite --list` lists every test. At the end, with the cell of the last launch and `cell_markers` up, every
