@@ -314,7 +314,7 @@ def test_plan_in_any_joint_order(cell, markers):
 @pytest.mark.parametrize("change, message", [
     (lambda m: setattr(m, "arm", "middle_arm"), "unknown arm"),
     (lambda m: setattr(m, "reworked_end", []), "reworked_start has 1 entries"),
-    (lambda m: setattr(m.trajectory, "points", []), "positions must be"),
+    (lambda m: setattr(m.trajectory, "points", []), "has no points"),
     (lambda m: setattr(m.trajectory, "joint_names", [n.replace("left_", "right_") for n in m.trajectory.joint_names]),
      "are not the joints"),
 ])

@@ -100,8 +100,8 @@ class TestBadInput(CellTestCase):
                 "lies inside the environment object 'base_box'"),
                ("tool inside the ground", pose_at((0.0, 0.6, -0.02)), "right_arm", "placement",
                 "lies inside the environment object 'ground'"),
-               ("tool below the ground", pose_at((0.0, 0.5, -0.005)), "left_arm", "placement",
-                "is below the ground (z < 0)")]
+               ("tool below the ground", pose_at((0.0, 0.5, -0.05)), "left_arm", "placement",
+                "is below the ground (z < -0.015)")]
         before = self.counters()
         for what, pose, assign_to, code, reason in bad:
             answer = self.client.send_msg(GoalPose(pose=pose, assign_to=assign_to))
