@@ -84,8 +84,9 @@ class CellRun:
                 recorder.on_event(e)
             seen = len(events)
             recorder.on_status(client.status())
-            if client.safety()[0] is not None:
-                recorder.on_safety(client.safety()[0])
+            safety = client.safety()[0]
+            if safety is not None:
+                recorder.on_safety(safety)
             for line in recorder.take_lines():
                 self.out(line)
 
