@@ -51,7 +51,8 @@ CROSS_LEFT = np.array([1.9, -0.6, 0.5, -1.2, -1.57, 3.0])
 CROSS_RIGHT = np.array([-0.83, -2.62, -0.79, 0.53, -0.99, 1.55])
 
 # Rework is randomised and its deadline is the commander's estimate (as low as ~0.13 s), so it may find no path in
-# time; the goal then waits for the left arm and is reached without one. The collision test tries again from home.
+# time; the commander then plans the goal again with a larger estimate, and the later start may let the straight
+# move pass behind the left arm without a rework. The collision test then tries again from home.
 COLLISION_TRIES = 3
 # Refusals because another arm is where the goal would rest (the Planner's error codes).
 REST_CONFLICTS = ("goal_blocked", "rest_blocked")
@@ -309,8 +310,8 @@ def end_poses_conflict_test(run):
 def collision_during_execution_test(run):
     for attempt in range(1, COLLISION_TRIES + 1):
         if attempt > 1:
-            run.note(f"the right arm's Rework failed within its budget ({failed[0]}), so its goal waited for the left "
-                     f"arm and was reached unreworked; again from home ({attempt} of {COLLISION_TRIES})")
+            run.note(f"the right arm's Rework failed within its budget ({failed[0]}), and its goal was planned again "
+                     f"and reached unreworked; again from home ({attempt} of {COLLISION_TRIES})")
             run.check_home(run.home("home before trying again"))
         before = run.client.counters()["reworks"]
         left = run.send_q("left_arm", CROSS_LEFT, "sweep to the front-left")
