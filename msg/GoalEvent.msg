@@ -6,7 +6,8 @@ string QUEUED=queued        # it waits in the queue (again after a refused or fa
 string REJECTED=rejected    # final: malformed, the queue is full, or no arm can reach the pose (reason_code says)
 string PLANNED=planned      # an arm's Plan found a trajectory (planning_time, estimate, reworks); not committed yet
 string REFUSED=refused      # a planning attempt failed (reason_code: the Planner's error code, overrun, ...)
-string COMMITTED=committed  # the trajectory is committed and its goal sent to the arm's controller (trajectory)
+string COMMITTED=committed  # the trajectory is committed (the other arms plan against it; it is sent to the arm's
+                            # controller before its start, after the arm's motions committed before it)
 string STARTED=started      # the trajectory's start time has come: the arm moves
 string REACHED=reached      # final: the arm executed its trajectory to the pose
 string FAILED=failed        # the execution failed (stopped, controller error, controller lost); retried
@@ -16,6 +17,8 @@ string CLEARED=cleared      # final: removed from the queue by clear_queue
 string MAKE_WAY=make_way    # `arm` goes home so that the goal can be served (goal_id: that goal; the move itself
                             # then shows as committed/started/reached events with goal_id 0)
 string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan and could reach it (reason)
+string LATE=late            # `arm` fell behind its plan (reason: by how much); its trajectory is re-timed to its
+                            # real progress and no plan is committed against it until it has ended
 Header header               # stamp: when it happened, on the cell's clock
 uint32 goal_id              # the commander's id (1, 2, ... in order of reception); 0: an arm's make-way move home
 string event

@@ -40,6 +40,7 @@ BLOCKED_ERRORS = ("goal_blocked", "rework_failed", "rest_blocked", "start_blocke
 HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
 WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
+MAKE_WAY_TRIES = 3     # planning attempts of a make-way move home that failed for its timing
 
 
 class Commander:
@@ -275,6 +276,8 @@ class Commander:
         if error in PERMANENT_ERRORS:
             return self._unfit(goal, arm, error, failure, result)
         pause = error in BLOCKED_ERRORS
+        if error == "overrun":  # the next attempt is promised at least the time this one took
+            goal.min_estimate = min(max(goal.min_estimate, 1.5 * result.planning_time), self.planner.budget)
         if error == "rework_failed" and goal.min_estimate < self.planner.budget:
             # Its deadline was the estimate: the next attempt gets twice the time, at once.
             goal.min_estimate = min(2.0 * max(result.estimate, goal.min_estimate), self.planner.budget)
@@ -320,15 +323,16 @@ class Commander:
             if not self._keep_in_time(arm, trajectory, self._version != version):
                 return None, result, "the plan conflicts with what was committed while it was made", \
                     "commit_conflict"
+            # Announced before the motion is in the arm's queue, so no `started` can come before its `committed`.
+            self.emit(ev.COMMITTED, goal, f"{arm}: {'goal %d' % goal.id if goal else 'home'} planned in "
+                                          f"{result.planning_time * 1e3:.1f} ms, {result.reworks} rework(s), starts "
+                                          f"in {trajectory.start_time - self.clock():.3f} s", arm=arm,
+                      **_plan_fields(result), start_time=trajectory.start_time, end_time=trajectory.end_time,
+                      trajectory=trajectory, reworked=result.reworked)
             group.commit(trajectory, goal)
             self._version += 1
             self._arm_version[arm] += 1
             self.reworks += result.reworks
-        self.emit(ev.COMMITTED, goal, f"{arm}: {'goal %d' % goal.id if goal else 'home'} planned in "
-                                      f"{result.planning_time * 1e3:.1f} ms, {result.reworks} rework(s), starts in "
-                                      f"{trajectory.start_time - self.clock():.3f} s", arm=arm, **_plan_fields(result),
-                  start_time=trajectory.start_time, end_time=trajectory.end_time, trajectory=trajectory,
-                  reworked=result.reworked)
         self._notify()
         return trajectory, result, "", ""
 
@@ -487,8 +491,11 @@ class Commander:
             dropped = group.retime(self.monitor.retimed(trajectory, progress, now))
             self._version += 1
             self._arm_version[arm] += 1
-        self.log("warn", f"{why} (at {progress.at:.2f} s of {trajectory.duration:.2f} s, rate {progress.rate:.2f}): "
-                         f"re-timed; {'stopped ' + ', '.join(hit) if hit else 'no other arm endangered'}")
+        head = group.head()
+        self.emit(ev.LATE, head[1] if head else None,
+                  f"{why} (at {progress.at:.2f} s of {trajectory.duration:.2f} s, rate {progress.rate:.2f}): re-timed; "
+                  f"{'stopped ' + ', '.join(hit) if hit else 'no other arm endangered'}", "warn", arm=arm,
+                  reason_code="late", reason=f"{why}, at {progress.at:.2f} s of {trajectory.duration:.2f} s")
         for other, reason in stops:
             head = self.groups[other].head()
             self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code="late_arm", reason=reason)
@@ -525,9 +532,15 @@ class Commander:
         """The make-way move: home, planned and committed like any goal (its executor sends it), but no goal of
         the user's (its events have goal_id 0). False when it cannot be planned."""
         self.log("info", f"{arm}: making way for goal {for_goal.id}")
-        trajectory, _, failure, _ = self._plan_and_commit(arm, self._home(arm))
+        trajectory, _, failure, error = self._plan_and_commit(arm, self._home(arm))
         if trajectory is None:
-            self.log("warn", f"{arm}: cannot make way for goal {for_goal.id}: {failure}")
+            self.emit(ev.FAILED, None, f"{arm}: cannot make way for goal {for_goal.id}: {failure}", "warn", arm=arm,
+                      reason_code=error, reason=failure)
+            # A matter of timing: the arm tries again (a few times), and the goal it makes way for keeps waiting.
+            for_goal.make_way_tries += 1
+            if error in ("overrun", "commit_conflict", "rework_failed") and for_goal.make_way_tries < MAKE_WAY_TRIES:
+                with self._select_lock:
+                    self._make_way[arm] = for_goal
             return False
         return True
 

@@ -9,8 +9,9 @@ import dataclasses
 RECEIVED, QUEUED, REJECTED, PLANNED, REFUSED = "received", "queued", "rejected", "planned", "refused"
 COMMITTED, STARTED, REACHED, FAILED = "committed", "started", "reached", "failed"
 DISCARDED, EXPIRED, CLEARED, MAKE_WAY, STOPPED = "discarded", "expired", "cleared", "make_way", "stopped"
+LATE = "late"
 EVENTS = (RECEIVED, QUEUED, REJECTED, PLANNED, REFUSED, COMMITTED, STARTED, REACHED, FAILED, DISCARDED, EXPIRED,
-          CLEARED, MAKE_WAY, STOPPED)
+          CLEARED, MAKE_WAY, STOPPED, LATE)
 # Every goal ends in exactly one of these.
 OUTCOMES = (REACHED, REJECTED, DISCARDED, CLEARED, EXPIRED)
 
