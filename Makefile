@@ -39,6 +39,7 @@ bench: build bench-baseline
 	$(SOURCE) && $(PYTHON) bench/state_check_benchmark
 	$(SOURCE) && $(PYTHON) bench/rework_benchmark
 	$(SOURCE) && $(PYTHON) bench/e2e_benchmark
+	$(SOURCE) && $(PYTHON) bench/throughput_benchmark
 	$(SOURCE) && $(PYTHON) bench/soak
 
 # OMPL's own Python bindings with python-fcl, for the rework benchmark's comparison: pinned PyPI wheels in a venv
