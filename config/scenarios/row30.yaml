@@ -4,7 +4,7 @@
 # Format: docs/demo.md; every pose is the tool link's (tool0) in `world`, pointing into the row (+y).
 #
 # Every fruit is reachable by at least one arm: Cell.naive_plan from home (with the grow bag added) succeeds for
-# # the left arm alone at x <= -0.53 and on the upper fruit up to x = -0.24, the right arm alone at x >= 0.53 and on
+# the left arm alone at x <= -0.53 and on the upper fruit up to x = -0.24, the right arm alone at x >= 0.53 and on
 # the upper fruit from x = 0.34, both arms in between (checked when the file was written).
 name: row30
 description: >
