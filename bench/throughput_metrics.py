@@ -8,7 +8,6 @@ import re
 import numpy as np
 
 MOVING_THRESHOLD = 1e-5  # rad: an arm moves between two joint states when a joint changed by more than this
-OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")  # a goal's final events
 # s: a stop this short between two moving stretches is the arm passing through a rest point (a waypoint of a
 # rest-to-rest trajectory, or the next motion starting as one ends: about two joint-state periods at 125 Hz), not
 # an idle gap; the motions on either side are one.

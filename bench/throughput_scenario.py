@@ -4,34 +4,22 @@ name, description, planner, timeout, canopy [name, type, xyz, rpy, size | radius
 fruit [name, xyz, rpy, assign_to, priority, wave, expect]. Bad input raises ScenarioError naming the key."""
 import math
 
-import numpy as np
 import yaml
 
+from multi_arm_planner.goal_events import OUTCOMES
 from multi_arm_planner.goal_input import quaternion_from_matrix
 
+try:  # the demo's one rpy convention (URDF's), wherever the demo's modules keep it
+    from multi_arm_planner.demo_scenario import pose_matrix, rotation_rpy
+except ImportError:
+    from multi_arm_planner.demo import pose_matrix, rotation_rpy
+
 SHAPES = {"box": ("size",), "sphere": ("radius",), "cylinder": ("radius", "length"), "capsule": ("radius", "length")}
-OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")
 PLANNERS = ("rrt", "rrt_star", "birrt", "birrt_star")
 
 
 class ScenarioError(ValueError):
     pass
-
-
-def rotation_rpy(rpy):
-    """The URDF convention: roll about x, then pitch about y, then yaw about z, fixed axes (R = Rz Ry Rx)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
-def pose_matrix(xyz, rpy):
-    m = np.eye(4)
-    m[:3, :3] = rotation_rpy(rpy)
-    m[:3, 3] = xyz
-    return m
 
 
 def pose_list(xyz, rpy):
