@@ -7,7 +7,7 @@ import time
 
 
 class ModuleLog:
-    """log("module", "info"|"warn"|"error", text). The file is opened lazily in `directory`."""
+    """log("module", "info"|"warn"|"error", text), to the console and to a file in `directory`."""
 
     def __init__(self, directory, started=None):
         self.path = os.path.join(directory, time.strftime("%Y-%m-%d_%H-%M-%S", time.localtime(started)) + ".log")
