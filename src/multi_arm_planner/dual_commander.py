@@ -13,6 +13,7 @@ read), and the rejections of a flood are summarised in the log (goal_input.Rejec
 exact."""
 
 import os
+import queue
 import threading
 
 import rospy
@@ -69,6 +70,8 @@ class DualCommander:
         self.planner = Planner(cell, planner, budget, ReworkTimeEstimator(scale=estimate_scale), clock=rospy.get_time,
                                reworker=reworker, sampler=sampler, start_lead=delivery.bound)
         self._events = rospy.Publisher("~events", GoalEvent, queue_size=EVENT_QUEUE)
+        self._event_queue = queue.SimpleQueue()
+        threading.Thread(target=self._publish_events, name="dual_commander-events", daemon=True).start()
         self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
                                    log=self.log.for_module("commander"), on_event=self._on_event, make_way=make_way,
                                    lag_tolerance=lag_tolerance, delivery=delivery, result_delay=result_delay)
@@ -86,6 +89,7 @@ class DualCommander:
 
     def stop(self):
         self.commander.stop()
+        self._event_queue.put(None)
 
     def _on_environment(self, objects, version):
         """A new environment from state_validity_server: plans from now on use a fresh cell holding it (plans under
@@ -125,9 +129,26 @@ class DualCommander:
             return None
 
     def _on_event(self, event):
-        """A GoalEvent from the commander: published, and an outcome counted and listed in the goals_list."""
+        """A GoalEvent from the commander: an outcome is counted and listed in the goals_list at once; the message
+        is made and published by the event thread, in order, so a burst of goals is not slowed by it."""
         if event.final and event.goal is not None:
             self._outcome(event.goal)
+        # The trajectory as committed now (its start may be moved later, announced by later events).
+        self._event_queue.put((event, event.trajectory.to_msg() if event.trajectory is not None else None))
+
+    def _publish_events(self):
+        while True:
+            item = self._event_queue.get()
+            if item is None:
+                return
+            event, trajectory = item
+            try:
+                self._events.publish(self._event_msg(event, trajectory))
+            except Exception as e:  # a bad event must not end the stream of the others
+                self._log("error", f"cannot publish a {event.event} event of goal {event.goal_id}: {e!r}")
+
+    @staticmethod
+    def _event_msg(event, trajectory):
         msg = GoalEvent(goal_id=event.goal_id, event=event.event, arm=event.arm, attempt=event.attempt,
                         priority=event.priority, reason_code=event.reason_code, reason=event.reason,
                         planning_time=event.planning_time, estimate=event.estimate, reworks=event.reworks,
@@ -138,9 +159,9 @@ class DualCommander:
             msg.goal = received
         if event.start_time:
             msg.start_time, msg.end_time = rospy.Time.from_sec(event.start_time), rospy.Time.from_sec(event.end_time)
-        if event.trajectory is not None:
-            msg.trajectory = event.trajectory.to_msg()
-        self._events.publish(msg)
+        if trajectory is not None:
+            msg.trajectory = trajectory
+        return msg
 
     def _on_clear(self, msg):
         if msg.data:

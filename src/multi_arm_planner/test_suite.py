@@ -26,6 +26,7 @@ import numpy as np
 
 from . import goal_events as ev
 from .cell_client import CellClient
+from .trajectory import Trajectory
 
 HOME = np.array([0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0])  # every arm upright: the cell's home and start
 GOAL_TIMEOUT = 30.0  # s a goal may take to reach its outcome
@@ -327,11 +328,29 @@ def collision_during_execution_test(run):
         if any(p.reworks > 0 for p in right_plans) or not failed:
             break
     stretches = [f"{a:.2f}-{b:.2f} s" for p in right_plans for a, b in zip(p.reworked_start, p.reworked_end)]
-    run.check(any(p.reworks > 0 for p in right_plans),
-              f"the right arm's plan was reworked around the moving left arm: {stretches or 'no rework'}")
-    run.client.wait_until(lambda: run.client.counters()["reworks"] > before, 2.0)  # the status comes at 10 Hz
-    after = run.client.counters()["reworks"]
-    run.check(after > before, f"the commander's reworks counter rose: {before} -> {after}")
+    # The plan may also avoid the sweep the simple way, when that arrives sooner: stay where it starts until the
+    # left arm's sweep has ended, then go straight.
+    sweep_end = max((e.end_time.to_sec() for e in run.client.committed(left)), default=0.0)
+    reworked = any(p.reworks > 0 for p in right_plans)
+    waited = any(waits_until(p, sweep_end) for p in right_plans)
+    run.check(reworked or waited, "the right arm's plan avoided the moving left arm: "
+              + (f"reworked {stretches}" if reworked else "waited at its start until the sweep had ended" if waited
+                 else "neither reworked nor waited"))
+    if reworked:
+        run.client.wait_until(lambda: run.client.counters()["reworks"] > before, 2.0)  # the status comes at 10 Hz
+        after = run.client.counters()["reworks"]
+        run.check(after > before, f"the commander's reworks counter rose: {before} -> {after}")
+
+
+def waits_until(committed, t):
+    """True when the committed plan (a `committed` GoalEvent) holds the arm at its start until time t and moves
+    after it."""
+    trajectory = Trajectory.from_msg(committed.trajectory)
+    if not trajectory.start_time < t < trajectory.end_time:
+        return False
+    start = trajectory.positions[0]
+    return np.abs(trajectory.sample(t - 1e-3) - start).max() < 1e-9 and \
+        np.abs(trajectory.positions[-1] - start).max() > 1e-3
 
 
 def random_poses_test(run):

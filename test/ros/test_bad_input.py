@@ -183,6 +183,7 @@ class TestBadInput(CellTestCase):
     def test_4_priorities_255_and_0_are_accepted_and_honoured(self):
         self.prepare_long_move()
         long_goal = self.start_long_move()
+        self.fill_pipeline()
         low = self.send_q("left_arm", LEFT_SIDE["a"], priority=0)
         high = self.send_q("left_arm", LEFT_SIDE["b"], priority=255)
         self.wait_for(lambda: [g.priority for g in self.client.status().queue] == [255, 0], 2.0,

@@ -247,6 +247,13 @@ class CellTestCase(unittest.TestCase):
         self.wait_busy("left_arm", goal)
         return goal
 
+    def fill_pipeline(self):
+        """The left arm plans its next goal while it moves: gives it one (the long move back), and waits until it is
+        committed, so that goals sent from now on wait in the queue. Returns its id."""
+        goal = self.send_q("left_arm", LONG_FROM)
+        self.assertIsNotNone(self.client.wait_committed(goal, 5.0), "the next goal was not committed during the move")
+        return goal
+
     def assert_no_collisions(self):
         msg = self.client.wait_safety_after(time.monotonic() + 0.05, 3.0)
         self.assertIsNotNone(msg, "no /two_arms/safety message within 3 s after the scenario")
@@ -335,6 +342,7 @@ class TestTwoArms(CellTestCase):
     def test_5_priority_order(self):
         self.prepare_long_move()
         long_goal = self.start_long_move()
+        self.fill_pipeline()
         goals = {p: self.send_q("left_arm", LEFT_SIDE[name], priority=p) for p, name in ((1, "a"), (5, "b"), (3, "c"))}
         self.wait_for(lambda: len(self.client.status().queue) == 3, 2.0, "three goals waiting")
         s = self.client.status()
@@ -351,6 +359,7 @@ class TestTwoArms(CellTestCase):
         self.prepare_long_move()
         long_goal = self.start_long_move()
         before = self.counters()
+        back = self.fill_pipeline()
         goals = [self.send_q("left_arm", LEFT_SIDE[name]) for name in ("a", "b", "c")]
         self.wait_for(lambda: len(self.client.status().queue) == 3, 2.0, "three goals waiting")
         self.assertIsNone(self.client.outcome(long_goal), "the long move ended before clear_queue")
@@ -359,10 +368,11 @@ class TestTwoArms(CellTestCase):
                       f"cleared == {before['cleared'] + 3}")
         self.assertEqual(len(self.client.status().queue), 0)
         self.wait_reached(long_goal, 15.0, "(the long move)")
+        self.wait_reached(back, 15.0, "(the long move back, committed before clear_queue)")
         self.wait_idle()
         time.sleep(0.5)
         after = self.counters()
-        self.assertEqual(after["reached"], before["reached"] + 1, "a cleared goal was reached")
+        self.assertEqual(after["reached"], before["reached"] + 2, "a cleared goal was reached")
         self.assertEqual(after["cleared"], before["cleared"] + 3)
         for g in goals:
             out = self.wait_outcome(g, 2.0)
