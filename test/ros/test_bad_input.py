@@ -294,6 +294,8 @@ class TestBadInput(CellTestCase):
         self.assertLess(gaps.mean(), 0.2, "the status fell well below 10 Hz during the burst")
         self.assertLess(max(rss_samples) - rss_before, 100.0, "the commander's memory grew by more than 100 MiB")
         # Every goal of the burst has its events: received, and one final event, each rejection with its code.
+        # The events are published by a thread of their own, behind the goals: give them the time to arrive.
+        self.client.wait_until(lambda: len(self.client.received(t0_ros)) >= BURST, 60.0)
         ids = [e.goal_id for e in self.client.received(t0_ros)]
         self.assertEqual(len(ids), BURST, "received events of the burst")
         finals = self.client.wait_outcomes(ids, 10.0)
