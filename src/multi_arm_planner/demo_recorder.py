@@ -169,14 +169,21 @@ def commit_line(fruit, c):
 
 
 def executed_commits(record, arm):
-    """The arm's commits in order, each one's end cut where the arm's next planning attempt began: a motion
-    stopped early ends no later than that (an arm's worker plans again only once its arm is done). A motion that
-    never started (no `started` event) ends at its start."""
-    commits = sorted((c for c in record["commits"] if c["arm"] == arm), key=lambda c: c["planning_started"])
-    ends = [nxt["planning_started"] for nxt in commits[1:]] + [float("inf")]
-    return [dict(c, end=c["start"] if c["started"] is None else min(c["end"], cut)) for c, cut in zip(commits, ends)]
+    """The arm's commits in order, each one's end cut where the arm's next motion started: a motion stopped early
+    ends no later than that. A motion that never started (no `started` event) ends at its start. Each also gets
+    `ready`: when the arm could have started it — the end of its planning, or of the motion before it, whichever is
+    later (an arm plans its next goal while it moves)."""
+    commits = sorted((c for c in record["commits"] if c["arm"] == arm), key=lambda c: c["start"])
+    out, previous_end = [], -float("inf")
+    for c, nxt in zip(commits, commits[1:] + [None]):
+        cut = nxt["start"] if nxt is not None else float("inf")
+        end = c["start"] if c["started"] is None else min(c["end"], cut)
+        out.append(dict(c, end=end, ready=max(c["planning_started"] + c["planning_time"], previous_end)))
+        previous_end = end
+    return out
 
 
 def waited(commit):
-    """Seconds the arm waited between the end of planning and the start of its trajectory."""
-    return max(commit["start"] - commit["planning_started"] - commit["planning_time"], 0.0)
+    """Seconds the arm waited, ready (planned, and done with its motion before), for its trajectory to start."""
+    ready = commit.get("ready", commit["planning_started"] + commit["planning_time"])
+    return max(commit["start"] - ready, 0.0)

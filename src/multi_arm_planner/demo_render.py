@@ -131,7 +131,7 @@ def render_timeline(record, times, distances, path):
         y = (row - 0.3, 0.6)
         gantt.broken_barh([(c["planning_started"], c["planning_time"]) for c in commits], y,
                           facecolors=PHASE_COLOURS["planning"], edgecolor=PHASE_COLOURS["planning"], linewidth=0.6)
-        gantt.broken_barh([(c["planning_started"] + c["planning_time"], waited(c)) for c in commits], y,
+        gantt.broken_barh([(c["ready"], waited(c)) for c in commits], y,
                           facecolors=PHASE_COLOURS["waiting"])
         gantt.broken_barh([(c["start"], max(c["end"] - c["start"], 0.0)) for c in commits], y,
                           facecolors=PHASE_COLOURS["moving"], edgecolor="white", linewidth=0.5)

@@ -16,7 +16,7 @@ import pytest
 from PIL import Image, ImageChops
 
 from multi_arm_planner import Cell
-from multi_arm_planner.demo_recorder import Recorder, executed_commits
+from multi_arm_planner.demo_recorder import Recorder, executed_commits, waited
 from multi_arm_planner.demo_render import motion_intervals, render_animation, render_timeline
 from multi_arm_planner.demo_report import (arm_distances, arm_states, build_report, json_ready, report_markdown,
                                            summary_table)
@@ -384,13 +384,17 @@ def test_the_report_fails_a_run_with_a_collision_a_surprise_or_a_cell_failure(ce
     assert build_report(dict(r, safety=None), d)["problems"] == ["no status from the safety monitor"]
 
 
-def test_a_stopped_motion_ends_where_the_next_attempt_began():
-    commits = [{"arm": "a", "planning_started": 1.0, "start": 1.2, "end": 5.0, "started": 1.2},
-               {"arm": "a", "planning_started": 3.0, "start": 3.2, "end": 4.0, "started": 3.2},
-               {"arm": "a", "planning_started": 6.0, "start": 6.5, "end": 8.0, "started": None},
-               {"arm": "b", "planning_started": 0.0, "start": 0.2, "end": 9.0, "started": 0.2}]
+def test_a_stopped_motion_ends_where_the_next_motion_started():
+    commits = [{"arm": "a", "planning_started": 1.0, "planning_time": 0.1, "start": 1.2, "end": 5.0, "started": 1.2},
+               {"arm": "a", "planning_started": 3.0, "planning_time": 0.1, "start": 3.2, "end": 4.0, "started": 3.2},
+               {"arm": "a", "planning_started": 6.0, "planning_time": 0.1, "start": 6.5, "end": 8.0, "started": None},
+               # planned while the one before still moved (pipelining): ready when that one ended
+               {"arm": "a", "planning_started": 6.6, "planning_time": 0.1, "start": 9.0, "end": 10.0, "started": 9.0},
+               {"arm": "b", "planning_started": 0.0, "planning_time": 0.1, "start": 0.2, "end": 9.0, "started": 0.2}]
     out = executed_commits({"commits": commits}, "a")
-    assert [(c["start"], c["end"]) for c in out] == [(1.2, 3.0), (3.2, 4.0), (6.5, 6.5)]  # the last never started
+    assert [(c["start"], c["end"]) for c in out] == [(1.2, 3.2), (3.2, 4.0), (6.5, 6.5), (9.0, 10.0)]
+    assert [c["ready"] for c in out] == [pytest.approx(1.1), 3.2, 6.1, pytest.approx(6.7)]
+    assert waited(out[1]) == 0.0 and waited(out[3]) == pytest.approx(2.3)
 
 
 def test_motion_intervals_bridge_short_pauses():
