@@ -41,6 +41,7 @@ HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
 WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
 MAKE_WAY_TRIES = 3     # planning attempts of a make-way move home that failed for its timing
+SCAN_PAUSE = 0.002     # s at least between two scans of the queue by an arm that found nothing to take
 
 
 class Commander:
@@ -175,6 +176,9 @@ class Commander:
                     self._notify()
                     continue
             if goal is None:
+                # Nothing to take: wait for a change, but scan no more often than every SCAN_PAUSE (a burst of
+                # goals notifies once per goal, and each scan walks the queue).
+                time.sleep(SCAN_PAUSE)
                 with self._wake:
                     self._wake.wait(timeout=0.05)
                 continue
@@ -196,20 +200,21 @@ class Commander:
         goal takes its place. Goals refused until something changes are skipped, and those nothing will change any
         more are discarded."""
         with self._select_lock:
-            free = set(self.free_arms())
-            if arm not in free:
+            if arm not in self.free_arms():
                 return None
-            waiting = self.queue.snapshot()
-            ready = [g for g in waiting if self._ready(g)]
-            if not ready and self._quiescent():
-                for goal in waiting:  # refused, and nothing in the cell will move to change that
-                    if goal.waiting_for["until"] == float("inf") and self.queue.remove(goal):
-                        self.finish(goal, ev.DISCARDED, f"{goal.reason}; nothing in the cell will change that",
-                                    code=goal.reason_code)
+            available = {a: g.available() for a, g in self.groups.items()}
             spoken = set()  # arms given (or kept for) a goal higher in the queue
-            for goal in ready:
+            any_ready = False
+            for goal in self.queue.snapshot():
+                # Cheap first: the queue may hold a thousand goals, and this runs whenever something changes.
+                if goal.assign_to and goal.assign_to != arm:
+                    spoken.add(goal.assign_to)  # that arm is kept for it, whether or not it can go now
+                    continue
+                if not self._ready(goal):
+                    continue
+                any_ready = True
                 candidates = [a for a in ([goal.assign_to] if goal.assign_to else self.groups)
-                              if a not in goal.unfit and a not in spoken and self.groups[a].available()]
+                              if a not in goal.unfit and a not in spoken and available[a]]
                 if not candidates:
                     continue
                 if len(candidates) == 1:
@@ -225,6 +230,13 @@ class Commander:
                 spoken.add(best)  # given to it, or kept for it until it can take work
                 if arm in spoken:
                     return None
+            if not any_ready and self._quiescent():
+                waiting = self.queue.snapshot()
+                if not any(self._ready(g) for g in waiting):
+                    for goal in waiting:  # refused, and nothing in the cell will move to change that
+                        if goal.waiting_for["until"] == float("inf") and self.queue.remove(goal):
+                            self.finish(goal, ev.DISCARDED, f"{goal.reason}; nothing in the cell will change that",
+                                        code=goal.reason_code)
             return None
 
     def _take_make_way(self, arm):
