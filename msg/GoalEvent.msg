@@ -19,6 +19,8 @@ string MAKE_WAY=make_way    # `arm` goes home so that the goal can be served (go
 string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan and could reach it (reason)
 string LATE=late            # `arm` fell behind its plan (reason: by how much); its trajectory is re-timed to its
                             # real progress and no plan is committed against it until it has ended
+                            # (reason_code late); or its motion's start moved later, checked again, because the
+                            # motion before ended late (reason_code start_postponed)
 Header header               # stamp: when it happened, on the cell's clock
 uint32 goal_id              # the commander's id (1, 2, ... in order of reception); 0: an arm's make-way move home
 string event
@@ -31,8 +33,8 @@ string reason               # the same in words, as the log says it
 float64 planning_time       # s Plan took (planned, committed, refused after planning)
 float64 estimate            # s Plan was given (EstimateReworkTime)
 uint32 reworks              # stretches reworked in this plan
-time start_time             # committed, started: when the trajectory starts (absolute)
-time end_time               # committed, started: when it ends
+time start_time             # committed, started, late: when the trajectory starts (absolute; late: as re-timed)
+time end_time               # committed, started, late: when it ends
 trajectory_msgs/JointTrajectory trajectory  # committed: what the arm executes (header.stamp = start_time)
 float64[] reworked_start    # committed: the reworked stretches, s after start_time
 float64[] reworked_end

@@ -87,6 +87,15 @@ class ArmTracker:
             self._late = True
             return self.drop_after_head()
 
+    def postpone(self, trajectory):
+        """The head motion, not yet sent, starts later: `trajectory` is it shifted in time. The motions committed
+        after it relied on its old end: they are dropped, [(trajectory, tag)] returned."""
+        with self._lock:
+            if not self._queue:
+                return []
+            self._queue[0][0] = trajectory
+            return self.drop_after_head()
+
     def drop_after_head(self):
         """Drops the motions committed after the head (its timing changed): [(trajectory, tag)]."""
         with self._lock:

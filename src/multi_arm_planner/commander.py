@@ -331,8 +331,8 @@ class Commander:
             q_now, free_now = group.horizon()
             if free_now != free_at or not np.allclose(q_now, start, atol=HOME_TOLERANCE):
                 return None, result, f"{arm}'s own motion changed while this plan was made", "commit_conflict"
-            trajectory = result.trajectory
-            if not self._keep_in_time(arm, trajectory, self._version != version):
+            trajectory = self._keep_in_time(arm, result.trajectory, self._version != version)
+            if trajectory is None:
                 return None, result, "the plan conflicts with what was committed while it was made", \
                     "commit_conflict"
             # Announced before the motion is in the arm's queue, so no `started` can come before its `committed`.
@@ -350,19 +350,21 @@ class Commander:
 
     def _keep_in_time(self, arm, trajectory, recheck):
         """Under the commit lock: the goal must reach the controller before the trajectory starts (a late goal is
-        spliced from where the arm is, which is not what was checked), so a start too soon moves later; a moved
-        start — or `recheck` (something was committed since the plan was checked) — is checked again against the
-        others' committed motions. False when it no longer holds."""
+        spliced from where the arm is, which is not what was checked), so a start too soon moves later — as a new
+        Trajectory: the one announced stays as it was; a moved start — or `recheck` (something was committed since
+        the plan was checked) — is checked again against the others' committed motions. The trajectory to execute,
+        or None when it no longer holds."""
         soonest = self.clock() + self.delivery.bound()
         if trajectory.start_time < soonest:
-            trajectory.start_time = soonest
+            trajectory = trajectory.progressed(0.0, soonest)
             recheck = True
         if not recheck:
-            return True
+            return trajectory
         committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
         checker = self.planner.collision_checker(arm, committed)
-        return checker.is_trajectory_valid(arm, trajectory) and \
+        free = checker.is_trajectory_valid(arm, trajectory) and \
             self.planner.rest_is_free(checker, arm, trajectory, committed)
+        return trajectory if free else None
 
     # --- execution ----------------------------------------------------------------------------------------
     def _execute(self, arm):
@@ -376,20 +378,25 @@ class Commander:
                     self._wake.wait(timeout=0.05)
                 continue
             trajectory, goal = head
-            dropped, on_time = [], True
+            dropped, postponed, on_time = [], None, True
             with self._commit_lock:
                 if trajectory.start_time < self.clock() + self.delivery.bound():
                     # The result of the motion before came late: it starts later, checked again, and what was to
                     # follow it (timed after its old end) goes back to the queue.
-                    dropped = group.drop_after_head()
-                    on_time = self._keep_in_time(arm, trajectory, False)
-                    if not on_time:
-                        dropped += group.finish(False)
+                    postponed = self._keep_in_time(arm, trajectory, False)
+                    on_time = postponed is not None
+                    dropped = group.postpone(postponed) if on_time else group.finish(False)
                     self._arm_version[arm] += 1
                     self._version += 1
             if not on_time:
                 self._motion_failed(arm, goal, "commit_conflict", "its start came before its goal could be sent, "
                                     "and starting later conflicts with the other arms")
+            elif postponed is not None:
+                self.emit(ev.LATE, goal, arm=arm, reason_code="start_postponed",
+                          reason=f"its start moved {postponed.start_time - trajectory.start_time:.3f} s later: the "
+                                 f"motion before ended late", start_time=postponed.start_time,
+                          end_time=postponed.end_time)
+                trajectory = postponed
             self._requeue_dropped(dropped)
             if not on_time:
                 continue
@@ -504,10 +511,11 @@ class Commander:
             self._version += 1
             self._arm_version[arm] += 1
         head = group.head()
+        times = {"start_time": head[0].start_time, "end_time": head[0].end_time} if head else {}
         self.emit(ev.LATE, head[1] if head else None,
                   f"{why} (at {progress.at:.2f} s of {trajectory.duration:.2f} s, rate {progress.rate:.2f}): re-timed; "
                   f"{'stopped ' + ', '.join(hit) if hit else 'no other arm endangered'}", "warn", arm=arm,
-                  reason_code="late", reason=f"{why}, at {progress.at:.2f} s of {trajectory.duration:.2f} s")
+                  reason_code="late", reason=f"{why}, at {progress.at:.2f} s of {trajectory.duration:.2f} s", **times)
         for other, reason in stops:
             head = self.groups[other].head()
             self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code="late_arm", reason=reason)

@@ -48,6 +48,8 @@ class Recorder:
             # report it before the commit's own event, without the goal (commander.Commander._started).
             self._started[(arm, _key(e.start_time))] = t
             return
+        if kind == ev.LATE:
+            self._late(e, t)
         if goal_id == 0:  # an arm's make-way move home
             if kind == ev.COMMITTED:
                 self._doing[arm] = 0
@@ -90,6 +92,16 @@ class Recorder:
             self._say(t, f"{arm} makes way for {fruit} (goes home)")
         elif kind == ev.STOPPED:
             self._say(t, f"{arm} stopped ({fruit}): {e.reason}")
+
+    def _late(self, e, t):
+        """The arm's latest commit for this goal ends (re-timed) or also starts (postponed) as the event says."""
+        mine = [c for c in self._commits if c["arm"] == e.arm and c["goal_id"] == int(e.goal_id)]
+        if not mine or e.end_time.is_zero():
+            return
+        mine[-1]["end"] = e.end_time.to_sec() - self.t0
+        if e.reason_code == "start_postponed":
+            mine[-1].update(start=e.start_time.to_sec() - self.t0, start_key=_key(e.start_time))
+        self._say(t, f"{e.arm} {self._fruit(int(e.goal_id))}: {e.reason}")
 
     def on_status(self, msg):
         """One DualCommanderStatus: its counters, the reworks counter, the queue length, each arm's state."""

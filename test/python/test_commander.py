@@ -263,3 +263,42 @@ def test_an_arm_plans_its_next_goal_while_it_moves():
     c1, c2 = (next(e for e in events if e.event == "committed" and e.goal_id == g.id) for g in (first, second))
     assert c2.start_time == pytest.approx(c1.end_time + cmd.pipeline_gap(), abs=1e-6)
     np.testing.assert_allclose(c2.trajectory.positions[0], c1.trajectory.positions[-1], atol=1e-12)
+
+
+class LateResultGroup(RealTimeGroup):
+    """Its controller reports the end of a motion 0.3 s late (as a loaded machine or a slow link would)."""
+
+    def execute(self, trajectory, on_sent=None):
+        ok, reason = super().execute(trajectory, on_sent)
+        time.sleep(0.3)
+        return ok, reason
+
+
+def test_a_motion_whose_predecessor_ended_late_starts_later_and_says_so():
+    cell = Cell.load()
+    clock = time.monotonic
+    events = []
+    groups = [LateResultGroup(cell, a, clock) for a in cell.arms]
+    cmd = Commander(cell, groups, "birrt", GoalQueue(retries=2), clock, on_event=events.append)
+    first = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 1)
+    second = cmd.submit(reachable(cell, "left_arm", [1.5, -0.9, 1.4, -1.2, 1.0, 0.0]), "left_arm", 1)
+    cmd.start()
+    try:
+        assert wait_until(lambda: second.outcome and first.outcome, 20.0)
+    finally:
+        cmd.stop()
+    assert first.outcome == second.outcome == "reached"
+    of = {kind: [e for e in events if e.event == kind and e.goal_id == second.id]
+          for kind in ("committed", "late", "started")}
+    committed, = of["committed"]
+    late, = [e for e in of["late"] if e.reason_code == "start_postponed"]
+    # The first motion's result came 0.3 s after its end, so the second (committed to start a measured gap after
+    # that end) could not have reached the controller in time: it starts later, and the events say when.
+    assert late.start_time > committed.start_time + 0.2, (late.start_time, committed.start_time)
+    assert late.end_time - late.start_time == pytest.approx(committed.end_time - committed.start_time, abs=1e-9)
+    # The committed event's trajectory is what was announced, not changed behind the subscriber's back.
+    assert committed.trajectory.start_time == committed.start_time
+    executed = groups[cell.arms.index("left_arm")].executed[-1]
+    assert executed.start_time == late.start_time
+    started, = of["started"]
+    assert started.stamp == started.start_time == late.start_time

@@ -480,7 +480,11 @@ class TestTwoArms(CellTestCase):
         started = self.wait_for(lambda: self.client.events(goal, ("started",)), 2.0, "the started event")[0]
         received = self.client.events(goal, ("received",))[0].header.stamp.to_sec()
         t_commit, t_start, t_end = (e.header.stamp.to_sec() for e in (committed, started, out))
-        self.assertAlmostEqual(t_start, committed.start_time.to_sec(), places=6)
+        # The start is the committed one, or the one a `late` event moved it to (start_postponed: the goal could
+        # not have reached the controller in time).
+        planned = ([committed] + [e for e in self.client.events(goal, ("late",))
+                                  if e.reason_code == "start_postponed"])[-1]
+        self.assertAlmostEqual(t_start, planned.start_time.to_sec(), places=6)
         duration = committed.end_time.to_sec() - committed.start_time.to_sec()
         self.assertTrue(0.8 < duration < 3.0, f"the motion takes {duration:.2f} s")
         time.sleep(0.5)  # statuses after the end
