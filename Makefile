@@ -39,11 +39,13 @@ demo: build
 bench: build bench-baseline
 	$(SOURCE) && $(PYTHON) bench/state_check_benchmark
 	$(SOURCE) && $(PYTHON) bench/rework_benchmark
+	$(SOURCE) && $(BASELINE_VENV)/bin/python bench/motion_benchmark
 	$(SOURCE) && $(PYTHON) bench/e2e_benchmark
 	$(SOURCE) && $(PYTHON) bench/throughput_benchmark
 	$(SOURCE) && $(PYTHON) bench/soak
 
-# OMPL's own Python bindings with python-fcl, for the rework benchmark's comparison: pinned PyPI wheels in a venv
+# OMPL's own Python bindings with python-fcl, for the rework benchmark's comparison, and Ruckig for the motion
+# benchmark's: pinned PyPI wheels in a venv
 # that sees Debian's ROS and numpy (--no-deps: nothing replaces Debian's numpy).
 BASELINE_VENV := $(WS)/venv-baseline
 $(BASELINE_VENV)/.installed: bench/requirements-baseline.txt

@@ -21,7 +21,7 @@ PACKAGES=(
   liburdfdom-dev liburdf-dev liburdfdom-tools libbullet-dev libeigen3-dev libyaml-cpp-dev
   pybind11-dev python3-pybind11 googletest libgtest-dev
   ros-robot-state-publisher librobot-state-publisher-dev python3-tf2-ros
-  python3-dev python3-numpy python3-yaml python3-pytest python3-matplotlib python3-tqdm python3-pil
+  python3-dev python3-numpy python3-yaml python3-pytest python3-scipy python3-matplotlib python3-tqdm python3-pil
   rviz xvfb xauth
   apt git python3-venv
 )

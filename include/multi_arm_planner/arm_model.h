@@ -20,6 +20,7 @@ struct JointLimits {
   double upper = M_PI;
   double velocity = 1.0;      ///< rad/s
   double acceleration = 5.0;  ///< rad/s^2
+  double jerk = 50.0;         ///< rad/s^3
 };
 
 /// \brief Kinematics of one arm, from the cell's world frame to its tool link. Immutable after construction,

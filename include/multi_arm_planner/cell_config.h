@@ -16,6 +16,7 @@ struct ArmConfig {
   std::string tool_link;       ///< optional; empty = the one leaf link below base_link (e.g. "left_tool0").
   std::vector<double> home;    ///< home configuration (required: all zeros is rarely a valid state).
   std::vector<double> acceleration_limits;  ///< per joint (rad/s^2); empty = the default for every joint.
+  std::vector<double> jerk_limits;          ///< per joint (rad/s^3); empty = the default for every joint.
 };
 
 /// \brief What the core needs from the cell configuration file. The URDF supplies kinematics and link shapes.
@@ -27,6 +28,7 @@ struct CellConfig {
   double padding = 0.0;              ///< clearance margin added around every robot shape (m).
   double motion_clearance = 0.001;   ///< certified motions keep this much (m) beyond the padding at every instant.
   double default_acceleration_limit = 5.0;  ///< rad/s^2, for joints without an explicit limit.
+  double default_jerk_limit = 50.0;         ///< rad/s^3, for joints without an explicit limit.
 };
 
 /// \brief Parses the YAML text of a cell configuration (the arm model files are the URDF generator's business).

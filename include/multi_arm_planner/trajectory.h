@@ -46,8 +46,8 @@ class Trajectory {
   std::size_t segmentAt(double t) const;
   /// \brief Per joint, the largest |velocity| over absolute times [ta, tb] (exact: from the spline's extrema).
   void speedBound(double ta, double tb, double* out) const;
-  /// \brief Empty when every point is within the position limits and the spline never exceeds the velocity and
-  /// acceleration limits (checked at its extrema and at `samples_per_segment` points), else what is exceeded.
+  /// \brief Empty when every point is within the position limits and the spline never exceeds the velocity,
+  /// acceleration and jerk limits (checked at its extrema), else what is exceeded.
   std::string checkLimits(const std::vector<JointLimits>& limits, double tolerance = 1e-9) const;
 
   /// \brief Indices of the points where the arm is at rest (zero velocity and acceleration): the waypoints of the
@@ -93,20 +93,22 @@ Trajectory trajectoryFromMessage(const std::vector<std::string>& joint_names,
                                  const std::vector<TrajectoryMsgPoint>& points, double start_time,
                                  const std::vector<JointLimits>& limits = {}, const std::string& what = "trajectory");
 
-/// \brief The one rest-to-rest minimum-jerk move of the system: q(t) = from + s(t / T) (to - from) with
-/// s(u) = 10u^3 - 15u^4 + 6u^5, at rest at both ends. What StateChecker::isEdgeValid certifies and what
-/// appendRestToRest writes into a trajectory (and a controller executes) are this one profile.
+/// \brief The rest-to-rest minimum-jerk move of Rework's space-time edges: q(t) = from + s(t / T) (to - from) with
+/// s(u) = 10u^3 - 15u^4 + 6u^5, at rest at both ends. Any duration from the minimum on is a valid edge (the planner
+/// chooses when the arm arrives); what StateChecker::isEdgeValid certifies and what appendRestToRest writes into a
+/// trajectory (and a controller executes) are this one profile. Paths are timed with SCurve instead.
 class RestToRest {
  public:
-  /// Peak of |ds/du| (at u = 1/2) and of |d2s/du2| (at u = 1/2 -+ sqrt(3)/6).
+  /// Peak of |ds/du| (at u = 1/2), of |d2s/du2| (at u = 1/2 -+ sqrt(3)/6) and of |d3s/du3| (at u = 0 and 1).
   static constexpr double kPeakSpeed = 1.875;
   static constexpr double kPeakAccel = 5.773502691896258;  // 10 / sqrt(3)
+  static constexpr double kPeakJerk = 60.0;
 
   /// \brief The move of `dof` joints from `from` to `to` over `duration` s (> 0; throws std::invalid_argument).
   RestToRest(std::size_t dof, const double* from, const double* to, double duration);
 
   /// \brief Shortest duration of the move by dq within the limits:
-  /// max over joints of max(kPeakSpeed |dq| / v, sqrt(kPeakAccel |dq| / a)).
+  /// max over joints of max(kPeakSpeed |dq| / v, sqrt(kPeakAccel |dq| / a), cbrt(kPeakJerk |dq| / j)).
   static double minimumDuration(const double* dq, const std::vector<JointLimits>& limits);
 
   std::size_t dof() const { return from_.size(); }
@@ -134,8 +136,51 @@ inline double minimumDuration(const double* dq, const std::vector<JointLimits>& 
 void appendRestToRest(Trajectory& traj, const double* from, const double* to, double duration,
                       double max_spacing = 0.1);
 
-/// \brief The time parameterisation of a joint-space path: rest at every waypoint, each segment the fastest
-/// minimum-jerk move within every joint's velocity and acceleration limit.
+/// \brief The time-optimal jerk-limited rest-to-rest move along the straight joint-space line from `from` to `to`:
+/// q(t) = from + s(t) (to - from), the path parameter s running from 0 to 1 through the seven phases of constant
+/// jerk (+J, 0, -J, 0, -J, 0, +J) with |ds/dt| <= V, |d2s/dt2| <= A, |d3s/dt3| <= J, where V = min over moving
+/// joints of v_j / |dq_j| and likewise A (acceleration) and J (jerk) — so every joint keeps its own limits and the
+/// joint that needs longest sets the pace (the profile Ruckig computes for a straight rest-to-rest move). Phases
+/// that are not needed have zero length (no cruise when V is not reached, no constant acceleration when A is not).
+/// A longer `duration` stretches the profile uniformly in time (speeds scale by 1/k, accelerations 1/k^2, jerks
+/// 1/k^3: still within the limits).
+class SCurve {
+ public:
+  /// \brief The move of `limits.size()` joints; `duration` <= 0 means the shortest, else it must be at least that
+  /// (throws std::invalid_argument).
+  SCurve(const double* from, const double* to, const std::vector<JointLimits>& limits, double duration = 0.0);
+
+  /// \brief The shortest duration of the straight move by `dq` within the limits (0 when nothing moves).
+  static double minimumDuration(const double* dq, const std::vector<JointLimits>& limits);
+
+  std::size_t dof() const { return from_.size(); }
+  double duration() const { return duration_; }
+  /// \brief The state `t` seconds after the start, t clamped to [0, duration] (exactly `to` at rest at the end).
+  /// Outputs may be null.
+  void state(double t, double* q, double* qd = nullptr, double* qdd = nullptr) const;
+  /// \brief Seconds from the start at which the jerk changes, with 0 and the duration: between two of them each
+  /// joint is a cubic in time, so the quintic spline through exact states there reproduces the move exactly.
+  std::vector<double> breakpoints() const;
+
+ private:
+  void pathState(double t, double& s, double& sd, double& sdd) const;
+
+  std::vector<double> from_, to_;
+  double duration_ = 0.0;
+  double stretch_ = 1.0;  // duration / shortest duration
+  double phase_[7] = {0, 0, 0, 0, 0, 0, 0};  // durations of the unstretched profile
+  double jerk_[7] = {0, 0, 0, 0, 0, 0, 0};
+  double s0_[8] = {0}, v0_[8] = {0}, a0_[8] = {0};  // path state at the start of each phase (and at the end)
+};
+
+/// \brief Appends to `traj` (which must end at `from` at rest, or be empty) the SCurve from `from` to `to`
+/// (`duration` <= 0: the shortest), as exact samples at its breakpoints and at most `max_spacing` s apart. Returns
+/// the duration appended.
+double appendSCurve(Trajectory& traj, const double* from, const double* to, const std::vector<JointLimits>& limits,
+                    double duration = 0.0, double max_spacing = 0.1);
+
+/// \brief The time parameterisation of a joint-space path: rest at every waypoint, each segment the SCurve (the
+/// time-optimal jerk-limited straight move within every joint's velocity, acceleration and jerk limit).
 Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const std::vector<JointLimits>& limits,
                             double start_time, double max_spacing = 0.1);
 

@@ -44,9 +44,9 @@ void defineCell(py::module_& m) {
       .def("joint_limits", [](const PyScene& s, const std::string& arm) {
         py::list out;
         for (const auto& l : s.model().arms()[s.model().requireArm(arm)].limits())
-          out.append(py::make_tuple(l.lower, l.upper, l.velocity, l.acceleration));
+          out.append(py::make_tuple(l.lower, l.upper, l.velocity, l.acceleration, l.jerk));
         return out;
-      }, py::arg("arm"), "(lower, upper, velocity, acceleration) per joint")
+      }, py::arg("arm"), "(lower, upper, velocity, acceleration, jerk) per joint")
       .def("check", [](PyScene& s, const Array& q) { return s.scene().isValid(s.state(q)); }, py::arg("q"))
       .def("check_many", [](PyScene& s, const Array& states) {
         const std::size_t n = s.model().numJoints();

@@ -107,6 +107,10 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
     if (a["tool_link"]) arm.tool_link = a["tool_link"].as<std::string>();
     arm.home = numbers(a["home"], 0, where + ".home");
     if (a["acceleration_limits"]) arm.acceleration_limits = numbers(a["acceleration_limits"], 0, where + ".acceleration_limits");
+    if (a["jerk_limits"]) arm.jerk_limits = numbers(a["jerk_limits"], 0, where + ".jerk_limits");
+    for (const auto* values : {&arm.acceleration_limits, &arm.jerk_limits})
+      for (double v : *values)
+        if (!(v > 0.0) || !std::isfinite(v)) throw configError(where, "acceleration and jerk limits must be finite and > 0");
     for (const auto& other : cfg.arms)
       if (other.name == arm.name || other.prefix == arm.prefix) throw configError(where, "arm names and prefixes must be unique");
     cfg.arms.push_back(arm);
@@ -125,10 +129,13 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
     if (c["motion_clearance"]) cfg.motion_clearance = number(c["motion_clearance"], "collision.motion_clearance");
     if (c["default_acceleration_limit"])
       cfg.default_acceleration_limit = number(c["default_acceleration_limit"], "collision.default_acceleration_limit");
+    if (c["default_jerk_limit"]) cfg.default_jerk_limit = number(c["default_jerk_limit"], "collision.default_jerk_limit");
   }
   if (cfg.padding < 0.0) throw configError("collision.padding", "must be >= 0");
   if (cfg.motion_clearance <= 0.0) throw configError("collision.motion_clearance", "must be > 0");
   if (cfg.default_acceleration_limit <= 0.0) throw configError("collision.default_acceleration_limit", "must be > 0");
+  if (!(cfg.default_jerk_limit > 0.0) || !std::isfinite(cfg.default_jerk_limit))
+    throw configError("collision.default_jerk_limit", "must be finite and > 0");
   return cfg;
 }
 

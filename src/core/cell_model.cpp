@@ -97,8 +97,14 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
       const std::size_t j = limits.size();
       lim.acceleration = j < arm_cfg.acceleration_limits.size() ? arm_cfg.acceleration_limits[j]
                                                                  : config.default_acceleration_limit;
+      lim.jerk = j < arm_cfg.jerk_limits.size() ? arm_cfg.jerk_limits[j] : config.default_jerk_limit;
       limits.push_back(lim);
     }
+    for (const auto& [key, values] : {std::pair{"acceleration_limits", &arm_cfg.acceleration_limits},
+                                      std::pair{"jerk_limits", &arm_cfg.jerk_limits}})
+      if (!values->empty() && values->size() != limits.size())
+        throw std::invalid_argument("arm " + arm_cfg.name + ": " + key + " has " + std::to_string(values->size()) +
+                                    " values for " + std::to_string(limits.size()) + " joints");
     cell->joint_offsets_.push_back(cell->joint_names_.size());
     cell->arms_.emplace_back(arm_cfg.name, chain, limits);
     const ArmModel& arm = cell->arms_.back();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -181,6 +182,11 @@ std::string Trajectory::checkLimits(const std::vector<JointLimits>& limits, doub
         err << "segment " << i << ": joint " << j << " reaches " << a << " rad/s^2, limit " << limits[j].acceleration;
         return err.str();
       }
+      const double jerk = maxAbsDerivative(c, 3, T);
+      if (jerk > limits[j].jerk * (1 + tol) + tol) {
+        err << "segment " << i << ": joint " << j << " reaches " << jerk << " rad/s^3, limit " << limits[j].jerk;
+        return err.str();
+      }
       // Between points the spline may swing past a position limit.
       double d[6];
       std::copy(c, c + 6, d);
@@ -289,7 +295,8 @@ double RestToRest::minimumDuration(const double* dq, const std::vector<JointLimi
   double t = 0.0;
   for (std::size_t j = 0; j < limits.size(); ++j) {
     const double d = std::abs(dq[j]);
-    t = std::max({t, kPeakSpeed * d / limits[j].velocity, std::sqrt(kPeakAccel * d / limits[j].acceleration)});
+    t = std::max({t, kPeakSpeed * d / limits[j].velocity, std::sqrt(kPeakAccel * d / limits[j].acceleration),
+                  std::cbrt(kPeakJerk * d / limits[j].jerk)});
   }
   return t;
 }
@@ -327,16 +334,174 @@ void appendRestToRest(Trajectory& traj, const double* from, const double* to, do
   }
 }
 
+namespace {
+
+// Joints that move less than this (rad) set no bound on the path's pace (their speed is negligible anyway). It
+// also keeps the jerk phases of the smallest moves longer than ~0.5 ms.
+constexpr double kStill = 1e-8;
+// Constant-acceleration and cruise phases shorter than this (s) are dropped: the quintic through the states at
+// the ends of a segment that short has lost its jerk to rounding (position rounding / T^3).
+constexpr double kShortestPhase = 1e-3;
+
+// The bounds of the path parameter: the tightest over the moving joints; false when nothing moves.
+bool pathBounds(const double* dq, const std::vector<JointLimits>& limits, double& V, double& A, double& J) {
+  V = A = J = std::numeric_limits<double>::infinity();
+  bool moves = false;
+  for (std::size_t j = 0; j < limits.size(); ++j) {
+    const double d = std::abs(dq[j]);
+    if (!(d > kStill)) continue;
+    moves = true;
+    V = std::min(V, limits[j].velocity / d);
+    A = std::min(A, limits[j].acceleration / d);
+    J = std::min(J, limits[j].jerk / d);
+  }
+  return moves;
+}
+
+// The time-optimal profile of s from 0 to 1 at rest under V, A, J: the seven phase durations.
+void scurvePhases(double V, double A, double J, double* phase) {
+  // Accelerating from rest to speed w: jerk for tj, constant acceleration for ta, jerk down for tj; covers
+  // w (2 tj + ta) / 2.
+  auto accelerate = [&](double w, double& tj, double& ta) {
+    if (w * J >= A * A) {
+      tj = A / J;
+      ta = w / A - tj;
+    } else {
+      tj = std::sqrt(w / J);
+      ta = 0.0;
+    }
+  };
+  double tj = 0.0, ta = 0.0, tv = 0.0;
+  accelerate(V, tj, ta);
+  if (V * (2.0 * tj + ta) <= 1.0) {
+    tv = (1.0 - V * (2.0 * tj + ta)) / V;  // V is reached: cruise
+  } else {
+    // The peak speed w < V where accelerating and braking cover the whole way: w (w / A + A / J) = 1 when A is
+    // reached, else 2 w sqrt(w / J) = 1.
+    double w = 0.5 * A * (std::sqrt(A * A / (J * J) + 4.0 / A) - A / J);
+    if (w * J < A * A) w = std::cbrt(J / 4.0);
+    accelerate(w, tj, ta);
+  }
+  const double d[7] = {tj, ta, tj, tv, tj, ta, tj};
+  for (int k = 0; k < 7; ++k) phase[k] = k % 2 == 1 && d[k] < kShortestPhase ? 0.0 : d[k];
+}
+
+void cubicStep(double& s, double& v, double& a, double j, double t) {
+  s += t * (v + t * (a / 2.0 + t * j / 6.0));
+  v += t * (a + t * j / 2.0);
+  a += t * j;
+}
+
+}  // namespace
+
+SCurve::SCurve(const double* from, const double* to, const std::vector<JointLimits>& limits, double duration)
+    : from_(from, from + limits.size()), to_(to, to + limits.size()) {
+  std::vector<double> dq(limits.size());
+  for (std::size_t j = 0; j < dq.size(); ++j) dq[j] = to[j] - from[j];
+  double V, A, J;
+  double shortest = 0.0;
+  if (pathBounds(dq.data(), limits, V, A, J)) {
+    scurvePhases(V, A, J, phase_);
+    const double signs[7] = {1, 0, -1, 0, -1, 0, 1};
+    for (int k = 0; k < 7; ++k) {
+      jerk_[k] = signs[k] * J;
+      s0_[k + 1] = s0_[k], v0_[k + 1] = v0_[k], a0_[k + 1] = a0_[k];
+      cubicStep(s0_[k + 1], v0_[k + 1], a0_[k + 1], jerk_[k], phase_[k]);
+    }
+    // Dropped phases (and rounding) leave s a hair off 1 at the end: the path is scaled to end at 1 exactly, and
+    // time stretched by as much when that speeds it up, so no limit is exceeded.
+    const double f = 1.0 / s0_[7];
+    for (int k = 0; k < 8; ++k) s0_[k] *= f, v0_[k] *= f, a0_[k] *= f;
+    for (double& j : jerk_) j *= f;
+    double base = 0.0;
+    for (double p : phase_) base += p;
+    shortest = base * std::max(f, 1.0);
+    stretch_ = shortest / base;
+  }
+  if (duration <= 0.0) {
+    duration_ = shortest;
+  } else {
+    if (!std::isfinite(duration) || duration < shortest * (1.0 - 1e-12))
+      throw std::invalid_argument("a jerk-limited move needs at least " + std::to_string(shortest) + " s, got " +
+                                  std::to_string(duration));
+    duration_ = duration;
+    if (shortest > 0.0) stretch_ *= duration / shortest;
+  }
+}
+
+double SCurve::minimumDuration(const double* dq, const std::vector<JointLimits>& limits) {
+  std::vector<double> zero(limits.size(), 0.0);
+  return SCurve(zero.data(), dq, limits).duration();
+}
+
+void SCurve::pathState(double t, double& s, double& sd, double& sdd) const {
+  double u = std::clamp(t, 0.0, duration_) / stretch_;  // time of the unstretched profile
+  int k = 0;
+  while (k < 6 && u > phase_[k]) u -= phase_[k++];
+  u = std::min(u, phase_[k]);
+  s = s0_[k], sd = v0_[k], sdd = a0_[k];
+  cubicStep(s, sd, sdd, jerk_[k], u);
+  sd /= stretch_;
+  sdd /= stretch_ * stretch_;
+}
+
+void SCurve::state(double t, double* q, double* qd, double* qdd) const {
+  const bool end = t >= duration_;
+  double s = 0.0, sd = 0.0, sdd = 0.0;
+  if (!end && duration_ > 0.0) pathState(t, s, sd, sdd);
+  for (std::size_t j = 0; j < dof(); ++j) {
+    const double d = to_[j] - from_[j];
+    // At the end exactly `to` at rest, so consecutive moves meet bit for bit.
+    if (q) q[j] = end && duration_ > 0.0 ? to_[j] : from_[j] + s * d;
+    if (qd) qd[j] = end ? 0.0 : sd * d;
+    if (qdd) qdd[j] = end ? 0.0 : sdd * d;
+  }
+}
+
+std::vector<double> SCurve::breakpoints() const {
+  std::vector<double> out{0.0};
+  double t = 0.0;
+  for (int k = 0; k < 7; ++k) {
+    if (phase_[k] <= 0.0) continue;
+    t += phase_[k] * stretch_;
+    out.push_back(std::min(t, duration_));
+  }
+  if (out.back() < duration_) {
+    if (duration_ - out.back() < 1e-9 && out.size() > 1) out.back() = duration_;  // rounding
+    else out.push_back(duration_);
+  }
+  return out;
+}
+
+double appendSCurve(Trajectory& traj, const double* from, const double* to, const std::vector<JointLimits>& limits,
+                    double duration, double max_spacing) {
+  const std::size_t n = traj.dof();
+  if (limits.size() != n) throw std::invalid_argument("limits for another number of joints than the trajectory's");
+  if (traj.empty()) traj.addPoint(0.0, from);
+  const double t0 = traj.duration();
+  const SCurve move(from, to, limits, duration);
+  if (move.duration() <= 0.0) return 0.0;
+  const std::vector<double> cuts = move.breakpoints();
+  std::vector<double> q(n), qd(n), qdd(n);
+  for (std::size_t c = 1; c < cuts.size(); ++c) {
+    const double a = cuts[c - 1], b = cuts[c];
+    const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / max_spacing - 1e-9)));
+    for (int k = 1; k <= pieces; ++k) {
+      const double t = k == pieces ? b : a + (b - a) * (static_cast<double>(k) / pieces);
+      move.state(t, q.data(), qd.data(), qdd.data());
+      traj.addPoint(t0 + t, q.data(), qd.data(), qdd.data());
+    }
+  }
+  return move.duration();
+}
+
 Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const std::vector<JointLimits>& limits,
                             double start_time, double max_spacing) {
   if (waypoints.empty()) throw std::invalid_argument("a path needs at least one waypoint");
   Trajectory traj(limits.size(), start_time);
   traj.addPoint(0.0, waypoints.front().data());
-  for (std::size_t i = 1; i < waypoints.size(); ++i) {
-    const Eigen::VectorXd dq = waypoints[i] - waypoints[i - 1];
-    const double t = minimumDuration(dq.data(), limits);
-    if (t > 0.0) appendRestToRest(traj, waypoints[i - 1].data(), waypoints[i].data(), t, max_spacing);
-  }
+  for (std::size_t i = 1; i < waypoints.size(); ++i)
+    appendSCurve(traj, waypoints[i - 1].data(), waypoints[i].data(), limits, 0.0, max_spacing);
   return traj;
 }
 

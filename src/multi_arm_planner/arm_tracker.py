@@ -133,9 +133,11 @@ class ArmTracker:
             return dropped
 
     def start_due(self):
-        """True once per motion, when the head trajectory's start time has come (the arm starts moving)."""
+        """True once per motion, when the head trajectory, sent, reaches its start time (the arm starts moving). Not
+        before it is sent: until then its start may still move later (ArmTracker.postpone)."""
         with self._lock:
-            if self._queue and not self._started and self.clock() >= self._queue[0][0].start_time:
+            if self._queue and self._queue[0][2] and not self._started and \
+                    self.clock() >= self._queue[0][0].start_time:
                 self._started = True
                 return True
             return False
@@ -157,11 +159,12 @@ class ArmTracker:
             return self.clock() - self._q_arrival
 
     def status(self):
-        """idle, planning, waiting (a committed motion not started yet), moving (from its start time until the
-        controller reports its end) or unavailable."""
+        """idle, planning, waiting (a committed motion not started yet), moving (sent, from its start time until
+        the controller reports its end) or unavailable."""
         with self._lock:
             if self._queue:
-                return "moving" if self.clock() >= self._queue[0][0].start_time else "waiting"
+                head = self._queue[0]
+                return "moving" if head[2] and self.clock() >= head[0].start_time else "waiting"
             if not self.available():
                 return "unavailable"
             return "planning" if self._planning else "idle"

@@ -64,7 +64,7 @@ class Cell:
         return slice(start, start + len(self._scene.arm_joint_names(arm)))
 
     def joint_limits(self, arm):
-        """(lower, upper, velocity, acceleration) per joint of `arm`."""
+        """(lower, upper, velocity, acceleration, jerk) per joint of `arm`."""
         return self._scene.joint_limits(arm)
 
     # --- state validity -------------------------------------------------------------------------
@@ -134,7 +134,7 @@ class Cell:
         return Trajectory.wrap(self.arm_joint_names(arm), core)
 
     def check_limits(self, arm, trajectory):
-        """'' when `trajectory` stays within every joint's position, velocity and acceleration limit, else which."""
+        """'' when `trajectory` stays within every joint's position, velocity, acceleration and jerk limit, else which."""
         return _core.check_limits(self._scene, arm, trajectory._core)
 
     def naive_plan(self, arm, start, goal_pose, start_time=0.0, budget=1.0):

@@ -148,7 +148,7 @@ class SimController:
         self.arm = arm
         self.joint_names = cell.arm_joint_names(arm)
         limits = np.asarray(cell.joint_limits(arm), dtype=float)
-        self.lower, self.upper, self.max_velocity, self.max_acceleration = limits.T.copy()
+        self.lower, self.upper, self.max_velocity, self.max_acceleration = limits[:, :4].T.copy()
         n = len(self.joint_names)
         if initial_positions is None:
             q0 = np.asarray(cell.home, dtype=float)[cell.arm_slice(arm)]

@@ -211,13 +211,88 @@ TEST(RestToRest, IsTheMinimumJerkMoveAndTheAppendedTrajectoryIsIt) {
         EXPECT_NEAR(qdt[j], qd[j], 1e-8);
       }
     }
-    // Either a velocity or an acceleration limit binds: the move is as fast as the limits allow.
-    double accel = 0.0;
-    for (int j = 0; j < 6; ++j)
+    // A velocity, acceleration or jerk limit binds: the move is as fast as the limits allow.
+    double accel = 0.0, jerk = 0.0;
+    for (int j = 0; j < 6; ++j) {
       accel = std::max(accel, RestToRest::kPeakAccel * std::abs(dq[j]) / (T * T) / limits[j].acceleration);
-    EXPECT_NEAR(std::max(binding, accel), 1.0, 1e-9);
+      jerk = std::max(jerk, RestToRest::kPeakJerk * std::abs(dq[j]) / (T * T * T) / limits[j].jerk);
+    }
+    EXPECT_NEAR(std::max({binding, accel, jerk}), 1.0, 1e-9);
   }
   EXPECT_THROW(RestToRest(6, randomPath(rng, 1)[0].data(), randomPath(rng, 1)[0].data(), 0.0), std::invalid_argument);
+}
+
+// The SCurve on random moves: exact ends at rest, within every limit on the spline written from it (checked at
+// the spline's extrema and by finite differences), some limit reached (nothing slower than needed), the spline
+// equal to the profile at every instant, and a longer duration a uniform stretch.
+TEST(SCurve, StaysWithinTheLimitsReachesOneAndIsWhatTheSplineExecutes) {
+  std::mt19937 rng(11);
+  const auto limits = ur5Limits();
+  for (int trial = 0; trial < 40; ++trial) {
+    auto path = randomPath(rng, 2);
+    if (trial % 4 == 1) path[1] = path[0] + (path[1] - path[0]) * 1e-3;  // short moves: jerk-limited
+    const Eigen::VectorXd dq = path[1] - path[0];
+    const SCurve move(path[0].data(), path[1].data(), limits);
+    const double T = move.duration();
+    EXPECT_NEAR(T, SCurve::minimumDuration(dq.data(), limits), 1e-12);
+    double q[6], qd[6], qdd[6];
+    move.state(0.0, q, qd, qdd);
+    for (int j = 0; j < 6; ++j) EXPECT_TRUE(q[j] == path[0][j] && qd[j] == 0.0 && qdd[j] == 0.0);
+    move.state(T, q, qd, qdd);
+    for (int j = 0; j < 6; ++j) EXPECT_TRUE(q[j] == path[1][j] && qd[j] == 0.0 && qdd[j] == 0.0);
+    Trajectory traj(6, 2.0);
+    EXPECT_NEAR(appendSCurve(traj, path[0].data(), path[1].data(), limits), T, 1e-15);
+    EXPECT_TRUE(traj.checkLimits(limits, 1e-9).empty()) << traj.checkLimits(limits, 1e-9);
+    EXPECT_NEAR(traj.duration(), T, 1e-12);
+    // Finite differences of the sampled spline: the limits hold and one of them is reached (within the
+    // differences' own error).
+    const double h = std::min(1e-3, T / 200);
+    double reached = 0.0, prev[6];
+    for (int k = 0; k * h <= T + 1e-12; ++k) {
+      double qt[6], qdt[6], qddt[6];
+      move.state(k * h, q, qd, qdd);
+      traj.sample(traj.startTime() + k * h, qt, qdt, qddt);
+      for (int j = 0; j < 6; ++j) {
+        EXPECT_NEAR(qt[j], q[j], 1e-9);
+        EXPECT_NEAR(qdt[j], qd[j], 1e-7);
+        EXPECT_NEAR(qddt[j], qdd[j], 1e-5);
+        EXPECT_LE(std::abs(qd[j]), limits[j].velocity * (1 + 1e-9));
+        EXPECT_LE(std::abs(qdd[j]), limits[j].acceleration * (1 + 1e-9));
+        reached = std::max({reached, std::abs(qd[j]) / limits[j].velocity, std::abs(qdd[j]) / limits[j].acceleration});
+        if (k >= 1) {
+          const double jerk = std::abs(qdd[j] - prev[j]) / h;
+          EXPECT_LE(jerk, limits[j].jerk * (1 + 1e-6));
+          reached = std::max(reached, jerk / limits[j].jerk);
+        }
+        prev[j] = qdd[j];
+      }
+    }
+    EXPECT_GT(reached, 0.97) << "trial " << trial << ": no limit is approached";
+    // Stretched: 1.5 times as long, the same path, slower.
+    const SCurve slow(path[0].data(), path[1].data(), limits, 1.5 * T);
+    move.state(T / 3, q);
+    double qs[6];
+    slow.state(T / 2, qs);
+    for (int j = 0; j < 6; ++j) EXPECT_NEAR(qs[j], q[j], 1e-12);
+    EXPECT_THROW(SCurve(path[0].data(), path[1].data(), limits, 0.9 * T), std::invalid_argument);
+  }
+  const Eigen::VectorXd q0 = randomPath(rng, 1)[0];
+  EXPECT_EQ(SCurve(q0.data(), q0.data(), limits).duration(), 0.0);
+}
+
+// Textbook cases of one joint (v = 1, a = 1, j = 1 unless said): every phase (T = D/v + v/a + a/j), no cruise
+// (T = a/j + sqrt(a^2/j^2 + 4D/a)), jerk only (T = (32 D / j)^(1/3)).
+TEST(SCurve, OneJointTakesTheTextbookTime) {
+  auto one = [](double v, double a, double j) {
+    JointLimits l;
+    l.velocity = v, l.acceleration = a, l.jerk = j;
+    return std::vector<JointLimits>{l};
+  };
+  auto duration = [](double d, const std::vector<JointLimits>& l) { return SCurve::minimumDuration(&d, l); };
+  EXPECT_NEAR(duration(10.0, one(1, 1, 1)), 12.0, 1e-12);
+  EXPECT_NEAR(duration(-10.0, one(1, 1, 1)), 12.0, 1e-12);
+  EXPECT_NEAR(duration(3.0, one(10, 1, 1)), 1.0 + std::sqrt(1.0 + 12.0), 1e-12);
+  EXPECT_NEAR(duration(1.0, one(10, 10, 1)), std::cbrt(32.0), 1e-12);
 }
 
 // The one validator of trajectory messages: a good message in its joint order, and each malformed one refused with

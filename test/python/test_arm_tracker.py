@@ -47,6 +47,9 @@ def test_status_follows_a_whole_motion(tracker, clock):
     tracker.set_planning(False)
     assert tracker.status() == "waiting" and tracker.busy() and not tracker.start_due()
     clock.t += 0.5
+    # Its start has come, but its goal is not sent yet (the motion before ended late): still waiting, not started.
+    assert tracker.status() == "waiting" and not tracker.start_due()
+    tracker.mark_sent()
     assert tracker.status() == "moving" and tracker.start_due() and not tracker.start_due()  # reported once
     clock.t += 1.0
     tracker.on_joint_state(trajectory.sample(clock.t), clock.t)

@@ -60,10 +60,28 @@ def test_default_joint_limits_are_contract_limits(cell):
     for arm in cell.arms:
         limits = cell.joint_limits(arm)
         assert len(limits) == 6
-        for j, (lower, upper, velocity, acceleration) in enumerate(limits):
+        for j, (lower, upper, velocity, acceleration, jerk) in enumerate(limits):
             assert lower == pytest.approx(-PI, abs=1e-12) and upper == pytest.approx(PI, abs=1e-12)
             assert velocity == pytest.approx(3.15 if j < 3 else 3.2)
-            assert acceleration > 0
+            assert acceleration == 5.0 and jerk == 50.0  # the configuration's defaults
+
+
+def test_acceleration_and_jerk_limits_per_arm_and_by_default(default_config, write_config):
+    """`jerk_limits` per arm override `collision.default_jerk_limit`, and moves are timed with them: the right arm,
+    four times the jerk, makes a short (jerk-limited) move 4^(1/3) times as fast."""
+    default_config["arms"][1]["jerk_limits"] = [200.0] * 6
+    default_config["arms"][1]["acceleration_limits"] = [6.0] * 6
+    default_config.setdefault("collision", {})["default_jerk_limit"] = 50.0
+    cell = Cell.load(write_config(default_config))
+    assert [lim[4] for lim in cell.joint_limits("left_arm")] == [50.0] * 6
+    assert [lim[3:] for lim in cell.joint_limits("right_arm")] == [(6.0, 200.0)] * 6
+    step = HOME_ARM + np.array([0.002, 0, 0, 0, 0, 0])
+    slow, fast = (cell.time_parameterize(arm, [HOME_ARM, step]).duration for arm in ("left_arm", "right_arm"))
+    assert slow / fast == pytest.approx(4 ** (1 / 3), rel=1e-9)
+    for bad, match in (([100.0] * 5, "jerk_limits has 5 values for 6 joints"), ([0.0] * 6, "finite and > 0")):
+        default_config["arms"][1]["jerk_limits"] = bad
+        with pytest.raises(ValueError, match=match):
+            Cell.load(write_config(default_config))
 
 
 def test_third_arm_from_config_file(default_config, write_config):

@@ -417,12 +417,12 @@ def test_the_pictures_of_a_synthetic_record(cell, synthetic, tmp_path):
     _, r = synthetic
     times, d = arm_distances(cell, r["joint_states"])
     render_timeline(r, times, d, str(tmp_path / "timeline.png"))
-    render_animation(cell, r, str(tmp_path / "cell.gif"), max_frames=12, size=(3.0, 2.4), dpi=60)
+    render_animation(cell, r, str(tmp_path / "cell.gif"), max_frames=8, size=(3.0, 2.4), dpi=60)  # ~2 s: 11 at 0.2 s
     with Image.open(tmp_path / "timeline.png") as png:
         assert png.format == "PNG" and png.size[0] > 500
         _not_blank(png)
     with Image.open(tmp_path / "cell.gif") as gif:
-        assert gif.format == "GIF" and gif.size == (180, 144) and gif.n_frames == 12
+        assert gif.format == "GIF" and gif.size == (180, 144) and gif.n_frames == 8
         first = _not_blank(gif).copy()
         gif.seek(gif.n_frames - 1)
         last = _not_blank(gif)

@@ -304,6 +304,64 @@ def test_time_parameterize_random_paths_within_limits_and_through_waypoints(cell
         assert np.max(vs / CONTRACT_VMAX) > 0.85 or np.max(np.abs(np.diff(Q[seg], n=2, axis=0)) / dt ** 2 / amax) > 0.85
 
 
+def lp_shortest_straight_move(dq, limits, pieces=300):
+    """Independent oracle of the fastest straight rest-to-rest move by `dq`: the shortest T for which some jerk
+    profile, constant over each of `pieces` equal steps, moves the path parameter s from 0 to 1 (q = q0 + s dq) with
+    every joint within its velocity and acceleration limits at the step ends and its jerk limit throughout — by
+    bisection over linear-programme feasibility (scipy's HiGHS). The steps restrict the profiles (T a little too
+    long, by about a step per switch of the jerk) more than the step-end checks relax them."""
+    from scipy.optimize import linprog
+    dq = np.abs(np.asarray(dq, dtype=float))
+    lim = np.asarray(limits, dtype=float)
+    moving = dq > 0
+    v, a, j = (lim[moving, k] / dq[moving] for k in (2, 3, 4))
+    V, A, J = v.min(), a.min(), j.min()  # s' = qd_j / dq_j for every joint: each joint's limit bounds s'
+
+    def feasible(T):
+        h = T / pieces
+        n = pieces
+        # State after k steps as linear functions of the jerks u (rows: step ends 1..n).
+        S, Vs, As = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+        s_row, v_row, a_row = np.zeros(n), np.zeros(n), np.zeros(n)
+        for k in range(n):
+            e = np.zeros(n)
+            e[k] = 1.0
+            s_row = s_row + h * v_row + h * h / 2 * a_row + h ** 3 / 6 * e
+            v_row = v_row + h * a_row + h * h / 2 * e
+            a_row = a_row + h * e
+            S[k], Vs[k], As[k] = s_row, v_row, a_row
+        A_ub = np.vstack([Vs, -Vs, As, -As])
+        b_ub = np.concatenate([np.full(2 * n, V), np.full(2 * n, A)])
+        A_eq = np.vstack([S[-1], Vs[-1], As[-1]])
+        res = linprog(np.zeros(n), A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0, 0.0, 0.0], bounds=[(-J, J)] * n,
+                      method="highs")
+        return res.status == 0
+
+    lo, hi = 0.0, 1.0
+    while not feasible(hi):
+        lo, hi = hi, 2 * hi
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
+    return hi
+
+
+@pytest.mark.parametrize("dq", [
+    [3.0, 0, 0, 0, 0, 0],        # cruises at the velocity limit
+    [0, 0.8, 0, 0, 0, 0],        # reaches the acceleration limit, never the velocity limit
+    [0, 0, 0.004, 0, 0, 0],      # jerk-limited throughout
+    [1.3, -0.4, 2.2, 0.1, -1.7, 0.9],
+])
+def test_a_straight_move_takes_the_time_optimal_jerk_limited_duration(cell, dq):
+    """The issue's bound: a straight move takes at most 1.05x the time-optimal jerk-limited duration — here within
+    1 % of the linear-programme oracle, and never shorter than it allows (which would break a limit)."""
+    limits = cell.joint_limits("right_arm")
+    t = cell.time_parameterize("right_arm", [H, H + np.array(dq)])
+    assert cell.check_limits("right_arm", t) == ""
+    oracle = lp_shortest_straight_move(dq, limits)
+    assert oracle * 0.998 <= t.duration <= oracle * 1.01, (t.duration, oracle)
+
+
 def test_time_parameterize_single_waypoint_and_bad_input(cell):
     t = cell.time_parameterize("left_arm", [H], start_time=2.0)
     assert len(t) == 1 and t.start_time == 2.0 and t.duration == 0.0

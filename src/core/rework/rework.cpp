@@ -58,14 +58,14 @@ class SpaceTimeSpace : public ob::CompoundStateSpace {
   // Motions are directed (time only moves forward): planners must not reuse a check for the reverse motion.
   bool hasSymmetricInterpolate() const override { return false; }
 
-  // Time runs as sqrt(fraction) along an edge. A rest-to-rest move is acceleration-limited for short moves: its
-  // minimum duration grows like sqrt(distance), so with linear time any part of a feasible edge would be too
-  // fast. With sqrt time every part of a feasible edge is feasible too.
+  // Time runs as cbrt(fraction) along an edge. A rest-to-rest move is acceleration- or jerk-limited for short
+  // moves: its minimum duration grows like sqrt or cbrt of the distance, so with linear time any part of a
+  // feasible edge would be too fast. With cbrt time every part of a feasible edge is feasible too.
   void interpolate(const ob::State* from, const ob::State* to, double t, ob::State* state) const override {
     const double *a = joints(from), *b = joints(to);
     double* q = joints(state);
     for (std::size_t j = 0; j < dof_; ++j) q[j] = a[j] + t * (b[j] - a[j]);
-    time(state) = time(from) + std::sqrt(std::clamp(t, 0.0, 1.0)) * (time(to) - time(from));
+    time(state) = time(from) + std::cbrt(std::clamp(t, 0.0, 1.0)) * (time(to) - time(from));
   }
 
   static double* joints(ob::State* s) {
@@ -452,7 +452,15 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
           simplifier.reduceVertices(path, 5, 3);  // a few tries: each is a full motion check
           if (elapsed() < req.budget) compressTime(path, *si, problem.limits);
         }
-        return toTrajectory(path, req.t_from);
+        Trajectory timed = toTrajectory(path, req.t_from);
+        // The same path re-timed without waiting, each edge the time-optimal SCurve: taken when it arrives sooner
+        // and is still certified against the others.
+        std::vector<Eigen::VectorXd> waypoints;
+        for (std::size_t i = 0; i < path.getStateCount(); ++i)
+          waypoints.emplace_back(Eigen::Map<const Eigen::VectorXd>(SpaceTimeSpace::joints(path.getState(i)), dof));
+        Trajectory fast = timeParameterize(waypoints, problem.limits, req.t_from);
+        if (fast.duration() < timed.duration() && checker.isTrajectoryValid(req.arm, fast)) return fast;
+        return timed;
       });
 }
 
