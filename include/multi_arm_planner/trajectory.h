@@ -155,6 +155,8 @@ class SCurve {
 
   std::size_t dof() const { return from_.size(); }
   double duration() const { return duration_; }
+  /// \brief Joint j where the move starts.
+  double state0(std::size_t j) const { return from_[j]; }
   /// \brief The state `t` seconds after the start, t clamped to [0, duration] (exactly `to` at rest at the end).
   /// Outputs may be null.
   void state(double t, double* q, double* qd = nullptr, double* qdd = nullptr) const;
@@ -183,5 +185,16 @@ double appendSCurve(Trajectory& traj, const double* from, const double* to, cons
 /// time-optimal jerk-limited straight move within every joint's velocity, acceleration and jerk limit).
 Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const std::vector<JointLimits>& limits,
                             double start_time, double max_spacing = 0.1);
+
+/// \brief The path through `waypoints` without stopping at the intermediate ones: the SCurves of consecutive
+/// segments overlap in time (the next one starts while the one before still brakes) and the motion is their sum,
+/// q(t) = w0 + sum_i (S_i(t - tau_i) - w_(i-1)). It rests at both ends, passes near (not through) each corner, and
+/// stays within every limit: each overlap is the largest (at most half of either segment, so no three segments
+/// ever overlap) for which the two segments' sum keeps the velocity, acceleration, jerk and position limits, found
+/// by bisection and checked on the exact spline. Like every trajectory it must be certified before use: the corners
+/// are cut.
+Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
+                                   const std::vector<JointLimits>& limits, double start_time,
+                                   double max_spacing = 0.1);
 
 }  // namespace multi_arm_planner::core

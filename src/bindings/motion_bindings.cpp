@@ -84,7 +84,8 @@ void defineMotion(py::module_& m) {
      py::arg("accelerations"), py::arg("start_time"),
      "core::trajectoryFromMessage: a JointTrajectory's fields, validated; ValueError saying what is wrong");
 
-  m.def("time_parameterize", [](PyScene& s, const std::string& arm, const Array& waypoints, double start_time) {
+  m.def("time_parameterize", [](PyScene& s, const std::string& arm, const Array& waypoints, double start_time,
+                                 bool stop_at_waypoints) {
     const ArmModel& a = s.model().arms()[armIndex(s, arm)];
     if (waypoints.ndim() != 2 || static_cast<std::size_t>(waypoints.shape(1)) != a.numJoints() || waypoints.shape(0) < 1)
       throw py::value_error("waypoints must be an (N >= 1, " + std::to_string(a.numJoints()) + ") array");
@@ -93,8 +94,10 @@ void defineMotion(py::module_& m) {
       path.emplace_back(Eigen::Map<const Eigen::VectorXd>(waypoints.data(i, 0), a.numJoints()));
       if (!path.back().allFinite()) throw py::value_error("waypoints must be finite");
     }
-    return timeParameterize(path, a.limits(), start_time);
-  }, py::arg("scene"), py::arg("arm"), py::arg("waypoints"), py::arg("start_time") = 0.0);
+    return stop_at_waypoints ? timeParameterize(path, a.limits(), start_time)
+                             : timeParameterizeBlended(path, a.limits(), start_time);
+  }, py::arg("scene"), py::arg("arm"), py::arg("waypoints"), py::arg("start_time") = 0.0,
+        py::arg("stop_at_waypoints") = true);
 
   m.def("check_limits", [](PyScene& s, const std::string& arm, const Trajectory& t) {
     return t.checkLimits(s.model().arms()[armIndex(s, arm)].limits(), 1e-6);

@@ -495,6 +495,105 @@ double appendSCurve(Trajectory& traj, const double* from, const double* to, cons
   return move.duration();
 }
 
+namespace {
+
+// SCurves started at given times and summed: the blended path between times [from, to].
+struct Superposition {
+  std::vector<SCurve> legs;
+  std::vector<double> starts;
+  Eigen::VectorXd origin;
+
+  void state(double t, double* q, double* qd, double* qdd) const {
+    const std::size_t n = origin.size();
+    std::vector<double> lq(n), lqd(n), lqdd(n);
+    for (std::size_t j = 0; j < n; ++j) q[j] = origin[j], qd[j] = 0.0, qdd[j] = 0.0;
+    for (std::size_t i = 0; i < legs.size(); ++i) {
+      const double u = t - starts[i];
+      if (u <= 0.0) continue;  // not begun: it adds nothing
+      legs[i].state(u, lq.data(), lqd.data(), lqdd.data());
+      for (std::size_t j = 0; j < n; ++j) {
+        q[j] += lq[j] - legs[i].state0(j);
+        qd[j] += lqd[j];
+        qdd[j] += lqdd[j];
+      }
+    }
+  }
+
+  // Exact states at every leg's breakpoints within [from, to] (and every <= max_spacing s).
+  Trajectory between(double from, double to, double start_time, double max_spacing) const {
+    std::vector<double> cuts{from, to};
+    for (std::size_t i = 0; i < legs.size(); ++i)
+      for (double b : legs[i].breakpoints())
+        if (starts[i] + b > from && starts[i] + b < to) cuts.push_back(starts[i] + b);
+    std::sort(cuts.begin(), cuts.end());
+    std::vector<double> times{cuts.front()};
+    for (std::size_t c = 1; c < cuts.size(); ++c) {
+      if (cuts[c] - times.back() < 1e-9) continue;  // the same instant (rounding)
+      const double a = times.back(), b = cuts[c];
+      const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / max_spacing - 1e-9)));
+      for (int k = 1; k <= pieces; ++k) times.push_back(k == pieces ? b : a + (b - a) * k / pieces);
+    }
+    const std::size_t n = origin.size();
+    std::vector<double> q(n), qd(n), qdd(n);
+    Trajectory out(n, start_time);
+    for (double t : times) {
+      state(t, q.data(), qd.data(), qdd.data());
+      out.addPoint(t - from, q.data(), qd.data(), qdd.data());
+    }
+    return out;
+  }
+};
+
+}  // namespace
+
+Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
+                                   const std::vector<JointLimits>& limits, double start_time, double max_spacing) {
+  if (waypoints.empty()) throw std::invalid_argument("a path needs at least one waypoint");
+  std::vector<Eigen::VectorXd> path{waypoints.front()};
+  for (std::size_t i = 1; i < waypoints.size(); ++i)  // segments that do not move are nothing to blend
+    if (SCurve::minimumDuration(Eigen::VectorXd(waypoints[i] - path.back()).data(), limits) > 0.0)
+      path.push_back(waypoints[i]);
+  if (path.size() < 3) return timeParameterize(path, limits, start_time, max_spacing);
+  Superposition sum;
+  sum.origin = path.front();
+  for (std::size_t i = 1; i < path.size(); ++i) sum.legs.emplace_back(path[i - 1].data(), path[i].data(), limits);
+  sum.starts.push_back(0.0);
+  for (std::size_t i = 1; i < sum.legs.size(); ++i) {
+    const double end = sum.starts[i - 1] + sum.legs[i - 1].duration();
+    const double longest = 0.5 * std::min(sum.legs[i - 1].duration(), sum.legs[i].duration());
+    // The two legs alone (the others never overlap them): feasible overlaps from 0 up; the largest by bisection.
+    auto fits = [&](double overlap) {
+      Superposition two;
+      two.origin = path[i - 1];
+      two.legs = {sum.legs[i - 1], sum.legs[i]};
+      two.starts = {0.0, sum.legs[i - 1].duration() - overlap};
+      return two.between(0.0, two.starts[1] + sum.legs[i].duration(), 0.0, max_spacing).checkLimits(limits).empty();
+    };
+    double lo = 0.0, hi = longest;
+    if (fits(hi)) {
+      lo = hi;
+    } else {
+      for (int it = 0; it < 30 && hi - lo > 1e-4; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (fits(mid) ? lo : hi) = mid;
+      }
+    }
+    sum.starts.push_back(end - lo);
+  }
+  const double total = sum.starts.back() + sum.legs.back().duration();
+  Trajectory out = sum.between(0.0, total, start_time, max_spacing);
+  // Both ends exactly the waypoints at rest (the sum leaves rounding there).
+  Trajectory exact(out.dof(), start_time);
+  const std::vector<double> zeros(out.dof(), 0.0);
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    const bool end = k == 0 || k + 1 == out.size();
+    const double* q = k == 0 ? path.front().data() : k + 1 == out.size() ? path.back().data() : out.position(k);
+    exact.addPoint(out.timeFromStart(k), q, end ? zeros.data() : out.velocity(k),
+                   end ? zeros.data() : out.acceleration(k));
+  }
+  return exact;
+}
+
 Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const std::vector<JointLimits>& limits,
                             double start_time, double max_spacing) {
   if (waypoints.empty()) throw std::invalid_argument("a path needs at least one waypoint");

@@ -128,9 +128,13 @@ class Cell:
         return self._scene.has_analytic_ik(arm)
 
     # --- motion in time -----------------------------------------------------------------------------
-    def time_parameterize(self, arm, waypoints, start_time=0.0):
-        """The Trajectory resting at every waypoint (an (N, joints) array), each move as fast as the limits allow."""
-        core = _core.time_parameterize(self._scene, arm, np.asarray(waypoints, dtype=float), float(start_time))
+    def time_parameterize(self, arm, waypoints, start_time=0.0, stop_at_waypoints=True):
+        """The Trajectory through the waypoints (an (N, joints) array), each straight move the time-optimal
+        jerk-limited one: resting at every waypoint, or (stop_at_waypoints=False) resting only at both ends, the
+        moves overlapping at each corner as far as the limits allow (it passes near the inner waypoints, not
+        through them: certify it before use)."""
+        core = _core.time_parameterize(self._scene, arm, np.asarray(waypoints, dtype=float), float(start_time),
+                                       bool(stop_at_waypoints))
         return Trajectory.wrap(self.arm_joint_names(arm), core)
 
     def check_limits(self, arm, trajectory):

@@ -170,6 +170,8 @@ class Planner:
         if not self.rest_is_free(cc, arm, result, committed):
             return PlanResult(None, 0.0, "the goal lies in the path of another arm's motion after arrival", reworks,
                               est_time, elapsed, error="rest_blocked", naive=naive.trajectory)
+        result = self._without_stops(cc, arm, result, committed)
+        elapsed = self.clock() - timer
         self.estimator.update(checks, check_time, reworks, rework_time, elapsed)        # UpdateEstimate
         return PlanResult(result, start_at - lead - now - elapsed, "", reworks, est_time, elapsed, tuple(reworked),
                           naive=naive.trajectory)
@@ -231,6 +233,20 @@ class Planner:
             clock_at = r.trajectory.end_time
             k = last + 1
         return (concatenate(pieces) if pieces else naive, reworked, reworks, checks, check_time, rework_time, "")
+
+    def _without_stops(self, cc, arm, trajectory, committed):
+        """The same path without stopping at its intermediate waypoints (its moves overlapping at the corners,
+        Cell.time_parameterize(stop_at_waypoints=False); waits dropped) when that arrives sooner and is certified:
+        free of the others in time, of the environment and of itself, and at rest after arrival. Else `trajectory`."""
+        rest = trajectory.rest_points()
+        if len(rest) < 3:
+            return trajectory
+        smooth = self.cell.time_parameterize(arm, trajectory.positions[rest], trajectory.start_time,
+                                             stop_at_waypoints=False)
+        if smooth.end_time < trajectory.end_time - 1e-6 and cc.is_trajectory_valid(arm, smooth) and \
+                self.rest_is_free(cc, arm, smooth, committed):
+            return smooth
+        return trajectory
 
     @staticmethod
     def _wait_then_go(cc, arm, segments, clock_at, settle):

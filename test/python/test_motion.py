@@ -362,6 +362,45 @@ def test_a_straight_move_takes_the_time_optimal_jerk_limited_duration(cell, dq):
     assert oracle * 0.998 <= t.duration <= oracle * 1.01, (t.duration, oracle)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_path_without_stops_rests_only_at_its_ends_and_keeps_every_limit(cell, seed):
+    rng = np.random.default_rng(seed)
+    waypoints = rng.uniform(-2.5, 2.5, (5, 6))
+    if seed % 2:
+        waypoints = waypoints[:1] + 0.1 * (waypoints - waypoints[:1])  # short moves: acceleration and jerk bind
+    stops = cell.time_parameterize("right_arm", waypoints, 1.0)
+    smooth = cell.time_parameterize("right_arm", waypoints, 1.0, stop_at_waypoints=False)
+    assert cell.check_limits("right_arm", smooth) == ""
+    assert smooth.start_time == 1.0 and smooth.duration < stops.duration
+    np.testing.assert_array_equal(smooth.positions[[0, -1]], waypoints[[0, -1]])
+    np.testing.assert_array_equal(smooth.velocities[[0, -1]], 0.0)
+    # Fewer rests than waypoints (a corner where no overlap fits keeps its rest).
+    assert len(smooth.rest_points()) < len(waypoints), smooth.rest_points()
+    # Independent check by finite differences at 1 ms: velocity, acceleration and jerk within the limits.
+    lim = np.asarray(cell.joint_limits("right_arm"))
+    dt = 1e-3
+    Q = np.array([smooth.sample(t) for t in np.arange(smooth.start_time, smooth.end_time, dt)])
+    for order, k in ((1, 2), (2, 3), (3, 4)):
+        d = np.abs(np.diff(Q, n=order, axis=0)).max(axis=0) / dt ** order
+        assert np.all(d <= lim[:, k] * 1.01 + 1e-6), (order, d, lim[:, k])
+
+
+def test_collinear_waypoints_blend_into_one_move_along_the_line(cell):
+    """Three waypoints on one line: the overlapping moves stay on the line (every sample), do not stop at the
+    middle one and take less time than stopping there."""
+    a, b = H, H + np.array([1.0, 0.4, -0.6, 0.2, 0.3, -0.5])
+    waypoints = np.array([a, a + 0.4 * (b - a), b])
+    smooth = cell.time_parameterize("left_arm", waypoints, stop_at_waypoints=False)
+    stops = cell.time_parameterize("left_arm", waypoints)
+    assert len(smooth.rest_points()) == 2 and smooth.duration < 0.95 * stops.duration
+    direction = (b - a) / np.linalg.norm(b - a)
+    for t in np.linspace(smooth.start_time, smooth.end_time, 400):
+        d = smooth.sample(t) - a
+        np.testing.assert_allclose(d - direction * (d @ direction), 0.0, atol=1e-9)
+    # and never quicker than the single straight move from a to b, the fastest way along the line
+    assert smooth.duration >= cell.time_parameterize("left_arm", [a, b]).duration - 1e-9
+
+
 def test_time_parameterize_single_waypoint_and_bad_input(cell):
     t = cell.time_parameterize("left_arm", [H], start_time=2.0)
     assert len(t) == 1 and t.start_time == 2.0 and t.duration == 0.0

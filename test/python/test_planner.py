@@ -197,3 +197,23 @@ def test_a_reworked_plan_arrives_no_later_than_waiting_for_the_other_arm(cell):
     assert dense_free(cell, res.trajectory, committed)
     if res.reworks == 0:  # it waited: it stays at H until the left arm is done, then moves as the naive plan
         np.testing.assert_allclose(res.trajectory.sample(left.end_time - 0.01), H, atol=1e-9)
+
+
+def test_a_plan_does_not_stop_at_waypoints_unless_it_must(cell):
+    """A path of several waypoints is executed without stopping at them when that is certified (and sooner);
+    otherwise the trajectory that stops is kept."""
+    planner = Planner(cell, planner="birrt")
+    committed = {"left_arm": cell.home[cell.arm_slice("left_arm")]}
+    checker = planner.collision_checker("right_arm", committed)
+    waypoints = [H, H + np.array([-0.5, -0.3, 0.4, 0.0, 0.2, 0.0]), H + np.array([-0.9, -0.2, 0.9, 0.3, 0.2, 0.0])]
+    stops = cell.time_parameterize("right_arm", waypoints, start_time=5.0)
+    assert checker.is_trajectory_valid("right_arm", stops)
+    smooth = planner._without_stops(checker, "right_arm", stops, committed)
+    assert len(smooth.rest_points()) == 2 and smooth.end_time < stops.end_time
+    assert smooth.start_time == stops.start_time
+    assert dense_free(cell, smooth, committed) and cell.check_limits("right_arm", smooth) == ""
+
+    class Refusing:  # a checker for which the cut corners collide
+        def is_trajectory_valid(self, arm, trajectory):
+            return len(trajectory.rest_points()) == 3
+    assert planner._without_stops(Refusing(), "right_arm", stops, committed) is stops
