@@ -143,7 +143,8 @@ void appendRestToRest(Trajectory& traj, const double* from, const double* to, do
 /// joint that needs longest sets the pace (the profile Ruckig computes for a straight rest-to-rest move). Phases
 /// that are not needed have zero length (no cruise when V is not reached, no constant acceleration when A is not).
 /// A longer `duration` stretches the profile uniformly in time (speeds scale by 1/k, accelerations 1/k^2, jerks
-/// 1/k^3: still within the limits).
+/// 1/k^3: still within the limits). The limits are kept with a margin of 1e-5 of themselves, so that a trajectory
+/// message's nanosecond times cannot push a cruise at the velocity limit past it.
 class SCurve {
  public:
   /// \brief The move of `limits.size()` joints; `duration` <= 0 means the shortest, else it must be at least that

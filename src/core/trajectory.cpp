@@ -343,6 +343,20 @@ constexpr double kStill = 1e-8;
 // the ends of a segment that short has lost its jerk to rounding (position rounding / T^3).
 constexpr double kShortestPhase = 1e-3;
 
+// Planned motions stay this fraction below every velocity, acceleration and jerk limit: a trajectory message
+// rounds its times to nanoseconds, which on a 1 ms spline segment moves its speeds by ~1e-6 of themselves, and a
+// controller checking the limits must still find them kept.
+constexpr double kLimitMargin = 1e-5;
+
+std::vector<JointLimits> withMargin(std::vector<JointLimits> limits) {
+  for (JointLimits& l : limits) {
+    l.velocity *= 1.0 - kLimitMargin;
+    l.acceleration *= 1.0 - kLimitMargin;
+    l.jerk *= 1.0 - kLimitMargin;
+  }
+  return limits;
+}
+
 // The bounds of the path parameter: the tightest over the moving joints; false when nothing moves.
 bool pathBounds(const double* dq, const std::vector<JointLimits>& limits, double& V, double& A, double& J) {
   V = A = J = std::numeric_limits<double>::infinity();
@@ -400,7 +414,7 @@ SCurve::SCurve(const double* from, const double* to, const std::vector<JointLimi
   for (std::size_t j = 0; j < dq.size(); ++j) dq[j] = to[j] - from[j];
   double V, A, J;
   double shortest = 0.0;
-  if (pathBounds(dq.data(), limits, V, A, J)) {
+  if (pathBounds(dq.data(), withMargin(limits), V, A, J)) {
     scurvePhases(V, A, J, phase_);
     const double signs[7] = {1, 0, -1, 0, -1, 0, 1};
     for (int k = 0; k < 7; ++k) {
@@ -554,6 +568,7 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
     if (SCurve::minimumDuration(Eigen::VectorXd(waypoints[i] - path.back()).data(), limits) > 0.0)
       path.push_back(waypoints[i]);
   if (path.size() < 3) return timeParameterize(path, limits, start_time, max_spacing);
+  const std::vector<JointLimits> kept = withMargin(limits);
   Superposition sum;
   sum.origin = path.front();
   for (std::size_t i = 1; i < path.size(); ++i) sum.legs.emplace_back(path[i - 1].data(), path[i].data(), limits);
@@ -567,7 +582,8 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
       two.origin = path[i - 1];
       two.legs = {sum.legs[i - 1], sum.legs[i]};
       two.starts = {0.0, sum.legs[i - 1].duration() - overlap};
-      return two.between(0.0, two.starts[1] + sum.legs[i].duration(), 0.0, max_spacing).checkLimits(limits).empty();
+      return two.between(0.0, two.starts[1] + sum.legs[i].duration(), 0.0, max_spacing)
+          .checkLimits(kept, 0.0).empty();
     };
     double lo = 0.0, hi = longest;
     if (fits(hi)) {

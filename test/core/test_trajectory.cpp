@@ -289,10 +289,11 @@ TEST(SCurve, OneJointTakesTheTextbookTime) {
     return std::vector<JointLimits>{l};
   };
   auto duration = [](double d, const std::vector<JointLimits>& l) { return SCurve::minimumDuration(&d, l); };
-  EXPECT_NEAR(duration(10.0, one(1, 1, 1)), 12.0, 1e-12);
-  EXPECT_NEAR(duration(-10.0, one(1, 1, 1)), 12.0, 1e-12);
-  EXPECT_NEAR(duration(3.0, one(10, 1, 1)), 1.0 + std::sqrt(1.0 + 12.0), 1e-12);
-  EXPECT_NEAR(duration(1.0, one(10, 10, 1)), std::cbrt(32.0), 1e-12);
+  // (the limits are kept with a margin of 1e-5 of themselves: durations up to ~1e-5 longer)
+  EXPECT_NEAR(duration(10.0, one(1, 1, 1)) / 12.0, 1.0 + 0.5e-5, 0.6e-5);
+  EXPECT_NEAR(duration(-10.0, one(1, 1, 1)) / 12.0, 1.0 + 0.5e-5, 0.6e-5);
+  EXPECT_NEAR(duration(3.0, one(10, 1, 1)) / (1.0 + std::sqrt(1.0 + 12.0)), 1.0 + 0.5e-5, 0.6e-5);
+  EXPECT_NEAR(duration(1.0, one(10, 10, 1)) / std::cbrt(32.0), 1.0 + 0.5e-5, 0.6e-5);
 }
 
 // The one validator of trajectory messages: a good message in its joint order, and each malformed one refused with

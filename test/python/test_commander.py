@@ -243,11 +243,13 @@ class RealTimeGroup(FakeGroup):
         return True, ""
 
 
-def test_an_arm_plans_its_next_goal_while_it_moves():
+def two_left_goals(group_class):
+    """A commander over `group_class` arms runs two left-arm goals, one after the other, to their end:
+    (commander, groups, events, first goal, second goal)."""
     cell = Cell.load()
     clock = time.monotonic
     events = []
-    groups = [RealTimeGroup(cell, a, clock) for a in cell.arms]
+    groups = [group_class(cell, a, clock) for a in cell.arms]
     cmd = Commander(cell, groups, "birrt", GoalQueue(retries=2), clock, on_event=events.append)
     first = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 1)
     second = cmd.submit(reachable(cell, "left_arm", [1.5, -0.9, 1.4, -1.2, 1.0, 0.0]), "left_arm", 1)
@@ -257,6 +259,11 @@ def test_an_arm_plans_its_next_goal_while_it_moves():
     finally:
         cmd.stop()
     assert first.outcome == second.outcome == "reached"
+    return cmd, groups, events, first, second
+
+
+def test_an_arm_plans_its_next_goal_while_it_moves():
+    cmd, _, events, first, second = two_left_goals(RealTimeGroup)
     order = [(e.event, e.goal_id) for e in events if e.event in ("committed", "reached")]
     # The second goal is committed while the first still runs, to start where and when the first ends.
     assert order.index(("committed", second.id)) < order.index(("reached", first.id)), order
@@ -275,19 +282,7 @@ class LateResultGroup(RealTimeGroup):
 
 
 def test_a_motion_whose_predecessor_ended_late_starts_later_and_says_so():
-    cell = Cell.load()
-    clock = time.monotonic
-    events = []
-    groups = [LateResultGroup(cell, a, clock) for a in cell.arms]
-    cmd = Commander(cell, groups, "birrt", GoalQueue(retries=2), clock, on_event=events.append)
-    first = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 1)
-    second = cmd.submit(reachable(cell, "left_arm", [1.5, -0.9, 1.4, -1.2, 1.0, 0.0]), "left_arm", 1)
-    cmd.start()
-    try:
-        assert wait_until(lambda: second.outcome and first.outcome, 20.0)
-    finally:
-        cmd.stop()
-    assert first.outcome == second.outcome == "reached"
+    cmd, groups, events, first, second = two_left_goals(LateResultGroup)
     of = {kind: [e for e in events if e.event == kind and e.goal_id == second.id]
           for kind in ("committed", "late", "started")}
     committed, = of["committed"]
@@ -298,7 +293,7 @@ def test_a_motion_whose_predecessor_ended_late_starts_later_and_says_so():
     assert late.end_time - late.start_time == pytest.approx(committed.end_time - committed.start_time, abs=1e-9)
     # The committed event's trajectory is what was announced, not changed behind the subscriber's back.
     assert committed.trajectory.start_time == committed.start_time
-    executed = groups[cell.arms.index("left_arm")].executed[-1]
+    executed = next(g for g in groups if g.name == "left_arm").executed[-1]
     assert executed.start_time == late.start_time
     started, = of["started"]
     assert started.stamp == started.start_time == late.start_time
