@@ -75,7 +75,9 @@ def run(job):
     def on_event(msg):
         with lock:
             rec["events"].append({"t": msg.header.stamp.to_sec(), "goal_id": msg.goal_id, "event": msg.event,
-                                  "arm": msg.arm, "reason_code": msg.reason_code})
+                                  "arm": msg.arm, "reason_code": msg.reason_code, "reason": msg.reason,
+                                  "start_time": msg.start_time.to_sec(), "end_time": msg.end_time.to_sec(),
+                                  "planning_time": msg.planning_time})
 
     def on_environment(msg):
         with lock:

@@ -348,11 +348,11 @@ constexpr double kShortestPhase = 1e-3;
 // controller checking the limits must still find them kept.
 constexpr double kLimitMargin = 1e-5;
 
-std::vector<JointLimits> withMargin(std::vector<JointLimits> limits) {
+std::vector<JointLimits> withMargin(std::vector<JointLimits> limits, double margin = kLimitMargin) {
   for (JointLimits& l : limits) {
-    l.velocity *= 1.0 - kLimitMargin;
-    l.acceleration *= 1.0 - kLimitMargin;
-    l.jerk *= 1.0 - kLimitMargin;
+    l.velocity *= 1.0 - margin;
+    l.acceleration *= 1.0 - margin;
+    l.jerk *= 1.0 - margin;
   }
   return limits;
 }
@@ -568,7 +568,8 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
     if (SCurve::minimumDuration(Eigen::VectorXd(waypoints[i] - path.back()).data(), limits) > 0.0)
       path.push_back(waypoints[i]);
   if (path.size() < 3) return timeParameterize(path, limits, start_time, max_spacing);
-  const std::vector<JointLimits> kept = withMargin(limits);
+  // Half the margin for the sums: a single segment (at the full margin) always fits.
+  const std::vector<JointLimits> kept = withMargin(limits, kLimitMargin / 2);
   Superposition sum;
   sum.origin = path.front();
   for (std::size_t i = 1; i < path.size(); ++i) sum.legs.emplace_back(path[i - 1].data(), path[i].data(), limits);
