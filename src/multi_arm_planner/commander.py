@@ -41,6 +41,7 @@ HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
 WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
 MAKE_WAY_TRIES = 3     # planning attempts of a make-way move home that failed for its timing
+BACKLOG_GOALS = 64     # queued goals (in priority order) that count in an arm's backlog
 SCAN_PAUSE = 0.002     # s at least between two scans of the queue by an arm that found nothing to take
 
 
@@ -196,16 +197,18 @@ class Commander:
     def select(self, arm):
         """SelectGroup, decided centrally: the goal `arm` is to work on now, taken from the queue, or None. The
         ready goals are walked in priority order; each goes to the arm, among those that may take it, that can
-        finish it soonest (`finish_time`); a goal whose best arm cannot take work now waits for it, so that no lower
-        goal takes its place. Goals refused until something changes are skipped, and those nothing will change any
-        more are discarded."""
+        finish it soonest (`finish_time`) counting the work only that arm can do after it (`backlogs`); a goal whose
+        best arm cannot take work now waits for it, so that no lower goal takes its place. Goals refused until
+        something changes are skipped, and those nothing will change any more are discarded."""
         with self._select_lock:
             if arm not in self.free_arms():
                 return None
             available = {a: g.available() for a, g in self.groups.items()}
             spoken = set()  # arms given (or kept for) a goal higher in the queue
             any_ready = False
-            for goal in self.queue.snapshot():
+            queued = self.queue.snapshot()
+            backlog = None
+            for goal in queued:
                 # Cheap first: the queue may hold a thousand goals, and this runs whenever something changes.
                 if goal.assign_to and goal.assign_to != arm:
                     spoken.add(goal.assign_to)  # that arm is kept for it, whether or not it can go now
@@ -220,7 +223,9 @@ class Commander:
                 if len(candidates) == 1:
                     best = candidates[0]
                 else:
-                    best = min(candidates, key=lambda a: (self.finish_time(a, goal), list(self.groups).index(a)))
+                    backlog = backlog or self.backlogs(queued)
+                    best = min(candidates, key=lambda a: (self.finish_time(a, goal) + backlog[a],
+                                                          list(self.groups).index(a)))
                 if best == arm:
                     if not self.queue.remove(goal):
                         return None
@@ -257,6 +262,29 @@ class Commander:
             return float("inf")
         move = min(self._kinematics.time_parameterize(arm, np.array([q, s])).duration for s in solutions[:4])
         return max(free_at or 0.0, self.clock()) + move
+
+    def reach_time(self, arm, goal):
+        """Seconds of `arm`'s fastest move from home to the goal's nearest IK solution (inf when it has none): what
+        the goal costs that arm, wherever it comes from. Cached on the goal (its pose does not change)."""
+        if arm not in goal.reach:
+            home = self._kinematics.home[self._kinematics.arm_slice(arm)]
+            solutions = self._kinematics.ik(arm, goal.pose, seed=home)
+            goal.reach[arm] = min(self._kinematics.time_parameterize(arm, np.array([home, s])).duration
+                                  for s in solutions[:4]) if solutions else float("inf")
+        return goal.reach[arm]
+
+    def backlogs(self, queued):
+        """Per arm, the seconds of motion (`reach_time`) of the queued goals only it can take — assigned to it, or
+        out of every other arm's reach — among the first BACKLOG_GOALS: a shared goal goes to the arm that will be
+        free soonest once the work nobody else can do is counted, so one arm does not end long after the other."""
+        out = dict.fromkeys(self.groups, 0.0)
+        for goal in queued[:BACKLOG_GOALS]:
+            arms = [goal.assign_to] if goal.assign_to else \
+                [a for a in self.groups if a not in goal.unfit and self.reach_time(a, goal) < float("inf")]
+            if len(arms) == 1 and arms[0] in out:
+                t = self.reach_time(arms[0], goal)
+                out[arms[0]] += t if t < float("inf") else 0.0
+        return out
 
     def _ready(self, goal):
         """A refused goal waits until what blocked it changes: an arm's committed motion (a commit, a motion that

@@ -30,6 +30,7 @@ class Goal:
         self.make_way_tries = 0  # make-way moves home for it that failed to be planned
         self.planning_started = 0.0
         self.msg = None        # the GoalPose as received
+        self.reach = {}        # arm -> s of its fastest move from home to the pose (inf: out of its reach), cached
 
     def describe(self):
         where = f" at {[round(float(v), 4) for v in self.pose[:3, 3]]}" if self.pose is not None else ""

@@ -209,6 +209,28 @@ def test_selection_follows_priority_not_chance(setup):
     assert cmd.select("left_arm") is high
 
 
+def test_a_shared_goal_goes_to_the_arm_the_others_cannot_relieve(setup):
+    cell, cmd, outcomes = setup
+    # Goals out of the left arm's reach (its base is 0.5 m to the left): only the right arm can take them.
+    rng = np.random.default_rng(3)
+    right_only = []
+    while len(right_only) < 3:
+        pose = reachable(cell, "right_arm", rng.uniform(-np.pi, np.pi, 6))
+        if pose[2, 3] > 0.1 and not cell.ik("left_arm", pose):
+            right_only.append(pose)
+    shared = front_centre()
+    shared[0, 3] = 0.25  # above the right arm's base: it gets there 65 ms sooner than the left arm
+    goal = cmd.submit(shared, "", 5)
+    others = [cmd.submit(pose, "", 1) for pose in right_only]
+    assert cmd.finish_time("right_arm", goal) + 0.03 < cmd.finish_time("left_arm", goal)
+    backlog = cmd.backlogs(cmd.queue.snapshot())
+    assert backlog["left_arm"] == 0.0 and backlog["right_arm"] > 1.0, backlog
+    # The right arm has seconds of work nobody else can do: the shared goal, first in the queue, goes left, and
+    # the right arm starts on its own.
+    assert cmd.select("right_arm") is others[0]
+    assert cmd.select("left_arm") is goal
+
+
 def test_every_event_of_a_goal_in_order(setup):
     cell, cmd, outcomes = setup
     cmd.start()
