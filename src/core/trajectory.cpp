@@ -558,6 +558,25 @@ struct Superposition {
   }
 };
 
+// The overlap of segment b after segment a, moved by less than kShortestPhase so that no breakpoint of b falls
+// that close to one of a without meeting it: a spline segment that short loses its jerk (and a message's
+// nanosecond times its speeds) to rounding. Meeting breakpoints are one point.
+double aligned(const SCurve& a, const SCurve& b, double overlap) {
+  const std::vector<double> pa = a.breakpoints(), pb = b.breakpoints();
+  for (int pass = 0; pass < 4; ++pass) {
+    const double start = a.duration() - overlap;
+    double shift = 0.0;
+    for (double x : pa)
+      for (double y : pb) {
+        const double d = x - (start + y);
+        if (shift == 0.0 && std::abs(d) > 1e-12 && std::abs(d) < kShortestPhase) shift = d;
+      }
+    if (shift == 0.0) return overlap;
+    overlap -= shift;
+  }
+  return -1.0;  // no alignment found: not this overlap
+}
+
 }  // namespace
 
 Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
@@ -586,19 +605,24 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
       return two.between(0.0, two.starts[1] + sum.legs[i].duration(), 0.0, max_spacing)
           .checkLimits(kept, 0.0).empty();
     };
-    double lo = 0.0, hi = longest;
-    if (fits(hi)) {
-      lo = hi;
-    } else {
-      for (int it = 0; it < 30 && hi - lo > 1e-4; ++it) {
-        const double mid = 0.5 * (lo + hi);
-        (fits(mid) ? lo : hi) = mid;
+    // Not monotonic: a small overlap adds the jerks of both segments' ends (over the limit when a joint goes on
+    // the same way), a larger one cancels them. So the largest that fits on a grid from half a segment down.
+    constexpr int kGrid = 40;
+    double best = 0.0;
+    for (int k = 0; k < kGrid; ++k) {
+      const double overlap = aligned(sum.legs[i - 1], sum.legs[i], longest * (kGrid - k) / kGrid);
+      if (overlap > 0.0 && overlap <= longest && fits(overlap)) {
+        best = overlap;
+        break;
       }
     }
-    sum.starts.push_back(end - lo);
+    sum.starts.push_back(end - best);
   }
   const double total = sum.starts.back() + sum.legs.back().duration();
   Trajectory out = sum.between(0.0, total, start_time, max_spacing);
+  // Each corner was checked alone; the whole is checked again (rounding), and stops at its waypoints otherwise.
+  if (!out.checkLimits(withMargin(limits, kLimitMargin / 4), 0.0).empty())
+    return timeParameterize(path, limits, start_time, max_spacing);
   // Both ends exactly the waypoints at rest (the sum leaves rounding there).
   Trajectory exact(out.dof(), start_time);
   const std::vector<double> zeros(out.dof(), 0.0);
