@@ -68,6 +68,16 @@ void defineMotion(py::module_& m) {
         t.sample(time, q.data(), qd.data(), qdd.data());
         return py::make_tuple(toArray(q), toArray(qd), toArray(qdd));
       }, py::arg("time"), "(positions, velocities, accelerations) at absolute time `time`")
+      .def("sample_many", [](const Trajectory& t, const py::array_t<double, py::array::c_style | py::array::forcecast>& times) {
+        if (t.empty()) throw py::value_error("sampling an empty trajectory");
+        if (times.ndim() != 1) throw py::value_error("times must be a 1-D array");
+        const std::size_t n = static_cast<std::size_t>(times.shape(0)), dof = t.dof();
+        py::array_t<double> q({n, dof}), qd({n, dof}), qdd({n, dof});
+        for (std::size_t k = 0; k < n; ++k)
+          t.sample(times.data()[k], q.mutable_data() + k * dof, qd.mutable_data() + k * dof,
+                   qdd.mutable_data() + k * dof);
+        return py::make_tuple(q, qd, qdd);
+      }, py::arg("times"), "(positions, velocities, accelerations), one row per absolute time")
       .def("rest_points", &Trajectory::restPoints)
       .def("shifted_after", &Trajectory::shiftedAfter, py::arg("index"), py::arg("delta"));
 

@@ -340,15 +340,18 @@ class SimController:
         every check_step; raises GoalRejected(INVALID_GOAL) naming the first violation."""
         start = trajectory.start_time
         points = np.asarray(trajectory.times, dtype=float)
-        grid = np.arange(points[0], points[-1], self.check_step)
-        for k, rel in enumerate(np.concatenate([points, grid])):
-            q, qd, _ = trajectory.state(start + rel)
-            where = f"point {k}" if k < len(points) else f"t = {rel:.3f} s"
-            for j in np.flatnonzero((q < self.lower - eps) | (q > self.upper + eps)):
+        rel = np.concatenate([points, np.arange(points[0], points[-1], self.check_step)])
+        Q, QD, _ = trajectory.states(start + rel)  # all at once: a goal is answered in about a millisecond
+        outside = (Q < self.lower - eps) | (Q > self.upper + eps)
+        fast = np.abs(QD) > self.max_velocity * (1 + eps)
+        for k in np.flatnonzero(outside.any(axis=1) | fast.any(axis=1))[:1]:
+            where = f"point {k}" if k < len(points) else f"t = {rel[k]:.3f} s"
+            q, qd = Q[k], QD[k]
+            for j in np.flatnonzero(outside[k]):
                 raise GoalRejected(INVALID_GOAL, f"{self.joint_names[j]} at {q[j]:.6g} rad ({where} of the executed "
                                                  f"trajectory) is outside its limits [{self.lower[j]:.6g}, "
                                                  f"{self.upper[j]:.6g}]")
-            for j in np.flatnonzero(np.abs(qd) > self.max_velocity * (1 + eps)):
+            for j in np.flatnonzero(fast[k]):
                 raise GoalRejected(INVALID_GOAL, f"{self.joint_names[j]} moves at {qd[j]:.6g} rad/s ({where} of the "
                                                  f"executed trajectory), beyond its velocity limit "
                                                  f"{self.max_velocity[j]:.6g} rad/s")

@@ -87,6 +87,10 @@ class Trajectory:
         """(positions, velocities, accelerations) at absolute time t."""
         return self._core.sample(float(t))
 
+    def states(self, times):
+        """state() at many absolute times at once: (positions, velocities, accelerations), one row per time."""
+        return self._core.sample_many(np.asarray(times, dtype=float))
+
     def rest_points(self):
         """Indices of the points where the arm is at rest: the waypoints of its path."""
         return list(self._core.rest_points())

@@ -401,6 +401,20 @@ def test_collinear_waypoints_blend_into_one_move_along_the_line(cell):
     assert smooth.duration >= cell.time_parameterize("left_arm", [a, b]).duration - 1e-9
 
 
+def test_states_at_many_times_are_the_states_one_by_one(cell):
+    t = cell.time_parameterize("right_arm", [H, G, H + 0.3], start_time=4.0)
+    times = np.concatenate([[3.0, 4.0], np.random.default_rng(5).uniform(3.5, t.end_time + 0.5, 200), [t.end_time]])
+    Q, QD, QDD = t.states(times)
+    assert Q.shape == QD.shape == QDD.shape == (len(times), 6)
+    for k, x in enumerate(times):
+        q, qd, qdd = t.state(x)
+        np.testing.assert_array_equal(Q[k], q)
+        np.testing.assert_array_equal(QD[k], qd)
+        np.testing.assert_array_equal(QDD[k], qdd)
+    with pytest.raises(ValueError, match="1-D"):
+        t.states(np.zeros((2, 2)))
+
+
 def test_time_parameterize_single_waypoint_and_bad_input(cell):
     t = cell.time_parameterize("left_arm", [H], start_time=2.0)
     assert len(t) == 1 and t.start_time == 2.0 and t.duration == 0.0
