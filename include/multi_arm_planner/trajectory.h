@@ -192,7 +192,9 @@ Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const
 /// q(t) = w0 + sum_i (S_i(t - tau_i) - w_(i-1)). It rests at both ends, passes near (not through) each corner, and
 /// stays within every limit: each overlap is the largest (at most half of either segment, so no three segments
 /// ever overlap) for which the two segments' sum keeps the velocity, acceleration, jerk and position limits, found
-/// on a grid from the largest down (feasibility is not monotonic in the overlap) and checked on the exact spline. Like every trajectory it must be certified before use: the corners
+/// on a grid from the largest down (feasibility is not monotonic in the overlap) and checked on the exact spline.
+/// The segments may be stretched in time (all by one factor up to 1.5) to leave room for larger overlaps: the
+/// stretch that arrives first is taken. Like every trajectory it must be certified before use: the corners
 /// are cut.
 Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
                                    const std::vector<JointLimits>& limits, double start_time,

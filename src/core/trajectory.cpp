@@ -577,33 +577,32 @@ double aligned(const SCurve& a, const SCurve& b, double overlap) {
   return -1.0;  // no alignment found: not this overlap
 }
 
-}  // namespace
+constexpr double kNoSpacing = std::numeric_limits<double>::infinity();
 
-Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
-                                   const std::vector<JointLimits>& limits, double start_time, double max_spacing) {
-  if (waypoints.empty()) throw std::invalid_argument("a path needs at least one waypoint");
-  std::vector<Eigen::VectorXd> path{waypoints.front()};
-  for (std::size_t i = 1; i < waypoints.size(); ++i)  // segments that do not move are nothing to blend
-    if (SCurve::minimumDuration(Eigen::VectorXd(waypoints[i] - path.back()).data(), limits) > 0.0)
-      path.push_back(waypoints[i]);
-  if (path.size() < 3) return timeParameterize(path, limits, start_time, max_spacing);
-  // Half the margin for the sums: a single segment (at the full margin) always fits.
-  const std::vector<JointLimits> kept = withMargin(limits, kLimitMargin / 2);
+// The path's segments, each the SCurve stretched `stretch` times in time, overlapping at each corner as far as
+// the (two-segment) sum keeps `kept`.
+Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::vector<JointLimits>& limits,
+                         const std::vector<JointLimits>& kept, double stretch, double max_spacing) {
   Superposition sum;
   sum.origin = path.front();
-  for (std::size_t i = 1; i < path.size(); ++i) sum.legs.emplace_back(path[i - 1].data(), path[i].data(), limits);
+  for (std::size_t i = 1; i < path.size(); ++i) {
+    const Eigen::VectorXd dq = path[i] - path[i - 1];
+    sum.legs.emplace_back(path[i - 1].data(), path[i].data(), limits,
+                          stretch * SCurve::minimumDuration(dq.data(), limits));
+  }
   sum.starts.push_back(0.0);
   for (std::size_t i = 1; i < sum.legs.size(); ++i) {
     const double end = sum.starts[i - 1] + sum.legs[i - 1].duration();
     const double longest = 0.5 * std::min(sum.legs[i - 1].duration(), sum.legs[i].duration());
-    // The two legs alone (the others never overlap them): feasible overlaps from 0 up; the largest by bisection.
+    // The two segments alone (no other overlaps them), checked where they overlap: elsewhere each is within the
+    // limits on its own. Exact states at the breakpoints are the whole spline; no finer points are needed.
+    Superposition two;
+    two.origin = path[i - 1];
+    two.legs = {sum.legs[i - 1], sum.legs[i]};
+    two.starts = {0.0, 0.0};
     auto fits = [&](double overlap) {
-      Superposition two;
-      two.origin = path[i - 1];
-      two.legs = {sum.legs[i - 1], sum.legs[i]};
-      two.starts = {0.0, sum.legs[i - 1].duration() - overlap};
-      return two.between(0.0, two.starts[1] + sum.legs[i].duration(), 0.0, max_spacing)
-          .checkLimits(kept, 0.0).empty();
+      two.starts[1] = sum.legs[i - 1].duration() - overlap;
+      return two.between(two.starts[1], sum.legs[i - 1].duration(), 0.0, kNoSpacing).checkLimits(kept, 0.0).empty();
     };
     // Not monotonic: a small overlap adds the jerks of both segments' ends (over the limit when a joint goes on
     // the same way), a larger one cancels them. So the largest that fits on a grid from half a segment down.
@@ -618,7 +617,30 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
     }
     sum.starts.push_back(end - best);
   }
-  const double total = sum.starts.back() + sum.legs.back().duration();
+  return sum;
+}
+
+}  // namespace
+
+Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
+                                   const std::vector<JointLimits>& limits, double start_time, double max_spacing) {
+  if (waypoints.empty()) throw std::invalid_argument("a path needs at least one waypoint");
+  std::vector<Eigen::VectorXd> path{waypoints.front()};
+  for (std::size_t i = 1; i < waypoints.size(); ++i)  // segments that do not move are nothing to blend
+    if (SCurve::minimumDuration(Eigen::VectorXd(waypoints[i] - path.back()).data(), limits) > 0.0)
+      path.push_back(waypoints[i]);
+  if (path.size() < 3) return timeParameterize(path, limits, start_time, max_spacing);
+  // Half the margin for the sums: a single segment (at the full margin) always fits.
+  const std::vector<JointLimits> kept = withMargin(limits, kLimitMargin / 2);
+  // Time-optimal segments leave no headroom for the sum at a corner; slower ones leave some (speeds fall with the
+  // stretch k, accelerations with k^2, jerks with k^3) and may overlap far more: the stretch that arrives first.
+  Superposition sum;
+  double total = std::numeric_limits<double>::infinity();
+  for (double stretch : {1.0, 1.1, 1.2, 1.35, 1.5}) {
+    Superposition candidate = overlapped(path, limits, kept, stretch, max_spacing);
+    const double t = candidate.starts.back() + candidate.legs.back().duration();
+    if (t < total) total = t, sum = std::move(candidate);
+  }
   Trajectory out = sum.between(0.0, total, start_time, max_spacing);
   // Each corner was checked alone; the whole is checked again (rounding), and stops at its waypoints otherwise.
   if (!out.checkLimits(withMargin(limits, kLimitMargin / 4), 0.0).empty())
