@@ -70,6 +70,14 @@ double maxAbsDerivative(const double* c, int k, double T) {
   return best;
 }
 
+// Appends to `times` the instants after `a` up to `b` (b exactly, last), evenly spread at most `max_spacing` apart:
+// where a profile that is one polynomial between a and b is sampled exactly.
+void spreadTimes(double a, double b, double max_spacing, std::vector<double>& times) {
+  const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / max_spacing - 1e-9)));
+  for (int k = 1; k <= pieces; ++k)
+    times.push_back(k == pieces ? b : a + (b - a) * (static_cast<double>(k) / pieces));
+}
+
 }  // namespace
 
 void Trajectory::addPoint(double t, const double* q, const double* qd, const double* qdd) {
@@ -325,10 +333,10 @@ void appendRestToRest(Trajectory& traj, const double* from, const double* to, do
   const double t0 = traj.duration();
   if (duration <= 0.0) return;
   const RestToRest move(n, from, to, duration);
-  const int pieces = std::max(1, static_cast<int>(std::ceil(duration / max_spacing - 1e-9)));
+  std::vector<double> times;
+  spreadTimes(0.0, duration, max_spacing, times);
   std::vector<double> q(n), qd(n), qdd(n);
-  for (int k = 1; k <= pieces; ++k) {
-    const double t = k == pieces ? duration : duration * (static_cast<double>(k) / pieces);
+  for (double t : times) {
     move.state(t, q.data(), qd.data(), qdd.data());
     traj.addPoint(t0 + t, q.data(), qd.data(), qdd.data());
   }
@@ -496,15 +504,12 @@ double appendSCurve(Trajectory& traj, const double* from, const double* to, cons
   const SCurve move(from, to, limits, duration);
   if (move.duration() <= 0.0) return 0.0;
   const std::vector<double> cuts = move.breakpoints();
+  std::vector<double> times;
+  for (std::size_t c = 1; c < cuts.size(); ++c) spreadTimes(cuts[c - 1], cuts[c], max_spacing, times);
   std::vector<double> q(n), qd(n), qdd(n);
-  for (std::size_t c = 1; c < cuts.size(); ++c) {
-    const double a = cuts[c - 1], b = cuts[c];
-    const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / max_spacing - 1e-9)));
-    for (int k = 1; k <= pieces; ++k) {
-      const double t = k == pieces ? b : a + (b - a) * (static_cast<double>(k) / pieces);
-      move.state(t, q.data(), qd.data(), qdd.data());
-      traj.addPoint(t0 + t, q.data(), qd.data(), qdd.data());
-    }
+  for (double t : times) {
+    move.state(t, q.data(), qd.data(), qdd.data());
+    traj.addPoint(t0 + t, q.data(), qd.data(), qdd.data());
   }
   return move.duration();
 }
@@ -543,9 +548,7 @@ struct Superposition {
     std::vector<double> times{cuts.front()};
     for (std::size_t c = 1; c < cuts.size(); ++c) {
       if (cuts[c] - times.back() < 1e-9) continue;  // the same instant (rounding)
-      const double a = times.back(), b = cuts[c];
-      const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / max_spacing - 1e-9)));
-      for (int k = 1; k <= pieces; ++k) times.push_back(k == pieces ? b : a + (b - a) * k / pieces);
+      spreadTimes(times.back(), cuts[c], max_spacing, times);
     }
     const std::size_t n = origin.size();
     std::vector<double> q(n), qd(n), qdd(n);
@@ -582,7 +585,7 @@ constexpr double kNoSpacing = std::numeric_limits<double>::infinity();
 // The path's segments, each the SCurve stretched `stretch` times in time, overlapping at each corner as far as
 // the (two-segment) sum keeps `kept`.
 Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::vector<JointLimits>& limits,
-                         const std::vector<JointLimits>& kept, double stretch, double max_spacing) {
+                         const std::vector<JointLimits>& kept, double stretch) {
   Superposition sum;
   sum.origin = path.front();
   for (std::size_t i = 1; i < path.size(); ++i) {
@@ -637,7 +640,7 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
   Superposition sum;
   double total = std::numeric_limits<double>::infinity();
   for (double stretch : {1.0, 1.1, 1.2, 1.35, 1.5}) {
-    Superposition candidate = overlapped(path, limits, kept, stretch, max_spacing);
+    Superposition candidate = overlapped(path, limits, kept, stretch);
     const double t = candidate.starts.back() + candidate.legs.back().duration();
     if (t < total) total = t, sum = std::move(candidate);
   }

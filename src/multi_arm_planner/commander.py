@@ -257,20 +257,22 @@ class Commander:
         """When `arm` could have reached the goal: where and when it is free after what it has committed, plus the
         fastest straight joint move from there to the nearest of the pose's IK solutions (inf when it has none)."""
         q, free_at = self.groups[arm].horizon()
-        solutions = self._kinematics.ik(arm, goal.pose, seed=q)
+        return max(free_at or 0.0, self.clock()) + self._fastest_move(arm, q, goal.pose)
+
+    def _fastest_move(self, arm, q, pose):
+        """Seconds of `arm`'s fastest straight move from joints `q` to the nearest of the pose's IK solutions (inf
+        when it has none)."""
+        solutions = self._kinematics.ik(arm, pose, seed=q)
         if not solutions:
             return float("inf")
-        move = min(self._kinematics.time_parameterize(arm, np.array([q, s])).duration for s in solutions[:4])
-        return max(free_at or 0.0, self.clock()) + move
+        return min(self._kinematics.time_parameterize(arm, np.array([q, s])).duration for s in solutions[:4])
 
     def reach_time(self, arm, goal):
         """Seconds of `arm`'s fastest move from home to the goal's nearest IK solution (inf when it has none): what
         the goal costs that arm, wherever it comes from. Cached on the goal (its pose does not change)."""
         if arm not in goal.reach:
             home = self._kinematics.home[self._kinematics.arm_slice(arm)]
-            solutions = self._kinematics.ik(arm, goal.pose, seed=home)
-            goal.reach[arm] = min(self._kinematics.time_parameterize(arm, np.array([home, s])).duration
-                                  for s in solutions[:4]) if solutions else float("inf")
+            goal.reach[arm] = self._fastest_move(arm, home, goal.pose)
         return goal.reach[arm]
 
     def backlogs(self, queued):

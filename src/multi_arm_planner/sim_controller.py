@@ -344,7 +344,9 @@ class SimController:
         Q, QD, _ = trajectory.states(start + rel)  # all at once: a goal is answered in about a millisecond
         outside = (Q < self.lower - eps) | (Q > self.upper + eps)
         fast = np.abs(QD) > self.max_velocity * (1 + eps)
-        for k in np.flatnonzero(outside.any(axis=1) | fast.any(axis=1))[:1]:
+        bad = np.flatnonzero(outside.any(axis=1) | fast.any(axis=1))
+        if bad.size:  # the first instant that breaks a limit, named
+            k = bad[0]
             where = f"point {k}" if k < len(points) else f"t = {rel[k]:.3f} s"
             q, qd = Q[k], QD[k]
             for j in np.flatnonzero(outside[k]):
