@@ -537,7 +537,7 @@ class Commander:
             for other, reason in stops:
                 self.groups[other].stop(reason)
                 self._arm_version[other] += 1
-            dropped = group.retime(self.monitor.retimed(trajectory, progress, now))
+            dropped = group.retime(self.monitor.retimed(arm, trajectory, progress, now))
             self._version += 1
             self._arm_version[arm] += 1
         head = group.head()

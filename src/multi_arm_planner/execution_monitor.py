@@ -44,9 +44,11 @@ class ExecutionMonitor:
             raise ValueError("lag_tolerance must be positive")
         self.lag_tolerance = float(lag_tolerance)
         self._tracks = {}
+        self._carried = {}  # arm -> (re-timed trajectory, the progress history in its time)
 
     def forget(self, arm):
         self._tracks.pop(arm, None)
+        self._carried.pop(arm, None)
 
     def observe(self, arm, trajectory, q, t):
         """Locates the measured joints `q` (seen at clock time t) on `trajectory`, the arm's committed trajectory
@@ -56,6 +58,9 @@ class ExecutionMonitor:
         track = self._tracks.get(arm)
         if track is None or track.trajectory is not trajectory:
             track = self._tracks[arm] = _Track(trajectory)
+            carried = self._carried.pop(arm, None)
+            if carried is not None and carried[0] is trajectory:
+                track.history = carried[1]
         due = t - trajectory.start_time  # trajectory time expected by now
         if due <= 0.0:
             return Progress(0.0, 0.0, 1.0)
@@ -73,12 +78,17 @@ class ExecutionMonitor:
         lag = 0.0 if track.at >= trajectory.duration - 1e-9 else max(due - track.at, 0.0)
         return Progress(track.at, lag, float(min(max(rate, 0.0), 1.5)))
 
-    @staticmethod
-    def retimed(trajectory, progress, now):
+    def retimed(self, arm, trajectory, progress, now):
         """The late arm's trajectory from where it is, at its observed rate (full speed if it has not started
-        moving yet), from `now`: what the others plan against from then on."""
+        moving yet), from `now`: what the others plan against from then on. The arm's progress history carries
+        over into the new trajectory's time, so its rate is measured over the whole window: measured afresh after
+        every re-timing, a slowed arm would be re-timed at full speed again and again."""
         rate = progress.rate if progress.rate > 0.05 else 1.0
-        return trajectory.progressed(progress.at, now, rate)
+        retimed = trajectory.progressed(progress.at, now, rate)
+        track = self._tracks.get(arm)
+        if track is not None and track.trajectory is trajectory:
+            self._carried[arm] = (retimed, collections.deque((t, (a - progress.at) / rate) for t, a in track.history))
+        return retimed
 
     @staticmethod
     def futures(arm, trajectory, progress, now):

@@ -20,6 +20,10 @@ from .msg import GroupCommanderStatus
 
 _RUNNING = (GoalStatus.PENDING, GoalStatus.ACTIVE, GoalStatus.PREEMPTING, GoalStatus.RECALLING)
 RESULT_TIMEOUT = 5.0  # s past the trajectory's end without a result before the controller counts as lost
+# s a sent goal may go unlisted in the controller's status before it counts as lost (a goal published before the
+# connection to the controller's goal subscriber is made never arrives; actionlib servers list goals at 5 Hz)
+ACK_TIMEOUT = 2.0
+STATUS_WAIT = 1.0  # s to wait, after a goal ended without our asking, for the controller's status that follows it
 
 try:  # the real controllers' action
     from control_msgs.msg import FollowJointTrajectoryAction, FollowJointTrajectoryGoal
@@ -42,6 +46,8 @@ class GroupCommander(ArmTracker):
         self._in_flight = {}  # goal id -> when it was sent, until the controller's status lists it
         self._goal_lock = threading.Lock()
         self._handle = None
+        self._status_seen = threading.Condition()
+        self._status_stamp = 0.0  # header.stamp of the latest action status processed
         self._client = ActionClient(action_name, FollowJointTrajectoryAction)
         self._action_name = action_name
         self._status_sub = rospy.Subscriber(action_name + "/status", GoalStatusArray, self._on_action_status,
@@ -58,7 +64,9 @@ class GroupCommander(ArmTracker):
             self.on_server(self._client.wait_for_server(rospy.Duration(0.001)))
 
     def _on_action_status(self, msg):
-        self.on_server(True)
+        # Up only once every connection of the action is made: a status message alone does not mean the
+        # controller hears our goals yet, and a goal published before that is lost.
+        self.on_server(self._client.wait_for_server(rospy.Duration(0.001)))
         now = rospy.get_time()
         with self._goal_lock:
             own = set(self._own_goals)
@@ -73,6 +81,16 @@ class GroupCommander(ArmTracker):
                              "for it to end")
         elif change == "ended":
             self.log("info", f"{self.name}: the motion this commander did not send has ended")
+        with self._status_seen:
+            self._status_stamp = max(self._status_stamp, msg.header.stamp.to_sec())
+            self._status_seen.notify_all()
+
+    def _await_status_after(self, stamp):
+        """Waits (at most STATUS_WAIT) until a status message the controller published at or after `stamp` has
+        been processed: the result and the status come by different connections, and a goal of another client
+        that preempted ours is known only from the status."""
+        with self._status_seen:
+            self._status_seen.wait_for(lambda: self._status_stamp >= stamp, timeout=STATUS_WAIT)
 
     # --- execution ---------------------------------------------------------------------------------------
     def stop(self, reason):
@@ -108,11 +126,16 @@ class GroupCommander(ArmTracker):
             on_sent()
         try:
             while not done.wait(timeout=0.05):
-                lost = self._controller_lost(trajectory)
+                lost = self._controller_lost(trajectory, goal_id)
                 if lost:
                     handle.cancel()
                     return False, lost
             result, status = handle.get_result(), handle.get_goal_status()
+            ended = handle.comm_state_machine.latest_result
+            if status != GoalStatus.SUCCEEDED and not self.stop_reason() and ended is not None:
+                # Not our doing (e.g. another client's goal preempted ours): the arm is not ours again until the
+                # controller's status says what runs now.
+                self._await_status_after(ended.header.stamp.to_sec())
         finally:
             with self._goal_lock:
                 self._handle = None
@@ -130,14 +153,19 @@ class GroupCommander(ArmTracker):
             text = f"error {result.error_code}: {result.error_string or text}"
         return False, text or f"goal ended in state {status}"
 
-    def _controller_lost(self, sent):
+    def _controller_lost(self, sent, goal_id):
         """'' while the controller looks alive, else why not: joint states stopped, the action server went away,
-        or no result long after the (possibly re-timed) trajectory's end."""
+        the goal was never listed in its status, or no result long after the (possibly re-timed) trajectory's
+        end."""
         silent = self.silent_for()
         if silent > self.state_timeout:
             return f"controller lost: no joint states for {silent:.1f} s"
         if not self._client.wait_for_server(rospy.Duration(0.001)):
             return f"controller lost: {self._action_name} went away"
+        with self._goal_lock:
+            sent_at = self._in_flight.get(goal_id)
+        if sent_at is not None and rospy.get_time() - sent_at > ACK_TIMEOUT:
+            return f"controller lost: {self._action_name} did not list the goal {ACK_TIMEOUT:.1f} s after it was sent"
         end = (self.executing_trajectory() or sent).end_time
         if rospy.get_time() > end + RESULT_TIMEOUT:
             return f"no result from {self._action_name} {rospy.get_time() - end:.1f} s after the trajectory's end"

@@ -38,10 +38,28 @@ def test_progress_of_an_arm_on_time_late_and_slowed(cell):
         p = monitor.observe("left_arm", slow, slow.sample(300.0 + 0.5 * (t - 300.0)), t)
     assert p.rate == pytest.approx(0.5, abs=0.05)
     assert p.lag == pytest.approx(0.5, abs=0.03)
-    retimed = ExecutionMonitor.retimed(slow, p, 301.0)
+    retimed = monitor.retimed("left_arm", slow, p, 301.0)
     for t in (301.0, 301.4, 301.9):
         expected = slow.sample(300.0 + 0.5 * (t - 300.0))
         assert np.abs(retimed.sample(t) - expected).max() < 0.05  # seen 20 ms before the re-timing
+
+
+def test_a_slowed_arm_is_re_timed_at_its_rate_not_again_and_again(cell):
+    # An arm at 0.3x speed, watched as the Commander does: re-timed whenever it is more than the tolerance behind
+    # what is committed now. Its rate is measured across the re-timings, so after the first few the committed
+    # trajectory keeps up with it (measured afresh after each one, it was re-timed at full speed every ~70 ms).
+    slow = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT], start_time=300.0)
+    assert slow.duration > 1.0
+    monitor = ExecutionMonitor(0.05)
+    committed, retimings = slow, 0
+    for t in np.arange(300.0, 300.0 + 2.0 * slow.duration, 0.008):  # joint states at 125 Hz
+        p = monitor.observe("left_arm", committed, slow.sample(300.0 + 0.3 * (t - 300.0)), t)
+        if p.lag > monitor.lag_tolerance:
+            committed, retimings = monitor.retimed("left_arm", committed, p, t), retimings + 1
+    assert 1 <= retimings <= 4
+    assert p.rate == pytest.approx(1.0, abs=0.1)  # relative to the committed (re-timed) trajectory
+    for t in (300.0 + 2.0 * slow.duration, 300.0 + 3.0 * slow.duration):  # where it will be, as committed
+        assert np.abs(committed.sample(t) - slow.sample(300.0 + 0.3 * (t - 300.0))).max() < 0.05
 
 
 def test_a_late_arm_endangers_the_arm_that_planned_on_its_timing(cell):

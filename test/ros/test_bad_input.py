@@ -285,10 +285,12 @@ class TestBadInput(CellTestCase):
                       f"peak {max(rss_samples):.1f} MiB")
         self.assertEqual(delta["received"], BURST)
         self.assertEqual(ended(), BURST, f"goals without an outcome (silently dropped?): {delta}")
-        self.assertEqual(delta["discarded"] + delta["expired"], 0, delta)
-        # At most 1000 waiting at once, and a slot frees only when the arm takes a goal: the rest was rejected.
+        self.assertEqual(delta["discarded"], 0, delta)
+        # At most 1000 waiting at once, and a slot frees only when the arm takes a goal: the rest was rejected. The
+        # waiting ones are cleared — or expired, when taking the burst in took longer than goal_timeout (a loaded
+        # machine; checked below against each goal's own events).
         self.assertGreaterEqual(delta["rejected"], BURST - 1000 - delta["reached"], delta)
-        self.assertGreater(delta["cleared"], 900, delta)
+        self.assertGreater(delta["cleared"] + delta["expired"], 900, delta)
         self.assertGreaterEqual(delta["reached"], 1, delta)
         self.assertLess(gaps.max(), 1.0, "the status stalled during the burst")
         self.assertLess(gaps.mean(), 0.2, "the status fell well below 10 Hz during the burst")
@@ -300,6 +302,9 @@ class TestBadInput(CellTestCase):
         self.assertEqual(len(ids), BURST, "received events of the burst")
         finals = self.client.wait_outcomes(ids, 10.0)
         self.assertEqual(len(finals), BURST, "goals of the burst without a final event")
+        received_at = {e.goal_id: e.header.stamp.to_sec() for e in self.client.received(t0_ros)}
+        waited = [e.header.stamp.to_sec() - received_at[i] for i, e in finals.items() if e.event == "expired"]
+        self.assertFalse([w for w in waited if w <= GOAL_TIMEOUT], "goals expired before goal_timeout")
         codes = collections.Counter(e.reason_code for e in finals.values() if e.event == "rejected")
         self.assertEqual(codes["malformed"], BURST // 10, codes)  # every tenth had a NaN position
         self.assertEqual(codes["queue_full"], delta["rejected"] - BURST // 10, codes)

@@ -21,6 +21,7 @@ import numpy as np
 import rosnode
 import rospy
 import rostest
+from actionlib_msgs.msg import GoalStatus
 from geometry_msgs.msg import Point, Pose, Quaternion
 from trajectory_msgs.msg import JointTrajectoryPoint
 
@@ -178,12 +179,17 @@ class TestFaults(CellTestCase):
         hold.trajectory.joint_names = list(CELL.arm_joint_names("left_arm"))
         hold.trajectory.points = [JointTrajectoryPoint(positions=list(here), velocities=[0.0] * 6,
                                                        time_from_start=rospy.Duration(2.0))]
+        sent = now_()
         other.send_goal(hold)
         self.wait_for(lambda: self.refusals(goal, "execution_failed"), 10.0,
                       "the commander's motion ending when it was preempted")
-        self.wait_for(lambda: self.left_status() == "unavailable", 5.0, "the other client's motion noticed")
+        self.wait_for(lambda: "unavailable" in [arm_status(m, "left_arm").status
+                                                for m in self.client.status_history(sent)],
+                      5.0, "the other client's motion noticed")
         set_lateness(1.0, 0.0)
         self.assertTrue(other.wait_for_result(rospy.Duration(15.0)))
+        # The commander waited for it: had its retry been sent at once, it would have preempted the other motion.
+        self.assertEqual(other.get_state(), GoalStatus.SUCCEEDED, "the other client's motion was preempted")
         self.wait_reached(goal, 40.0, "(the preempted goal, taken up again)")
         self.assert_no_collisions()
 
