@@ -35,3 +35,4 @@ environment:
 collision:
   padding: 0.0                   # clearance margin (m) added to every robot shape in a state check
   motion_clearance: 0.001        # certified motions keep this (m) beyond the padding at every instant
+  time_margin: 0.05              # s: a planned state at t is certified free of the other arms over [t - 0.05, t + 0.05]

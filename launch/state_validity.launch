@@ -6,6 +6,7 @@
   <arg name="ns" default="two_arms"/>
   <arg name="backend" default="fcl"/>   <!-- fcl or bullet -->
   <arg name="required" default="true"/>  <!-- false: the launch survives a server's restart (fault tests) -->
+  <arg name="time_margin" default=""/>  <!-- s of timing error Rework certifies against ('': the configuration's) -->
   <group ns="$(arg ns)">
     <param name="robot_description" command="$(find multi_arm_planner)/scripts/generate_urdf $(arg config)"/>
     <param name="cell_config" textfile="$(arg config)"/>
@@ -19,6 +20,7 @@
          from state_validity_server's latched topic environment. -->
     <node pkg="multi_arm_planner" type="rework_server" name="rework_server" output="screen" required="$(arg required)">
       <param name="backend" value="$(arg backend)"/>
+      <param if="$(eval arg('time_margin') != '')" name="time_margin" value="$(arg time_margin)" type="double"/>
     </node>
   </group>
 </launch>

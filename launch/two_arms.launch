@@ -13,7 +13,10 @@
                                                 three joints sampled, the wrists taken from the goal) -->
   <arg name="rviz" default="false"/>       <!-- true: rviz with the cell's markers (launch/rviz.launch) -->
   <arg name="make_way" default="true"/>   <!-- an idle arm in another arm's way goes home -->
-  <arg name="lag_tolerance" default="0.05"/> <!-- s an arm may fall behind its plan before others are protected -->
+  <!-- s of timing error every plan is certified against (a planned state at t is free of the others over
+       [t - time_margin, t + time_margin]); an arm further behind its plan makes the commander protect the others.
+       '': the configuration's collision.time_margin -->
+  <arg name="time_margin" default=""/>
 
   <!-- Set to its default so rospy caches it: unset, every rospy log line asks the master (ros/ros_comm#2337). -->
   <param name="/rosout_disable_topics_generation" value="false"/>
@@ -21,6 +24,7 @@
   <include file="$(find multi_arm_planner)/launch/state_validity.launch">
     <arg name="config" value="$(arg config)"/>
     <arg name="backend" value="$(arg backend)"/>
+    <arg name="time_margin" value="$(arg time_margin)"/>
   </include>
   <include if="$(arg sim)" file="$(find multi_arm_planner)/launch/sim_controllers.launch">
     <arg name="config" value="$(arg config)"/>
@@ -38,7 +42,7 @@
       <param name="rework" value="$(arg rework)"/>
       <param name="sampler" value="$(arg sampler)"/>
       <param name="make_way" value="$(arg make_way)"/>
-      <param name="lag_tolerance" value="$(arg lag_tolerance)"/>
+      <param if="$(eval arg('time_margin') != '')" name="time_margin" value="$(arg time_margin)" type="double"/>
     </node>
   </group>
   <include if="$(arg rviz)" file="$(find multi_arm_planner)/launch/rviz.launch">

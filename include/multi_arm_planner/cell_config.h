@@ -27,6 +27,8 @@ struct CellConfig {
   std::vector<EnvironmentObject> environment;
   double padding = 0.0;              ///< clearance margin added around every robot shape (m).
   double motion_clearance = 0.001;   ///< certified motions keep this much (m) beyond the padding at every instant.
+  /// s: the StateChecker certifies each state of the planned arm at t free of the other arms over [t - m, t + m].
+  double time_margin = 0.05;
   double default_acceleration_limit = 5.0;  ///< rad/s^2, for joints without an explicit limit.
   double default_jerk_limit = 50.0;         ///< rad/s^3, for joints without an explicit limit.
 };

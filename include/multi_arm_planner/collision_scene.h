@@ -89,6 +89,17 @@ class CollisionScene {
   /// \brief A motion that comes within this distance (m, > 0) of a contact (beyond the padding) is rejected rather
   /// than certified: conservative advancement would need ever shorter steps there.
   void setMotionClearance(double clearance);
+  double timeMargin() const { return time_margin_; }
+  /// \brief Seconds (finite, >= 0) of timing error the StateChecker certifies its checks against: a state of the
+  /// planned arm at t must be free of the other arms over [t - m, t + m] (`setOthersTravel`). A setting of the
+  /// scene so that every checker made from it, in every process, uses the cell's value; the scene has no time.
+  void setTimeMargin(double seconds);
+  /// \brief Until clearOthersTravel(): every body of an arm other than `arm` may be anywhere its joints reach by
+  /// turning at most travel[j] rad (full-cell vector) from where a state puts it, so each pair of one of `arm`'s
+  /// bodies with it keeps that body's motion bound (sum over joints of travel times the body's reach about the
+  /// joint) more than the padding. Pairs not involving `arm` are unchanged.
+  void setOthersTravel(int arm, const double* travel);
+  void clearOthersTravel();
 
   /// \brief True when q is within limits and collision free (self, arm-arm, arm-environment). The fast path.
   bool isValid(const double* q) const;
@@ -150,7 +161,13 @@ class CollisionScene {
   double lowerBound(const Pair& p, double enough) const;
   Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;
   const std::string& bodyName(std::uint32_t id) const;
-  double padFor(const Pair& p) const { return p.kind == PairKind::Self ? 0.0 : padding_; }
+  double padFor(const Pair& p) const {
+    if (p.kind == PairKind::Self) return 0.0;
+    if (p.kind == PairKind::Environment || travel_arm_ < 0) return padding_;
+    const auto& bodies = model_->bodies();
+    if (bodies[p.a].arm != travel_arm_ && bodies[p.b].arm != travel_arm_) return padding_;
+    return padding_ + others_reach_[p.a] + others_reach_[p.b];  // zero for travel_arm_'s own bodies
+  }
   std::size_t envId(std::size_t slot) const { return robot_count_ + slot; }
 
   std::shared_ptr<const CellModel> model_;
@@ -168,6 +185,9 @@ class CollisionScene {
   std::vector<Eigen::Vector3d> box_half_;    // per body id (boxes only)
   double padding_ = 0.0;
   double motion_clearance_ = 0.001;
+  double time_margin_ = 0.0;
+  int travel_arm_ = -1;                      // setOthersTravel's arm, -1 when unset
+  std::vector<double> others_reach_;         // per robot body: setOthersTravel's allowance (0 for travel_arm_'s)
   int focus_arm_ = -1;
   std::uint64_t version_ = 0;
 

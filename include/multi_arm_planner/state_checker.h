@@ -3,7 +3,13 @@
 /// the other arms (each with its absolute start time; an arm without one stays where it was last seen) and
 /// answers, for the arm being planned, whether a configuration, a timed move or a whole trajectory is free of
 /// collision at the times it happens. Motions are certified in time, with every arm moving: by conservative
-/// advancement (CollisionScene::firstContact) over bounds on how fast each arm's joints can move.
+/// advancement (CollisionScene::firstContact) over bounds on how fast each arm's joints can move. Every check keeps
+/// the scene's time margin m: a state of the planned arm at t is free of the other arms at every instant of
+/// [t - m, t + m], so arms whose timing errors differ by up to m still keep the clearance. A configuration at t is
+/// certified by advancing the others over [t - m, t + m]; a motion by advancing it with the others shifted in time
+/// by an offset o, each of their bodies allowed to be anywhere it reaches within a band of offsets around o at its
+/// trajectory's exact speed bound (CollisionScene::setOthersTravel): one band [-m, m] when that is free, else
+/// halves, down to m/16 wide, near a contact.
 
 #include <map>
 #include <memory>
@@ -67,8 +73,6 @@ class StateChecker {
 
   /// \brief Is `arm` at q_arm at absolute time t valid with the others where they are then?
   bool isValid(int arm, const double* q_arm, double t) const;
-  /// \brief Like isValid, with the contacts.
-  StateCheck check(int arm, const double* q_arm, double t) const;
   /// \brief The rest-to-rest minimum-jerk move of `arm` from q1 at t1 to q2 at t2 (t2 > t1), certified in time.
   bool isEdgeValid(int arm, const double* q1, double t1, const double* q2, double t2) const;
   /// \brief The whole trajectory of `arm` (with its own start time), certified in time against the others.
@@ -87,13 +91,34 @@ class StateChecker {
   std::size_t firstValidPoint(int arm, const Trajectory& trajectory, std::size_t from) const;
 
  private:
-  // The first contact of a motion of `arm` over [ta, tb] (absolute time, NaN when none), searched forward from ta
-  // or backward from tb; `at(t, q_arm)` gives its configuration, `speed` bounds its joint speeds.
+  // The first contact of a motion of `arm` over [ta, tb] (absolute time, NaN when none) with the others at any
+  // time within the margin of the same instant, searched forward from ta or backward from tb (`any`: the first one
+  // found will do); `at(t, q_arm)` gives its configuration, `speed` bounds its joint speeds.
   template <typename At>
-  double firstContact(int arm, const At& at, const double* speed, double ta, double tb, bool forward) const;
+  double firstContact(int arm, const At& at, const double* speed, double ta, double tb, bool forward,
+                      bool any = false) const;
+  template <typename At>
+  double contactOverOffsets(int arm, const At& at, const double* speed, double ta, double tb, bool forward, bool any,
+                            double lo, double hi) const;
+  // One advancement: `arm` as `at` says over [ta, tb], the others `offset` s later on their trajectories.
+  template <typename At>
+  double contactShifted(int arm, const At& at, const double* speed, double ta, double tb, bool forward,
+                        double offset) const;
   template <typename At>
   bool motionClear(int arm, const At& at, const double* speed, double ta, double tb) const;
-  void fullState(int arm, const double* q_arm, double t, double* full) const;
+  void fullState(int arm, const double* q_arm, double t, double* full, double others_offset = 0.0) const;
+  // Sets on the scene how far the other arms can move within `seconds` around [ta, tb] at their trajectories'
+  // speed bound (cleared when the guard goes); false, and nothing set, when none of them moves then.
+  struct TravelGuard {
+    CollisionScene* scene = nullptr;
+    TravelGuard() = default;
+    TravelGuard(const TravelGuard&) = delete;
+    TravelGuard& operator=(const TravelGuard&) = delete;
+    ~TravelGuard() {
+      if (scene) scene->clearOthersTravel();
+    }
+  };
+  bool allowOthersTravel(int arm, double ta, double tb, double seconds, TravelGuard& guard) const;
   // Points i..k of `arm`'s trajectory (i < k) are free, certified in time.
   bool stretchFree(int arm, const Trajectory& trajectory, std::size_t i, std::size_t k) const;
   // Throws when `trajectory` cannot be committed for `arm` / `q` (n values) cannot be where it is parked.
@@ -104,7 +129,7 @@ class StateChecker {
   std::unique_ptr<CollisionScene> scene_;
   std::vector<std::optional<Trajectory>> trajectories_;
   std::vector<Eigen::VectorXd> parked_;
-  mutable std::vector<double> full_, rate_, arm_q_;
+  mutable std::vector<double> full_, rate_, arm_q_, arm_end_, travel_;
 };
 
 }  // namespace multi_arm_planner::core

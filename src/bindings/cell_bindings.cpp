@@ -144,7 +144,9 @@ void defineCell(py::module_& m) {
       .def_property("padding", [](PyScene& s) { return s.scene().padding(); },
                     [](PyScene& s, double p) { s.scene().setPadding(p); })
       .def_property("motion_clearance", [](PyScene& s) { return s.scene().motionClearance(); },
-                    [](PyScene& s, double c) { s.scene().setMotionClearance(c); });
+                    [](PyScene& s, double c) { s.scene().setMotionClearance(c); })
+      .def_property("time_margin", [](PyScene& s) { return s.scene().timeMargin(); },
+                    [](PyScene& s, double m) { s.scene().setTimeMargin(m); });
 }
 
 }  // namespace multi_arm_planner::core

@@ -127,12 +127,15 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
   if (const YAML::Node c = root["collision"]) {
     if (c["padding"]) cfg.padding = number(c["padding"], "collision.padding");
     if (c["motion_clearance"]) cfg.motion_clearance = number(c["motion_clearance"], "collision.motion_clearance");
+    if (c["time_margin"]) cfg.time_margin = number(c["time_margin"], "collision.time_margin");
     if (c["default_acceleration_limit"])
       cfg.default_acceleration_limit = number(c["default_acceleration_limit"], "collision.default_acceleration_limit");
     if (c["default_jerk_limit"]) cfg.default_jerk_limit = number(c["default_jerk_limit"], "collision.default_jerk_limit");
   }
   if (cfg.padding < 0.0) throw configError("collision.padding", "must be >= 0");
   if (cfg.motion_clearance <= 0.0) throw configError("collision.motion_clearance", "must be > 0");
+  if (!(cfg.time_margin >= 0.0) || !std::isfinite(cfg.time_margin))
+    throw configError("collision.time_margin", "must be finite and >= 0");
   if (cfg.default_acceleration_limit <= 0.0) throw configError("collision.default_acceleration_limit", "must be > 0");
   if (!(cfg.default_jerk_limit > 0.0) || !std::isfinite(cfg.default_jerk_limit))
     throw configError("collision.default_jerk_limit", "must be finite and > 0");

@@ -72,6 +72,8 @@ CollisionScene::CollisionScene(std::shared_ptr<const CellModel> model, std::uniq
   }
   setPadding(model_->config().padding);
   setMotionClearance(model_->config().motion_clearance);
+  setTimeMargin(model_->config().time_margin);
+  others_reach_.assign(robot_count_, 0.0);
   buildRobotPairs();
   for (const auto& obj : model_->config().environment) {
     addObject(obj);
@@ -96,6 +98,9 @@ CollisionScene::CollisionScene(const CollisionScene& o)
       box_half_(o.box_half_),
       padding_(o.padding_),
       motion_clearance_(o.motion_clearance_),
+      time_margin_(o.time_margin_),
+      travel_arm_(o.travel_arm_),
+      others_reach_(o.others_reach_),
       focus_arm_(o.focus_arm_),
       version_(o.version_),
       pose_(o.pose_),
@@ -341,6 +346,29 @@ void CollisionScene::setPadding(double padding) {
 void CollisionScene::setMotionClearance(double clearance) {
   if (!std::isfinite(clearance) || clearance <= 0.0) throw std::invalid_argument("motion clearance must be finite and > 0");
   motion_clearance_ = clearance;
+}
+
+void CollisionScene::setTimeMargin(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0.0) throw std::invalid_argument("time margin must be finite and >= 0");
+  time_margin_ = seconds;
+}
+
+void CollisionScene::setOthersTravel(int arm, const double* travel) {
+  if (arm < 0 || arm >= static_cast<int>(model_->arms().size()))
+    throw std::invalid_argument("setOthersTravel: arm " + std::to_string(arm) + " is not an arm of the cell");
+  const auto& bodies = model_->bodies();
+  for (std::size_t i = 0; i < robot_count_; ++i) {
+    double reach = 0.0;
+    if (bodies[i].arm != arm)
+      for (const JointMotion& m : motion_[i]) reach += travel[m.joint] * m.bound;
+    others_reach_[i] = reach;
+  }
+  travel_arm_ = arm;
+}
+
+void CollisionScene::clearOthersTravel() {
+  travel_arm_ = -1;
+  std::fill(others_reach_.begin(), others_reach_.end(), 0.0);
 }
 
 bool CollisionScene::isValid(const double* q) const {

@@ -108,32 +108,57 @@ double StateChecker::latestEndTime() const {
   return t;
 }
 
-void StateChecker::fullState(int arm, const double* q_arm, double t, double* full) const {
+void StateChecker::fullState(int arm, const double* q_arm, double t, double* full, double others_offset) const {
   for (std::size_t a = 0; a < model().arms().size(); ++a) {
     double* dst = full + model().jointOffset(a);
     if (static_cast<int>(a) == arm) {
       std::copy(q_arm, q_arm + model().arms()[a].numJoints(), dst);
     } else {
-      armState(static_cast<int>(a), t, dst);
+      armState(static_cast<int>(a), t + others_offset, dst);
     }
   }
 }
 
-bool StateChecker::isValid(int arm, const double* q_arm, double t) const {
-  fullState(arm, q_arm, t, full_.data());
-  return scene_->isValid(full_.data());
+bool StateChecker::allowOthersTravel(int arm, double ta, double tb, double seconds, TravelGuard& guard) const {
+  const CellModel& model = this->model();
+  travel_.assign(model.numJoints(), 0.0);
+  bool moves = false;
+  for (std::size_t a = 0; a < model.arms().size(); ++a) {
+    if (static_cast<int>(a) == arm || !trajectories_[a]) continue;  // a parked arm stays where it is
+    double* travel = travel_.data() + model.jointOffset(a);
+    trajectories_[a]->speedBound(ta - seconds, tb + seconds, travel);
+    for (std::size_t j = 0; j < model.arms()[a].numJoints(); ++j) {
+      travel[j] *= seconds;
+      moves = moves || travel[j] > 0.0;
+    }
+  }
+  if (!moves) return false;
+  scene_->setOthersTravel(arm, travel_.data());
+  guard.scene = scene_.get();
+  return true;
 }
 
-StateCheck StateChecker::check(int arm, const double* q_arm, double t) const {
+bool StateChecker::isValid(int arm, const double* q_arm, double t) const {
   fullState(arm, q_arm, t, full_.data());
-  return scene_->check(full_.data());
+  if (!scene_->isValid(full_.data())) return false;
+  const double m = scene_->timeMargin();
+  if (!(m > 0.0)) return true;
+  {  // Cheap, and enough far from the others: free with them anywhere they can be within the margin.
+    TravelGuard guard;
+    if (!allowOthersTravel(arm, t, t, m, guard) || scene_->isValid(full_.data())) return true;
+  }
+  // Near them: the others advanced over [t - m, t + m], certified, with the arm still at q_arm.
+  const std::vector<double> still(model().arms().at(arm).numJoints(), 0.0);
+  auto at = [&](double, double* q) { std::copy(q_arm, q_arm + still.size(), q); };
+  return std::isnan(contactShifted(arm, at, still.data(), t - m, t + m, true, 0.0));
 }
 
 // One motion of `arm` over [ta, tb], as s in [0, 1]: the planned arm moves as `at` says, no joint faster than
-// speed[j]; the others follow their committed trajectories, no faster than those trajectories' exact speed bound
-// over the window (0 when parked). The scene certifies it by conservative advancement.
+// speed[j]; the others follow their committed trajectories `offset` s later, no faster than those trajectories'
+// exact speed bound over the window (0 when parked). The scene certifies it by conservative advancement.
 template <typename At>
-double StateChecker::firstContact(int arm, const At& at, const double* speed, double ta, double tb, bool forward) const {
+double StateChecker::contactShifted(int arm, const At& at, const double* speed, double ta, double tb, bool forward,
+                                    double offset) const {
   const CellModel& m = model();
   const double T = tb - ta;
   for (std::size_t a = 0; a < m.arms().size(); ++a) {
@@ -141,7 +166,7 @@ double StateChecker::firstContact(int arm, const At& at, const double* speed, do
     if (static_cast<int>(a) == arm) {
       for (std::size_t j = 0; j < n; ++j) rate_[off + j] = speed[j] * T;
     } else if (trajectories_[a]) {
-      trajectories_[a]->speedBound(ta, tb, rate_.data() + off);
+      trajectories_[a]->speedBound(ta + offset, tb + offset, rate_.data() + off);
       for (std::size_t j = 0; j < n; ++j) rate_[off + j] *= T;
     } else {
       std::fill(rate_.begin() + off, rate_.begin() + off + n, 0.0);
@@ -151,17 +176,53 @@ double StateChecker::firstContact(int arm, const At& at, const double* speed, do
   const CollisionScene::Motion motion = [&](double s, double* full) {
     const double t = ta + s * T;
     at(t, arm_q_.data());
-    fullState(arm, arm_q_.data(), t, full);
+    fullState(arm, arm_q_.data(), t, full, offset);
   };
   const double s = forward ? scene_->firstContact(motion, rate_.data(), 0.0, 1.0)
                            : scene_->firstContact(motion, rate_.data(), 1.0, 0.0);
   return std::isnan(s) ? s : ta + s * T;
 }
 
+// A band of the others' time offsets is certified down to this fraction of the margin (half its width): the others'
+// bodies are then inflated by what they can move in m/16 at most.
+constexpr double kFinestHalfWidth = 1.0 / 16.0;
+
+template <typename At>
+double StateChecker::firstContact(int arm, const At& at, const double* speed, double ta, double tb, bool forward,
+                                  bool any) const {
+  const double m = scene_->timeMargin();
+  if (!(m > 0.0)) return contactShifted(arm, at, speed, ta, tb, forward, 0.0);
+  return contactOverOffsets(arm, at, speed, ta, tb, forward, any, -m, m);
+}
+
+// The others at every offset o in [lo, hi] (at t + o): the motion advanced with them at the band's middle offset, each
+// of their bodies inflated by how far it can move in half the band's width. A contact there may come from the
+// inflation alone: the band is split in two and each half certified so, down to the finest width.
+template <typename At>
+double StateChecker::contactOverOffsets(int arm, const At& at, const double* speed, double ta, double tb,
+                                        bool forward, bool any, double lo, double hi) const {
+  const double mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
+  bool moves = false;
+  double t;
+  {
+    TravelGuard guard;
+    moves = allowOthersTravel(arm, ta + mid, tb + mid, half, guard);
+    t = contactShifted(arm, at, speed, ta, tb, forward, mid);
+  }
+  if (std::isnan(t) || !moves || half <= kFinestHalfWidth * scene_->timeMargin()) return t;
+  const double a = contactOverOffsets(arm, at, speed, ta, tb, forward, any, lo, mid);
+  if (any && !std::isnan(a)) return a;
+  const double b = contactOverOffsets(arm, at, speed, ta, tb, forward, any, mid, hi);
+  if (std::isnan(a) || std::isnan(b)) return std::isnan(a) ? b : a;
+  return forward ? std::min(a, b) : std::max(a, b);
+}
+
 template <typename At>
 bool StateChecker::motionClear(int arm, const At& at, const double* speed, double ta, double tb) const {
   // The end first (a rejected motion usually fails there), then the whole motion from the start.
-  return std::isnan(firstContact(arm, at, speed, tb, tb, true)) && std::isnan(firstContact(arm, at, speed, ta, tb, true));
+  arm_end_.resize(model().arms().at(arm).numJoints());
+  at(tb, arm_end_.data());
+  return isValid(arm, arm_end_.data(), tb) && std::isnan(firstContact(arm, at, speed, ta, tb, true, true));
 }
 
 bool StateChecker::isEdgeValid(int arm, const double* q1, double t1, const double* q2, double t2) const {

@@ -47,9 +47,11 @@ class Cell:
         return cls(config, text, urdf_generator.generate(config), backend)
 
     def copy(self, backend=None):
-        """An independent cell built afresh from the same configuration: environment edits, padding and
-        motion clearance changed since loading are not copied."""
-        return Cell(self.config, self.config_text, self.urdf, backend or self.backend)
+        """An independent cell built afresh from the same configuration, with this one's padding, motion clearance
+        and time margin; environment edits made since loading are not copied."""
+        out = Cell(self.config, self.config_text, self.urdf, backend or self.backend)
+        out.padding, out.motion_clearance, out.time_margin = self.padding, self.motion_clearance, self.time_margin
+        return out
 
     @property
     def backend(self):
@@ -104,6 +106,16 @@ class Cell:
     @motion_clearance.setter
     def motion_clearance(self, value):
         self._scene.motion_clearance = float(value)
+
+    @property
+    def time_margin(self):
+        """Seconds of timing error every StateChecker made from this cell certifies against: a planned state at t
+        is free of the other arms over [t - time_margin, t + time_margin] (config collision.time_margin)."""
+        return self._scene.time_margin
+
+    @time_margin.setter
+    def time_margin(self, value):
+        self._scene.time_margin = float(value)
 
     def allowed_pairs(self):
         """[(body_a, body_b, reason)] that the allowed-collision matrix never checks."""

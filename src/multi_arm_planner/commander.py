@@ -47,10 +47,12 @@ SCAN_PAUSE = 0.002     # s at least between two scans of the queue by an arm tha
 
 class Commander:
     def __init__(self, cell, groups, planner, queue, clock, log=None, on_event=None, make_way=True,
-                 lag_tolerance=LAG_TOLERANCE, delivery=None, result_delay=None):
+                 lag_tolerance=None, delivery=None, result_delay=None):
         """`on_event(GoalEvent)` observes the commander (the node publishes it); it must not block. `delivery`: the
         measured latency of a goal to a controller, `result_delay`: of a controller's result after a trajectory's
-        end (latency.Latency; the groups feed them)."""
+        end (latency.Latency; the groups feed them). `lag_tolerance` (s behind its plan before an arm counts as
+        late) defaults to the cell's time margin, the timing error every plan was certified against, so the
+        promise the plans rest on is what the execution monitor keeps (LAG_TOLERANCE when the margin is 0)."""
         self.cell = cell
         self.groups = {g.name: g for g in groups}
         self.planner = planner if isinstance(planner, Planner) else Planner(cell, planner)
@@ -72,6 +74,8 @@ class Commander:
         self.make_way = bool(make_way)  # an idle arm parked in another arm's way goes home when that frees a goal
         self._make_way = {}             # arm asked to go home -> the goal it makes way for
         self._homing = {}               # arms going home to make way -> the goal they make way for
+        if lag_tolerance is None:
+            lag_tolerance = cell.time_margin if cell.time_margin > 0 else LAG_TOLERANCE
         self.monitor = ExecutionMonitor(lag_tolerance)
         self.reworks = 0
         # SelectGroup's kinematics run while the workers plan in `cell` (a Cell is not thread safe): its own copy.

@@ -23,7 +23,6 @@ from std_msgs.msg import Bool
 
 from .commander import Commander
 from .environment_mirror import EnvironmentMirror, apply_environment
-from .execution_monitor import LAG_TOLERANCE
 from . import goal_events as ev
 from .goal_input import RejectionLog, matrix_from_transform, pose_from_goal
 from .goal_queue import GoalQueue
@@ -43,9 +42,13 @@ EVENT_QUEUE = 50000
 
 class DualCommander:
     def __init__(self, cell, planner="birrt", budget=1.0, retries=5, capacity=1000, goal_timeout=0.0,
-                 estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, lag_tolerance=LAG_TOLERANCE,
+                 estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, time_margin=None,
                  sampler="uniform"):
+        """`time_margin` (s; None: the configuration's collision.time_margin) is the timing error every plan is
+        certified against, and how far behind its plan an arm may fall before the others are protected."""
         self.cell = cell
+        if time_margin is not None:
+            cell.time_margin = float(time_margin)
         self.frame = cell.config.get("frame", "world")
         self.goal_timeout = float(goal_timeout)
         log_dir = log_dir or os.path.join(os.environ.get("ROS_HOME", os.path.expanduser("~/.ros")), "multi_arm_planner")
@@ -74,7 +77,7 @@ class DualCommander:
         threading.Thread(target=self._publish_events, name="dual_commander-events", daemon=True).start()
         self.commander = Commander(cell, self.groups, self.planner, GoalQueue(retries, capacity), rospy.get_time,
                                    log=self.log.for_module("commander"), on_event=self._on_event, make_way=make_way,
-                                   lag_tolerance=lag_tolerance, delivery=delivery, result_delay=result_delay)
+                                   delivery=delivery, result_delay=result_delay)
         self._joint_states = rospy.Subscriber("joint_states", JointState, self._on_joint_state, queue_size=50)
         self._status = rospy.Publisher("~status", DualCommanderStatus, queue_size=10)
         self._goals = rospy.Subscriber("~goal_pose", GoalPose, self._on_goal, queue_size=None)
@@ -82,7 +85,8 @@ class DualCommander:
         self._clear = rospy.Subscriber("~clear_queue", Bool, self._on_clear, queue_size=10)
         self._timer = rospy.Timer(rospy.Duration(0.1), self._publish_status)
         self._environment = EnvironmentMirror(self._on_environment, self.log.for_module("environment"))
-        self._log("info", f"ready: arms {', '.join(cell.arms)}, planner {planner}, log file {self.log.path}")
+        self._log("info", f"ready: arms {', '.join(cell.arms)}, planner {planner}, time margin {cell.time_margin:g} s, "
+                         f"log file {self.log.path}")
 
     def start(self):
         self.commander.start()

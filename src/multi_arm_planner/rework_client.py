@@ -22,7 +22,8 @@ class ServiceReworker:
 
     def __call__(self, checker, arm, start, start_time, goal, planner, budget, committed, sampler="uniform"):
         req = ReworkRequest(arm=arm, start=list(start), start_time=float(start_time), goal=list(goal),
-                            planner=planner, sampler=sampler, budget=float(budget))
+                            planner=planner, sampler=sampler, budget=float(budget),
+                            time_margin=self.cell.time_margin)
         req.current = JointState()
         for other, motion in committed.items():
             if other == arm:

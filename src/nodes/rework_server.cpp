@@ -8,6 +8,7 @@
 #include <multi_arm_planner/Environment.h>
 #include <multi_arm_planner/Rework.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -44,12 +45,14 @@ Eigen::VectorXd armVector(const std::vector<double>& values, const core::ArmMode
 
 class ReworkServer {
  public:
-  ReworkServer(ros::NodeHandle& nh, std::shared_ptr<const core::CellModel> model, const std::string& backend)
+  ReworkServer(ros::NodeHandle& nh, std::shared_ptr<const core::CellModel> model, const std::string& backend,
+               double time_margin)
       : model_(model),
         scene_(std::make_unique<core::CollisionScene>(model, core::makeBackend(backend))),
         // Until the first message arrives the scene holds the configuration's environment, which is what
         // state_validity_server starts with too (same configuration, same version).
         environment_version_(scene_->version()) {
+    scene_->setTimeMargin(time_margin);
     environment_sub_ = nh.subscribe("environment", 1, &ReworkServer::onEnvironment, this);
     service_ = nh.advertiseService("rework", &ReworkServer::rework, this);
   }
@@ -89,6 +92,8 @@ class ReworkServer {
       request.t_from = req.start_time;
       request.planner = req.planner.empty() ? core::ReworkPlanner::BiRrt : core::parseReworkPlanner(req.planner);
       request.sampler = req.sampler.empty() ? core::ReworkSampler::Uniform : core::parseReworkSampler(req.sampler);
+      if (!std::isfinite(req.time_margin) || req.time_margin < 0.0)
+        throw std::invalid_argument("time_margin must be a finite number of seconds >= 0");
       if (!std::isfinite(req.budget) || req.budget < 0.0)
         throw std::invalid_argument("budget must be a finite number of seconds >= 0 (0 = " +
                                     std::to_string(kDefaultBudget) + " s)");
@@ -113,6 +118,7 @@ class ReworkServer {
       }
       parkIdleArms(req.current, request.arm, world);
       checker = std::make_unique<core::StateChecker>(*scene_);
+      checker->scene().setTimeMargin(std::max(req.time_margin, scene_->timeMargin()));
       checker->setWorld(world, request.arm);
     } catch (const std::exception& e) {
       res.error = e.what();
@@ -187,8 +193,13 @@ int main(int argc, char** argv) {
   pnh.param<std::string>("backend", backend, "fcl");
   try {
     auto model = multi_arm_planner::loadModelFromParams(nh);
-    multi_arm_planner::ReworkServer server(nh, model, backend);
-    ROS_INFO_STREAM("rework_server ready: " << model->arms().size() << " arms, backend " << backend);
+    double time_margin;
+    pnh.param<double>("time_margin", time_margin, model->config().time_margin);
+    if (!std::isfinite(time_margin) || time_margin < 0.0)
+      throw std::invalid_argument("~time_margin must be a finite number of seconds >= 0");
+    multi_arm_planner::ReworkServer server(nh, model, backend, time_margin);
+    ROS_INFO_STREAM("rework_server ready: " << model->arms().size() << " arms, backend " << backend
+                                            << ", time margin " << time_margin << " s");
     ros::spin();
   } catch (const std::exception& e) {
     ROS_FATAL_STREAM("rework_server: " << e.what());

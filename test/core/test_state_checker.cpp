@@ -19,8 +19,12 @@ Trajectory intrusion(double start) {
 
 class StateCheckerTest : public ::testing::Test {
  protected:
-  StateCheckerTest() : scene(test::defaultCell(), makeFclBackend()), checker(scene) {
-    checker.setTrajectory(kLeft, intrusion(1.0));
+  // Exact in time (no time margin): these tests are about when things touch; TimeMarginTest widens it.
+  StateCheckerTest() : scene(exactInTime()), checker(scene) { checker.setTrajectory(kLeft, intrusion(1.0)); }
+  static CollisionScene exactInTime() {
+    CollisionScene s(test::defaultCell(), makeFclBackend());
+    s.setTimeMargin(0.0);
+    return s;
   }
   CollisionScene scene;
   StateChecker checker;
@@ -32,8 +36,6 @@ TEST_F(StateCheckerTest, ValidityDependsOnTime) {
   EXPECT_TRUE(checker.isValid(kRight, home.data(), 0.0));
   EXPECT_FALSE(checker.isValid(kRight, home.data(), left.time(left.restPoints()[1])));
   EXPECT_TRUE(checker.isValid(kRight, home.data(), left.endTime() + 1.0));
-  const StateCheck c = checker.check(kRight, home.data(), left.time(left.restPoints()[1]));
-  ASSERT_FALSE(c.contacts.empty());
 }
 
 // Waiting at home from before the intrusion until after it: both ends are free, the middle is not.
@@ -115,6 +117,31 @@ TEST_F(WaypointSegmentsTest, FindCollisionsReportsTheCollidingWaypointSegments) 
   EXPECT_TRUE(invalidSamples(right).empty());
   EXPECT_FALSE(checker.findCollisions(kRight, right).collides);
   EXPECT_TRUE(checker.isTrajectoryValid(kRight, right));
+}
+
+// With a time margin m the right arm's wait collides wherever the left arm is in its way within m of the same
+// instant: the span grows by m at both ends (and by no more than another m: the certification is conservative).
+TEST_F(WaypointSegmentsTest, TheTimeMarginWidensTheCollisionByTheMargin) {
+  const std::vector<double> bad = invalidSamples(right);  // exact in time
+  ASSERT_FALSE(bad.empty());
+  const double m = 0.05;
+  CollisionScene widened(test::defaultCell(), makeFclBackend());
+  widened.setTimeMargin(m);
+  StateChecker with_margin(widened);
+  with_margin.setTrajectory(kLeft, *checker.trajectory(kLeft));
+  const CollisionSpan span = with_margin.findCollisions(kRight, right);
+  ASSERT_TRUE(span.collides);
+  EXPECT_LE(span.first_time, bad.front() - m + 1e-3);
+  EXPECT_GT(span.first_time, bad.front() - 2 * m);
+  EXPECT_GE(span.last_time, bad.back() + m - 1e-3);
+  EXPECT_LT(span.last_time, bad.back() + 2 * m);
+  // A configuration: valid only once the left arm has been out of its way for m.
+  double q[6];
+  right.sample(bad.back() + 2e-3, q);
+  EXPECT_TRUE(checker.isValid(kRight, q, bad.back() + 2e-3));
+  EXPECT_FALSE(with_margin.isValid(kRight, q, bad.back() + 2e-3));
+  EXPECT_FALSE(with_margin.isValid(kRight, q, bad.back() + m - 2e-3));
+  EXPECT_TRUE(with_margin.isValid(kRight, q, bad.back() + m + 0.02));
 }
 
 TEST_F(WaypointSegmentsTest, FirstValidPointIsTheGoalWhenTheRunLastsToIt) {

@@ -763,12 +763,20 @@ def test_find_collisions_and_first_valid_point_by_waypoint_segments(cell):
     bad = dense_recheck(cell, right, left.sample, dt=1e-3)  # the independent oracle: state by state
     t_rest = [right.start_time + right.times[i] for i in rest]
     assert bad and t_rest[1] < bad[0] and bad[-1] < t_rest[2]
-    sc = StateChecker.of_world(cell, {"left_arm": left})
+    exact = cell.copy()
+    exact.time_margin = 0.0  # when the arms touch, exactly in time
+    sc = StateChecker.of_world(exact, {"left_arm": left})
     span = sc.find_collisions("right_arm", right)
     assert span["collides"] is True
     assert span["first_point"] == span["last_point"] == rest[2]
     assert span["first_time"] == pytest.approx(bad[0], abs=0.01)
     assert span["last_time"] == pytest.approx(bad[-1], abs=0.01)
+    # With the cell's time margin m the collision lasts from m before the first contact to m after the last.
+    m = cell.time_margin
+    assert m > 0
+    widened = StateChecker.of_world(cell, {"left_arm": left}).find_collisions("right_arm", right)
+    assert bad[0] - 2 * m < widened["first_time"] <= bad[0] - m + 0.002
+    assert bad[-1] + m - 0.002 <= widened["last_time"] < bad[-1] + 2 * m
     assert sc.first_valid_point("right_arm", right, rest[2]) == rest[2]
     # Had the left arm stayed at B, the run would last to the goal.
     stays = StateChecker.of_world(cell, {"left_arm": cell.time_parameterize("left_arm", [H, B])})
