@@ -193,8 +193,8 @@ int main(int argc, char** argv) {
   pnh.param<std::string>("backend", backend, "fcl");
   try {
     auto model = multi_arm_planner::loadModelFromParams(nh);
-    double time_margin;
-    pnh.param<double>("time_margin", time_margin, model->config().time_margin);
+    double time_margin = model->config().time_margin;  // unless the launch file sets it
+    pnh.getParam("time_margin", time_margin);
     if (!std::isfinite(time_margin) || time_margin < 0.0)
       throw std::invalid_argument("~time_margin must be a finite number of seconds >= 0");
     multi_arm_planner::ReworkServer server(nh, model, backend, time_margin);

@@ -192,7 +192,7 @@ def test_every_console_command_is_run_elsewhere():
 
 
 def _launch_default(value):
-    return value.replace("$(find multi_arm_planner)/", "")
+    return value.replace("$(find multi_arm_planner)/", "") or "''"  # an empty default is shown as ''
 
 
 def test_launch_argument_tables_are_the_launch_files():
