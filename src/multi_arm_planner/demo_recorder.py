@@ -114,7 +114,8 @@ class Recorder:
         before = self._safety["collisions"] if self._safety else 0
         t = msg.header.stamp.to_sec() - self.t0
         self._safety = {"collisions": int(msg.collisions), "last_collision": msg.last_collision,
-                        "min_arm_arm_distance_ever": float(msg.min_arm_arm_distance_ever), "t": t}
+                        "min_arm_arm_distance_ever": float(msg.min_arm_arm_distance_ever),
+                        "min_time_margin_ever": float(msg.min_time_margin_ever), "t": t}
         if msg.collisions > before:
             self._say(t, f"COLLISION seen by the safety monitor ({msg.collisions} so far): {msg.last_collision}")
 

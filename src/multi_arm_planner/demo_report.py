@@ -99,6 +99,7 @@ def build_report(record, distances):
         "make_way_moves": len(record["make_way"]),
         "min_arm_arm_distance": _finite(float(np.min(distances))) if len(distances) else None,
         "min_arm_arm_distance_monitor": _finite(safety.get("min_arm_arm_distance_ever")),
+        "min_time_margin_monitor": _finite(safety.get("min_time_margin_ever")),
         "collisions": safety.get("collisions"), "last_collision": safety.get("last_collision", ""),
         "recorded_states": int(len(distances)), "recorded_states_in_contact": touching,
     }
@@ -145,7 +146,8 @@ def _totals_lines(report):
             f"max {_fmt(t['planning_ms_max'], '.1f')} ms. Refused or failed attempts: {t['refused_attempts']}; "
             f"make-way moves home: {t['make_way_moves']}.",
             f"Minimum arm-arm distance: {_fmt(t['min_arm_arm_distance'], '.3f')} m over {t['recorded_states']} "
-            f"recorded joint states, {_fmt(t['min_arm_arm_distance_monitor'], '.3f')} m by the safety monitor. "
+            f"recorded joint states, {_fmt(t['min_arm_arm_distance_monitor'], '.3f')} m by the safety monitor; "
+            f"closest in time: {_fmt(t['min_time_margin_monitor'], '.2f', 'more than 0.3')} s. "
             f"Collisions (safety monitor): {_fmt(t['collisions'], 'd', 'unknown')}."]
 
 

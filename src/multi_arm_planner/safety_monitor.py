@@ -31,7 +31,10 @@ clock). The node's topics are relative to its namespace (`/two_arms` in the defa
   debouncing), so one physical collision typically shows up once per type.
 * `safety` (multi_arm_planner/SafetyStatus) at `~rate` Hz and after each event: the current minimum arm-arm and
   arm-environment distances of the latest joint state (+inf arm-arm with one arm; NaN while still waiting for
-  every joint), the minimum arm-arm distance over every checked joint state, the events so far, last_collision.
+  every joint), the minimum arm-arm distance over every checked joint state, the events so far, last_collision,
+  and how close in time the arms came (`time_margin_witness.TimeMarginWitness`: the least delay between one arm's
+  body leaving a place and another's reaching it, now and over every joint state, +inf beyond 0.3 s) — how much
+  of the planner's time margin was used.
 
 Parameters (private): `~config` (the cell configuration, default the package's config/two_arms.yaml), `~dense_step`
 (s, default 0.005), `~rate` (Hz, default 10).
@@ -48,6 +51,7 @@ from .cell import load_for_node
 from .controller_model import PRUNE_MARGIN, ControllerModel
 from .environment_mirror import EnvironmentMirror, apply_environment
 from .joint_state_aligner import JointStateAligner
+from .time_margin_witness import TimeMarginWitness
 from .trajectory import Trajectory
 
 CHECK_PERIOD = 0.05  # s between dense checks of the planned motion (the node's timer)
@@ -60,7 +64,7 @@ Event.__doc__ = ("One collision event: its number (1, 2, ...), kind ('joint-stat
                  "the deepest contact's bodies and depth (m), and every contact as (body_a, body_b, depth).")
 Status = collections.namedtuple(
     "Status", "min_arm_arm_distance min_arm_environment_distance min_arm_arm_distance_ever collisions last_collision "
-              "last_collision_time")
+              "last_collision_time min_time_margin min_time_margin_ever")
 Status.__doc__ = "The fields of multi_arm_planner/SafetyStatus (without the header)."
 
 
@@ -87,6 +91,7 @@ class SafetyMonitor:
         self.log = log or logging.getLogger(__name__)
         self.joint_states = JointStateAligner(cell.joint_names)
         self.controllers = ControllerModel(cell)
+        self.time_margins = TimeMarginWitness(cell)
         self._slices = {arm: cell.arm_slice(arm) for arm in cell.arms}
         self._said_waiting = False
         self._unknown_names = set()
@@ -111,7 +116,8 @@ class SafetyMonitor:
 
     def status(self):
         return Status(self.min_arm_arm, self.min_arm_environment, self.min_arm_arm_ever, self.collisions,
-                      self.last_collision, self.last_collision_time)
+                      self.last_collision, self.last_collision_time, self.time_margins.latest,
+                      self.time_margins.min_time_margin)
 
     def say_waiting(self):
         """Logs, once, that the monitor waits for joints it has not seen yet."""
@@ -164,6 +170,8 @@ class SafetyMonitor:
             self._outside_limits = True
         else:
             self._outside_limits = False
+        if result["valid"]:
+            self.time_margins.add(t, q)
         return self._judge(self._joint_episode, "joint-state", t, result)
 
     # --- trajectories sent to the controllers --------------------------------------------------------------
@@ -371,7 +379,8 @@ class SafetyMonitorNode:
         msg = self._SafetyStatus(min_arm_arm_distance=s.min_arm_arm_distance,
                                  min_arm_environment_distance=s.min_arm_environment_distance,
                                  min_arm_arm_distance_ever=s.min_arm_arm_distance_ever, collisions=s.collisions,
-                                 last_collision=s.last_collision, last_collision_time=s.last_collision_time)
+                                 last_collision=s.last_collision, last_collision_time=s.last_collision_time,
+                                 min_time_margin=s.min_time_margin, min_time_margin_ever=s.min_time_margin_ever)
         msg.header.stamp = self._rospy.Time.now()
         msg.header.frame_id = self._frame
         self._publisher.publish(msg)

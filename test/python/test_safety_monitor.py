@@ -410,3 +410,38 @@ def test_arms_are_paired_at_the_same_instant_not_by_their_latest_messages(monito
     assert monitor.on_joint_state(right, home_right, 1.02) is None  # the left arm's 1.02 is not in yet
     assert monitor.on_joint_state(left, left_in, 1.02) is not None
     assert monitor.status().collisions == 1
+
+
+L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998, 1.2, 0.0])
+R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])  # collides with left at L_FRONT
+
+
+def test_the_time_margin_is_how_soon_one_arm_came_where_the_other_had_been(monitor, cell):
+    # The left arm leaves L_FRONT at t = 0; the right arm, starting at 0.6 s, moves into where it was: it never
+    # touches it, but its bodies come to places the left arm's had left a moment before.
+    left = cell.time_parameterize("left_arm", [L_FRONT, home_left(cell)], start_time=0.0)
+    right = cell.time_parameterize("right_arm", [arm_q(cell, "right_arm", cell.home), R_INTO_L_FRONT], start_time=0.6)
+    end = right.end_time + 0.5
+    # The oracle, by brute force on a 5 ms grid: the least delay d <= 0.3 s such that one arm at t is where the other
+    # was at t - d (the plain collision check of that composed state).
+    grid = np.arange(0.0, end, 0.005)
+    L, R = np.array([left.sample(t) for t in grid]), np.array([right.sample(t) for t in grid])
+    true_margin = math.inf
+    for k in range(len(grid)):
+        assert cell.check(np.concatenate([L[k], R[k]]))  # never a collision at the same instant
+        for back in range(1, 61):
+            if k - back >= 0 and (not cell.check(np.concatenate([L[k - back], R[k]])) or
+                                  not cell.check(np.concatenate([L[k], R[k - back]]))):
+                true_margin = min(true_margin, back * 0.005)
+                break
+    assert 0.02 < true_margin < 0.25, true_margin  # the scenario shows a margin the witness can resolve
+    # The monitor, fed joint states at 125 Hz.
+    assert monitor.status().min_time_margin_ever == math.inf
+    for t in np.arange(0.0, end, 0.008):
+        feed(monitor, np.concatenate([left.sample(t), right.sample(t)]), t)
+    assert monitor.collisions == 0
+    # The witness compares states 20 ms apart: it cannot see a margin smaller than the true one, and sees it within
+    # its resolution (plus the 8 ms between joint states).
+    assert true_margin - 0.006 <= monitor.status().min_time_margin_ever <= true_margin + 0.03
+    # Once both rest far apart in time, the latest margin is beyond the horizon again.
+    assert monitor.status().min_time_margin == math.inf
