@@ -533,7 +533,12 @@ class Commander:
             why = f"{arm} is {progress.lag:.2f} s behind its plan"
             stops = [(other, f"{why} and could reach it") for other in hit]
             if hit:
-                stopped = {o: (self.groups[o].measured()[0] if o in hit else m) for o, m in motions.items()}
+                # A stopped arm decelerates straight on (Trajectory.stopping, as its controller stops it): that
+                # motion is what the late arm must be free of, and what is checked against it.
+                stopped = {o: (self._stopping(o, m, now) if o in hit else m) for o, m in motions.items()}
+                for other in endangered(self.planner, arm, futures, {o: stopped[o] for o in hit}):
+                    self.log("warn", f"{other}: even its stop may meet the late {arm}; stopped all the same (going "
+                                     "on may meet it too, and a stopped arm moves the least)")
                 checker = self.planner.collision_checker(arm, stopped)
                 rest = trajectory.progressed(progress.at, now)
                 if not checker.is_trajectory_valid(arm, rest):
@@ -554,6 +559,14 @@ class Commander:
             head = self.groups[other].head()
             self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code="late_arm", reason=reason)
         self._requeue_dropped(dropped)
+
+    def _stopping(self, arm, motion, now):
+        """How `arm`, executing `motion` (its committed trajectory from `now`), stops when its goal is cancelled
+        now: Trajectory.stopping within its acceleration limits."""
+        if not isinstance(motion, Trajectory):
+            return motion
+        limits = np.asarray(self.cell.joint_limits(arm), dtype=float)[:, 3]
+        return Trajectory.stopping(motion.joint_names, motion.state(now), now, limits)
 
     # --- making way ---------------------------------------------------------------------------------------
     def _ask_to_make_way(self, arm, goal, result):

@@ -43,8 +43,11 @@ Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
   within `goal_time_tolerance` (0 means the default 0.5 s), else the goal aborts with GOAL_TOLERANCE_VIOLATED.
   The simulated arm tracks perfectly, so it succeeds on the cycle that reaches the end; for the same reason
   `path_tolerance` (validated) can never be violated. Afterwards the arm holds the final positions.
-* Cancel: the arm stops *instantly* where it is: positions hold, velocity jumps to zero (`SimController._stop`,
-  the one place it stops; a real JTC decelerates along a short stop trajectory, the sim does not yet).
+* Cancel: the arm stops as JTC's stop trajectory stops it, straight on and decelerating, every joint within
+  `~stop_deceleration` times its acceleration limit, all at rest at once (`Trajectory.stopping`, the model the
+  commander certifies its protective stops with; `SimController._stop`, the one place it stops). The goal is
+  reported canceled at once; a goal arriving during the stop continues from the stopping motion.
+  `~stop_deceleration` 0 stops instantly (positions hold, velocity jumps to zero), as no real arm can.
 * Speed scaling (`~speed_scaling`, like UR's): the arm runs the trajectory's time axis at this rate (0 pauses it).
   It is re-read every control cycle from rospy's parameter cache (`rospy.get_param_cached`: the master pushes
   changes, so `rosparam set` works at run time without polling the master); a change takes effect from the
@@ -56,8 +59,8 @@ Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
 * Publishing: the control loop runs on a fixed 1/rate grid; cycles the OS delayed (up to 0.25 s) are run late,
   each stamped with and sampled at its own grid time, so joint_states average the full rate (see `spin`).
 * Parameters (private): `~rate` (control and publish rate, default 125 Hz), `~speed_scaling` (1.0),
-  `~start_latency` (0 s), `~start_tolerance` (1e-3 rad), `~initial_positions` (default the arm's home from the
-  cell configuration), `~arm`, `~config` (read by scripts/sim_controller).
+  `~start_latency` (0 s), `~start_tolerance` (1e-3 rad), `~stop_deceleration` (1.0), `~initial_positions` (default
+  the arm's home from the cell configuration), `~arm`, `~config` (read by scripts/sim_controller).
 """
 
 import collections
@@ -142,7 +145,8 @@ class SimController:
     with the action server's lock). Times are seconds on the cell's clock (ROS time)."""
 
     def __init__(self, cell, arm, initial_positions=None, speed_scaling=1.0, start_latency=0.0,
-                 start_tolerance=1e-3, goal_tolerance=1e-3, goal_time_tolerance=0.5, check_step=0.002):
+                 start_tolerance=1e-3, goal_tolerance=1e-3, goal_time_tolerance=0.5, check_step=0.002,
+                 stop_deceleration=1.0):
         if arm not in cell.arms:
             raise ValueError(f"unknown arm {arm!r}: the cell has {cell.arms}")
         self.arm = arm
@@ -168,6 +172,9 @@ class SimController:
                              ("goal_time_tolerance", goal_time_tolerance), ("check_step", check_step)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{label} must be a positive number, got {value!r}")
+        if not (math.isfinite(stop_deceleration) and stop_deceleration >= 0):
+            raise ValueError(f"stop_deceleration must be a number >= 0, got {stop_deceleration!r}")
+        self.stop_deceleration = float(stop_deceleration)
         self.position = q0.copy()
         self.velocity = np.zeros(n)
         self.acceleration = np.zeros(n)
@@ -206,12 +213,12 @@ class SimController:
 
     @property
     def active_handle(self):
-        """The handle of the goal being executed (or waiting for its start), else None."""
+        """The handle of the goal being executed (or waiting for its start), else None (also while stopping)."""
         return None if self._goal is None else self._goal.handle
 
     @property
     def trajectory(self):
-        """The Trajectory being executed (or waiting for its start), else None."""
+        """The Trajectory being executed (or waiting for its start, or the stop under way), else None."""
         return None if self._goal is None else self._goal.trajectory
 
     # --- goals ----------------------------------------------------------------------------------------------
@@ -237,12 +244,27 @@ class SimController:
         return self._stop()
 
     def _stop(self):
-        """The one place the arm stops (cancel, end of a goal): instantly, where it is."""
+        """The one place the arm stops (cancel, stop): from its state at the latest control cycle, along
+        Trajectory.stopping (a goal without a handle, which step() follows and then drops); instantly, where it is,
+        with stop_deceleration 0 or at rest."""
         previous = None if self._goal is None else self._goal.handle
+        t = self._stepped
+        moving = np.abs(self.velocity).max(initial=0.0) > 0 or np.abs(self.acceleration).max(initial=0.0) > 0
+        s = self.speed_scaling
+        if self.stop_deceleration > 0 and moving and t is not None and s > 0:
+            # On the trajectory clock at the speed scaling, like every motion of the arm: in trajectory time the
+            # state is (q, v / s, a / s^2) and the limit a_max / s^2, so the wall-clock stop keeps a_max.
+            stop = Trajectory.stopping(self.joint_names, (self.position, self.velocity / s, self.acceleration / s ** 2),
+                                       t, self.stop_deceleration * self.max_acceleration / s ** 2)
+            self._goal = _Goal(stop, t, _TrajectoryClock(t, s), t, math.inf, math.inf, 0.0)
+        else:
+            self._halt()
+        return previous
+
+    def _halt(self):
         self._goal = None
         self.velocity = np.zeros(len(self.joint_names))
         self.acceleration = np.zeros(len(self.joint_names))
-        return previous
 
     def plan(self, goal, now):
         """The _Goal for a goal received at `now`: its trajectory joined to what the arm is doing (a running goal's
@@ -375,6 +397,11 @@ class SimController:
         self.position = np.array(q, dtype=float)
         self.velocity = np.array(qd, dtype=float) * s
         self.acceleration = np.array(qdd, dtype=float) * s * s
+        if g.handle is None:  # a stop: no goal to report on; at rest at its end
+            if tau >= g.trajectory.end_time:
+                self.position = np.asarray(g.trajectory.positions[-1], dtype=float).copy()
+                self._halt()
+            return None, None
         state = (self.position.copy(), self.velocity.copy(), self.acceleration.copy())
         feedback = Feedback(g.handle, self.joint_names, max(tau - g.start, 0.0), state, state)
         if tau < g.trajectory.end_time:
@@ -389,11 +416,11 @@ class SimController:
         if ok:
             handle = g.handle
             self.position = final.copy()
-            self._stop()
+            self._halt()
             return feedback, Outcome(handle, "succeeded", SUCCESSFUL, "")
         if now - g.end_reached_at > g.goal_time_tolerance:
             handle = g.handle
-            self._stop()
+            self._halt()
             j = int(np.argmax(position_error - g.goal_position_tolerance))
             return feedback, Outcome(handle, "aborted", GOAL_TOLERANCE_VIOLATED,
                                      f"{self.joint_names[j]} is {position_error[j]:.6g} rad from its goal "
@@ -420,7 +447,8 @@ class SimControllerNode:
         self.controller = SimController(
             cell, arm, initial_positions=rospy.get_param("~initial_positions", None),
             speed_scaling=rospy.get_param("~speed_scaling", 1.0), start_latency=rospy.get_param("~start_latency", 0.0),
-            start_tolerance=float(rospy.get_param("~start_tolerance", 1e-3)))
+            start_tolerance=float(rospy.get_param("~start_tolerance", 1e-3)),
+            stop_deceleration=float(rospy.get_param("~stop_deceleration", 1.0)))
         # Written back so the parameter cache (re-read every cycle) sees them, and changes, from the start.
         rospy.set_param("~speed_scaling", self.controller.speed_scaling)
         rospy.set_param("~start_latency", self.controller.start_latency)
@@ -546,7 +574,7 @@ class SimControllerNode:
     def _on_cancel(self, handle):
         with self._lock:
             if self.controller.cancel(handle):
-                text = "canceled: the arm stopped where it was"
+                text = "canceled: the arm stops, decelerating within its limits"
                 handle.set_canceled(self._result(SUCCESSFUL, text), text)
 
 

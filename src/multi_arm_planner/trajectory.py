@@ -155,6 +155,29 @@ class Trajectory:
             [p.velocities for p in points], [p.accelerations for p in points], msg.header.stamp.to_sec())
         return cls.wrap(msg.joint_names, core)
 
+    @classmethod
+    def stopping(cls, joint_names, state, t, max_acceleration):
+        """How an arm in `state` (positions, velocities, accelerations) at absolute time t stops when its goal is
+        cancelled, as joint_trajectory_controller's stop trajectory does it: straight on, every joint at rest at the
+        same instant T later at q + v T / 2, with the shortest T that keeps each joint within its acceleration
+        limit (`max_acceleration`, per joint; the acceleration of a quintic from speed v to rest scales as 1 / T).
+        An arm at rest stays where it is (a one-point trajectory). The simulated controllers stop so; the commander
+        certifies these stops before it stops an arm to protect another."""
+        q, v, a = (np.asarray(x, dtype=float) for x in state)
+        limit = np.asarray(max_acceleration, dtype=float)
+        if not (np.abs(v).max(initial=0.0) > 1e-9 or np.abs(a).max(initial=0.0) > 1e-9):
+            return cls(joint_names, [0.0], [q], t)
+        duration = max(float(np.max(np.abs(v) / limit)), 1e-3)
+        zero = np.zeros_like(q)
+        for _ in range(30):
+            stop = cls(joint_names, [0.0, duration], [q, q + v * duration / 2], t, [v, zero], [a, zero])
+            _, _, acc = stop.states(t + np.linspace(0.0, duration, 257))
+            ratio = float(np.max(np.abs(acc) / limit))
+            if ratio <= 1.0:
+                return stop
+            duration *= min(ratio, 2.0) * 1.01
+        raise ValueError(f"no stop within the acceleration limits from accelerations {a.tolist()}")
+
     def followed_by(self, new, at):
         """What joint_trajectory_controller executes when, running this trajectory, it accepts `new` at absolute
         time `at` (`new.start_time` on the same clock): this trajectory until the switch, max(new's start, `at`),

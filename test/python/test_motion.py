@@ -783,3 +783,31 @@ def test_find_collisions_and_first_valid_point_by_waypoint_segments(cell):
     assert stays.first_valid_point("right_arm", right, rest[2]) == rest[-1]
     with pytest.raises(ValueError, match="not a rest point"):
         sc.first_valid_point("right_arm", right, rest[1] - 1)  # mid-move
+
+
+def test_a_stop_goes_straight_on_to_rest_within_the_acceleration_limits(cell):
+    # Oracle: finite differences of dense samples, and the closed form of where a stop straight on ends.
+    names = cell.arm_joint_names("left_arm")
+    limits = np.asarray(cell.joint_limits("left_arm"), dtype=float)
+    vmax, amax = limits[:, 2], limits[:, 3]
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        q = rng.uniform(-1.0, 1.0, 6)
+        v, a = rng.uniform(-1, 1, 6) * vmax * 0.9, rng.uniform(-1, 1, 6) * amax * 0.9
+        stop = Trajectory.stopping(names, (q, v, a), 10.0, amax)
+        assert stop.start_time == 10.0
+        np.testing.assert_allclose(stop.state(10.0)[0], q)
+        np.testing.assert_allclose(stop.state(10.0)[1], v)
+        T = stop.duration
+        np.testing.assert_allclose(stop.positions[-1], q + v * T / 2)
+        assert np.all(stop.velocities[-1] == 0) and np.all(stop.accelerations[-1] == 0)
+        dt = T / 2000
+        samples = stop.states(10.0 + dt * np.arange(2001))[0]
+        acc = np.diff(samples, 2, axis=0) / dt ** 2
+        assert np.all(np.abs(acc) <= amax * 1.001), (np.abs(acc) / amax).max()
+    # From zero acceleration the shortest such quintic takes 1.5 v / a_max (its speed falls as 1 - 3s^2 + 2s^3).
+    v = 0.8 * vmax * np.array([1, -1, 0.5, 0, 0.2, -0.3])
+    T = Trajectory.stopping(names, (q, v, np.zeros(6)), 0.0, amax).duration
+    assert 1.5 * np.max(np.abs(v) / amax) * 0.999 <= T <= 1.5 * np.max(np.abs(v) / amax) * 1.03
+    resting = Trajectory.stopping(names, (q, np.zeros(6), np.zeros(6)), 3.0, amax)
+    assert len(resting) == 1 and resting.duration == 0.0

@@ -146,7 +146,42 @@ def test_the_limit_check_covers_the_bridge_from_a_moving_arm(cell, sim, home):
     assert e.value.code == INVALID_GOAL and sim.active_handle == "A"
 
 
-def test_cancel_stops_the_arm_where_it_is(cell, sim, home):
+def stepped(sim, t0, t1, dt):
+    """Positions every dt from t0 (exclusive) to t1, as an array, with their times."""
+    times = t0 + dt * np.arange(1, int(round((t1 - t0) / dt)) + 1)
+    positions = []
+    for t in times:
+        sim.step(t)
+        positions.append(sim.position.copy())
+    return times, np.array(positions)
+
+
+def test_cancel_stops_the_arm_decelerating_within_its_limits(cell, sim, home):
+    # Oracle: finite differences of the positions the arm reports every millisecond.
+    first_motion(cell, sim, home)
+    q0, v0 = sim.position.copy(), sim.velocity.copy()
+    assert np.abs(v0).max() > 0.1
+    assert sim.cancel("A") and sim.active_handle is None
+    dt = 1e-3
+    times, q = stepped(sim, 0.8, 3.0, dt)
+    v = np.gradient(q, dt, axis=0)
+    a = np.diff(q, 2, axis=0) / dt ** 2
+    limit = sim.max_acceleration
+    assert np.all(np.abs(a) <= limit * 1.001 + 0.05), np.abs(a).max(axis=0)  # the limit, within the differencing
+    # Straight on, slowing down: it goes on in the direction it moved, and comes to rest.
+    assert np.dot(q[20] - q0, v0) > 0
+    moving = np.flatnonzero(np.abs(v).max(axis=1) > 1e-6)
+    at_rest = times[moving[-1]] if moving.size else 0.8
+    # (The quintic from speed v to rest takes 1.5 v / a_max from zero acceleration; it was still accelerating.)
+    assert 0.8 + 1.5 * np.max(np.abs(v0) / limit) - 0.01 < at_rest < 0.8 + 3.0 * np.max(np.abs(v0) / limit)
+    assert np.all(q[-1] == q[-2]) and np.all(sim.velocity == 0)
+    # Where Trajectory.stopping (the model the commander certifies stops with) says: q0 + v0 T / 2.
+    travelled = q[-1] - q0
+    assert np.allclose(travelled, v0 * (travelled @ v0) / (v0 @ v0), atol=1e-6)  # along v0
+
+
+def test_cancel_with_stop_deceleration_0_stops_the_arm_where_it_is(cell, home):
+    sim = SimController(cell, ARM, stop_deceleration=0.0)
     first_motion(cell, sim, home)
     held = sim.position.copy()
     assert np.abs(sim.velocity).max() > 0.1
@@ -156,6 +191,24 @@ def test_cancel_stops_the_arm_where_it_is(cell, sim, home):
     for _, q, v in states:
         np.testing.assert_array_equal(q, held)
         np.testing.assert_array_equal(v, np.zeros(6))
+    with pytest.raises(ValueError, match="stop_deceleration"):
+        SimController(cell, ARM, stop_deceleration=-1.0)
+
+
+def test_a_goal_during_a_stop_continues_from_the_stopping_motion(cell, sim, home):
+    first_motion(cell, sim, home)
+    assert sim.cancel("A")
+    sim.step(0.85)
+    q_stop, v_stop = sim.position.copy(), sim.velocity.copy()
+    assert np.abs(v_stop).max() > 0.05  # still stopping
+    stops_at = np.asarray(sim.trajectory.positions[-1])  # the stop under way ends there
+    msg = cell.time_parameterize(ARM, [stops_at, home], start_time=2.5).to_msg()
+    sim.accept("B", goal_of(msg), 0.85)
+    times, q = stepped(sim, 0.85, 5.0, 1e-3)
+    v = np.gradient(q, 1e-3, axis=0)
+    assert np.abs(q[0] - q_stop).max() < np.abs(v_stop).max() * 2e-3 + 1e-9  # no jump where it took over
+    assert np.abs(v).max() <= sim.max_velocity.max() * 1.01
+    np.testing.assert_allclose(q[-1], home, atol=1e-9)
 
 
 def test_a_goal_that_takes_over_before_the_running_one_moves_starts_from_rest(cell, sim, home):

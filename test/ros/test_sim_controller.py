@@ -234,23 +234,36 @@ class TestSimController(unittest.TestCase):
         self.assertGreater(np.abs(moved[0][1] - before).max(), 1e-3)
 
     def test_cancel_stops_the_arm(self):
+        # It decelerates straight on and comes to rest: the accelerations computed from the published joint states
+        # keep the arm's acceleration limits (within numerical noise), and it then holds where it stopped.
         arm = "left_arm"
         start_q = self.current(arm).copy()
         target = self.target(arm, OFFSET_FAR)
         goal, msg = self.motion(arm, target, delay=0.1)
         sent = self.send(arm, goal)
         time.sleep(0.9)
+        t_cancel = now()
         sent.cancel()
         state, result = sent.wait(5)
         self.assertEqual(state, GoalStatus.PREEMPTED)
         self.assertIn("canceled", result.error_string)
-        t_stop = now() + 0.02
-        time.sleep(0.4)
-        after = self.rec.between(arm, t_stop, t_stop + 0.3)
-        self.assertGreater(len(after), 5)  # ~37 at 125 Hz; a loaded machine delivers fewer
-        held = after[0][1]
-        self.assertLess(max(np.abs(q - held).max() for _, q, _ in after), 1e-6)
-        self.assertLess(max(np.abs(v).max() for _, _, v in after), 1e-12)
+        time.sleep(2.0)
+        after = self.rec.between(arm, t_cancel - 0.1, now())
+        self.assertGreater(len(after), 50)  # ~260 at 125 Hz; a loaded machine delivers fewer
+        t = np.array([m[0] for m in after])
+        q = np.array([m[1] for m in after])
+        v = (q[2:] - q[:-2]) / (t[2:] - t[:-2])[:, None]
+        a = ((q[2:] - q[1:-1]) / (t[2:] - t[1:-1])[:, None] - (q[1:-1] - q[:-2]) / (t[1:-1] - t[:-2])[:, None]) \
+            / (0.5 * (t[2:] - t[:-2]))[:, None]
+        limit = np.asarray(CELL.joint_limits(arm), dtype=float)[:, 3]
+        self.assertTrue(np.all(np.abs(a) <= limit * 1.01 + 0.05), f"accelerations {np.abs(a).max(axis=0)}")
+        moving = np.flatnonzero(np.abs(v).max(axis=1) > 1e-6)
+        self.assertTrue(moving.size and t[moving[-1]] < now() - 0.3, "still moving long after the cancel")
+        held = q[-1]
+        rest = [m for m in after if m[0] > t[moving[-1]] + 0.02]
+        self.assertGreater(len(rest), 5)
+        self.assertLess(max(np.abs(m[1] - held).max() for m in rest), 1e-6)
+        self.assertLess(max(np.abs(m[2]).max() for m in rest), 1e-12)
         self.assertGreater(np.abs(held - start_q).max(), 0.05, "stopped before it moved")
         self.assertGreater(np.abs(held - target).max(), 0.05, "reached the target before the cancel")
 
