@@ -42,6 +42,7 @@ bench: build bench-baseline
 	$(SOURCE) && $(BASELINE_VENV)/bin/python bench/motion_benchmark
 	$(SOURCE) && $(PYTHON) bench/e2e_benchmark
 	$(SOURCE) && $(PYTHON) bench/throughput_benchmark
+	$(SOURCE) && $(PYTHON) bench/timing_benchmark
 	$(SOURCE) && $(PYTHON) bench/soak
 
 # OMPL's own Python bindings with python-fcl, for the rework benchmark's comparison, and Ruckig for the motion

@@ -3,10 +3,11 @@ launch/two_arms.launch on them through the cell's one client (multi_arm_planner.
 happened to every goal read from its GoalEvents, and the checks made on a run.
 
 A run is a worker process (this file, run as a script): rospy allows one node per process, and every run gets a
-fresh cell with its own private roscore and ROS_HOME. The worker submits the goals (all up front, or keeping at most
-`window` of them unfinished; submit_goal answers each goal's id), samples the commander process's resident memory,
-and stops when every goal has its final event; then it reads the safety monitor's verdict on /two_arms/safety and
-hands the events of its goals (as plain records, see `event_record`) to the report.
+fresh cell with its own private roscore and ROS_HOME. The worker sets the parameters it was given (e.g. a simulated
+controller's lateness), submits the goals (all up front, or keeping at most `window` of them unfinished; submit_goal
+answers each goal's id), changes speed scalings on schedule, samples the commander process's resident memory, and
+stops when every goal has its final event; then it reads the safety monitor's verdict on /two_arms/safety and hands
+the events of its goals (as plain records, see `event_record`), and the arms' joint states if asked, to the report.
 """
 import argparse
 import json
@@ -108,6 +109,10 @@ def worker(job_in, job_out):
         missing = client.wait_ready(timeout=90.0)
         if missing:
             raise RuntimeError(f"the cell did not come up within 90 s ({missing})")
+        for name, value in job["controller_params"].items():
+            rospy.set_param(name, value)
+        time.sleep(0.3 if job["controller_params"] else 0.0)  # the controllers' parameter caches see the change
+        changes = sorted(job["speed_changes"])  # [s after the first goal, arm, speed scaling]
         start = client.counters()
         # The node's own answer to who it is (XML-RPC getPid), so the memory sampled is the commander's.
         caller = rospy.get_name()
@@ -129,6 +134,9 @@ def worker(job_in, job_out):
             batch = n - len(ids) if not window else max(0, min(n - len(ids), window - (len(ids) - done)))
             for assign_to, T in goals[len(ids):len(ids) + batch]:
                 ids.append(client.send(np.asarray(T), assign_to))
+            while changes and now - t0 >= changes[0][0]:
+                _, arm, scale = changes.pop(0)
+                rospy.set_param(f"/two_arms/{arm}_controller_sim/speed_scaling", float(scale))
             if batch or done != last_done:
                 last_progress, last_done = now, done
             if now - last_print > 1.0:
@@ -156,24 +164,34 @@ def worker(job_in, job_out):
             counters={k: counters[k] - start[k] for k in ("received",) + OUTCOMES},
             reworks_counter=counters["reworks"], queue_left=len(client.status().queue),
             collisions=safety.collisions, last_collision=safety.last_collision,
-            min_arm_arm_distance_ever=safety.min_arm_arm_distance_ever, commander_pid=pid, rss=rss,
+            min_arm_arm_distance_ever=safety.min_arm_arm_distance_ever,
+            min_time_margin_ever=safety.min_time_margin_ever, commander_pid=pid, rss=rss,
             events=[event_record(e) for e in client.events() if e.goal_id in mine],
+            controller_params=job["controller_params"],
         )
+        if job["record_joints"]:
+            result["joints"] = {arm: [[t for t, _ in h], [q.tolist() for _, q in h]]
+                                for arm in ARMS for h in [client.joint_history(arm)]}
         rospy.signal_shutdown("cell_run: run done")
     with open(job_out, "w") as f:
         json.dump(result, f)
 
 
-def run_cell(name, goals, tmp, launch_args=(), window=0, timeout=None, rss_period=2.0):
+def run_cell(name, goals, tmp, launch_args=(), window=0, timeout=None, rss_period=2.0, controller_params=None,
+             speed_changes=(), record_joints=False):
     """Runs one worker process on the goals [(assign_to, T)] in a fresh cell (two_arms.launch with `launch_args`);
     returns its result dict. window: at most this many goals unfinished at a time (0: all sent up front);
-    timeout: seconds (default 120 + 10 per goal); rss_period: seconds between samples of the commander's RSS."""
+    timeout: seconds (default 120 + 10 per goal); rss_period: seconds between samples of the commander's RSS;
+    controller_params: {parameter: value} set before the first goal (e.g. a simulated controller's
+    start_latency); speed_changes: [(s after the first goal, arm, speed scaling)] for the simulated controllers;
+    record_joints: the result's "joints" holds every arm's joint states {arm: [stamps, positions]}."""
     ros_home = os.path.join(tmp, f"ros_home_{name}")
     os.makedirs(ros_home, exist_ok=True)
     job_in, job_out = os.path.join(tmp, f"{name}_in.json"), os.path.join(tmp, f"{name}_out.json")
     with open(job_in, "w") as f:
         json.dump({"run": name, "goals": goals, "launch_args": list(launch_args), "ros_home": ros_home,
-                   "window": window, "rss_period": rss_period,
+                   "window": window, "rss_period": rss_period, "controller_params": dict(controller_params or {}),
+                   "speed_changes": [list(c) for c in speed_changes], "record_joints": bool(record_joints),
                    "timeout": timeout or 120.0 + 10.0 * len(goals)}, f)
     proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker-in", job_in, "--worker-out", job_out])
     try:

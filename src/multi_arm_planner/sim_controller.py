@@ -55,12 +55,14 @@ Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
   the scaling (the arm's real speed). Goals are limit-checked unscaled; a scaling above 1 can exceed the limits.
   A goal replacing a running one runs on the same trajectory clock; its start is the trajectory time the clock
   would show at header.stamp at the scaling of its arrival (like UR's scaled JTC, which counts in scaled time).
-  `~start_latency` is read from the same cache when a goal arrives.
+  `~start_latency` is read from the same cache when a goal arrives; `~start_latency_jitter` adds to it, per goal, a
+  random latency uniform in [0, jitter] (seeded by `~seed`), as a loaded PC or network delivers goals.
 * Publishing: the control loop runs on a fixed 1/rate grid; cycles the OS delayed (up to 0.25 s) are run late,
   each stamped with and sampled at its own grid time, so joint_states average the full rate (see `spin`).
 * Parameters (private): `~rate` (control and publish rate, default 125 Hz), `~speed_scaling` (1.0),
-  `~start_latency` (0 s), `~start_tolerance` (1e-3 rad), `~stop_deceleration` (1.0), `~initial_positions` (default
-  the arm's home from the cell configuration), `~arm`, `~config` (read by scripts/sim_controller).
+  `~start_latency` (0 s), `~start_latency_jitter` (0 s), `~seed` (0), `~start_tolerance` (1e-3 rad),
+  `~stop_deceleration` (1.0), `~initial_positions` (default the arm's home from the cell configuration), `~arm`,
+  `~config` (read by scripts/sim_controller).
 """
 
 import collections
@@ -146,7 +148,7 @@ class SimController:
 
     def __init__(self, cell, arm, initial_positions=None, speed_scaling=1.0, start_latency=0.0,
                  start_tolerance=1e-3, goal_tolerance=1e-3, goal_time_tolerance=0.5, check_step=0.002,
-                 stop_deceleration=1.0):
+                 stop_deceleration=1.0, start_latency_jitter=0.0, seed=0):
         if arm not in cell.arms:
             raise ValueError(f"unknown arm {arm!r}: the cell has {cell.arms}")
         self.arm = arm
@@ -180,8 +182,11 @@ class SimController:
         self.acceleration = np.zeros(n)
         self.speed_scaling = 1.0
         self.start_latency = 0.0
+        self.start_latency_jitter = 0.0
+        self._rng = np.random.default_rng(seed)
         self.set_speed_scaling(speed_scaling)
         self.set_start_latency(start_latency)
+        self.set_start_latency_jitter(start_latency_jitter)
         self.start_tolerance = float(start_tolerance)
         self.goal_tolerance = float(goal_tolerance)
         self.goal_time_tolerance = float(goal_time_tolerance)
@@ -210,6 +215,13 @@ class SimController:
         if not (math.isfinite(latency) and latency >= 0):
             raise ValueError(f"start_latency must be a finite number >= 0, got {latency!r}")
         self.start_latency = latency
+
+    def set_start_latency_jitter(self, jitter):
+        """Each goal accepted from now on starts a further uniform random [0, jitter] s late."""
+        jitter = float(jitter)
+        if not (math.isfinite(jitter) and jitter >= 0):
+            raise ValueError(f"start_latency_jitter must be a finite number >= 0, got {jitter!r}")
+        self.start_latency_jitter = jitter
 
     @property
     def active_handle(self):
@@ -292,7 +304,8 @@ class SimController:
                                f"the trajectory ended {late - times[-1]:.3f} s ago (header.stamp {stamp:.3f} + last "
                                f"time_from_start {times[-1]:.3f} s is before now, {now:.3f})")
         parsed = parsed.reordered(self.joint_names)
-        start = stamp + self.start_latency
+        start = stamp + self.start_latency + (self._rng.uniform(0.0, self.start_latency_jitter)
+                                              if self.start_latency_jitter > 0 else 0.0)
 
         running = self._goal
         if running is not None and max(start, now) > running.hold_until:
@@ -448,10 +461,12 @@ class SimControllerNode:
             cell, arm, initial_positions=rospy.get_param("~initial_positions", None),
             speed_scaling=rospy.get_param("~speed_scaling", 1.0), start_latency=rospy.get_param("~start_latency", 0.0),
             start_tolerance=float(rospy.get_param("~start_tolerance", 1e-3)),
-            stop_deceleration=float(rospy.get_param("~stop_deceleration", 1.0)))
+            stop_deceleration=float(rospy.get_param("~stop_deceleration", 1.0)),
+            start_latency_jitter=rospy.get_param("~start_latency_jitter", 0.0), seed=int(rospy.get_param("~seed", 0)))
         # Written back so the parameter cache (re-read every cycle) sees them, and changes, from the start.
         rospy.set_param("~speed_scaling", self.controller.speed_scaling)
         rospy.set_param("~start_latency", self.controller.start_latency)
+        rospy.set_param("~start_latency_jitter", self.controller.start_latency_jitter)
         self._bad_params = set()
         self._publisher = rospy.Publisher("joint_states", JointState, queue_size=50)
         self._server = actionlib.ActionServer(f"{arm}_controller/follow_joint_trajectory", FollowJointTrajectoryAction,
@@ -508,9 +523,10 @@ class SimControllerNode:
             if outcome is not None:
                 self._finish(outcome)
 
-    def _read_params(self, now, names=("speed_scaling", "start_latency")):
+    def _read_params(self, now, names=("speed_scaling", "start_latency", "start_latency_jitter")):
         setters = {"speed_scaling": lambda v: self.controller.set_speed_scaling(v, now),
-                   "start_latency": self.controller.set_start_latency}
+                   "start_latency": self.controller.set_start_latency,
+                   "start_latency_jitter": self.controller.set_start_latency_jitter}
         for name in names:
             setter = setters[name]
             value = self._rospy.get_param_cached("~" + name, None)
@@ -557,7 +573,8 @@ class SimControllerNode:
     def _on_goal(self, handle):
         now = self._rospy.Time.now().to_sec()
         with self._lock:
-            self._read_params(now, ["start_latency"])  # speed scaling changes on the control cycle's clock only
+            # Speed scaling changes on the control cycle's clock only.
+            self._read_params(now, ["start_latency", "start_latency_jitter"])
             try:
                 previous = self.controller.accept(handle, handle.get_goal(), now)
             except Exception as e:  # noqa: BLE001 -- a goal we cannot read must still get an answer

@@ -264,3 +264,21 @@ def test_a_single_point_at_its_start_holds_the_arm_there(cell, sim, home, stamp)
     states, outcomes = run(sim, 1.0, 2.5)
     assert [(o.handle, o.status) for o in outcomes] == [("H", "succeeded")]
     assert max(np.abs(q - home).max() for _, q, _ in states) <= 0.0005 + 1e-12
+
+
+def test_start_latency_jitter_delays_each_goal_at_random_within_it(cell, home):
+    def delays(seed):
+        sim = SimController(cell, ARM, start_latency=0.05, start_latency_jitter=0.1, seed=seed)
+        out = []
+        for k in range(30):
+            msg = cell.time_parameterize(ARM, [home, home + OFFSET], start_time=10.0 * k + 1.0).to_msg()
+            sim.accept(f"G{k}", goal_of(msg), 10.0 * k)
+            out.append(sim._goal.hold_until - (10.0 * k + 1.0))
+            sim.stop()
+        return np.array(out)
+    d = delays(3)
+    assert np.all(d >= 0.05) and np.all(d <= 0.15) and d.std() > 0.02
+    np.testing.assert_array_equal(d, delays(3))  # seeded
+    assert not np.array_equal(d, delays(4))
+    with pytest.raises(ValueError, match="start_latency_jitter"):
+        SimController(cell, ARM, start_latency_jitter=-0.1)
