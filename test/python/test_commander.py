@@ -15,6 +15,8 @@ from multi_arm_planner.arm_tracker import ArmTracker
 from multi_arm_planner.commander import Commander
 from multi_arm_planner.goal_queue import GoalQueue
 
+from cell_poses import L_FRONT, R_INTO_L_FRONT
+
 
 class FakeGroup(ArmTracker):
     """An arm whose controller executes instantly in simulated time: the arm ends where its trajectory ends."""
@@ -119,10 +121,6 @@ def test_clear_empties_the_queue(setup):
     assert len(cmd.queue) == 0
 
 
-L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998,
-                    1.2, 0.0])
-# The right arm's goal there collides with the left arm at L_FRONT, not at home.
-R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])
 # No IK solution of this right-arm configuration's tool pose is free of the left arm at home, nor at L_FRONT.
 RIGHT_INTO_LEFT_BOTH = np.array([-0.12085348606679602, -2.5554210466071097, 0.29372262675324423, 2.6479068374926396,
                                  0.39535099354976255, 1.5325330310960839])

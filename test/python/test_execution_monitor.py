@@ -2,21 +2,10 @@
 import numpy as np
 import pytest
 
-from multi_arm_planner import Cell
 from multi_arm_planner.execution_monitor import ExecutionMonitor, endangered
 from multi_arm_planner.planner import Planner
 
-L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998, 1.2, 0.0])
-R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])  # collides with left at L_FRONT
-
-
-@pytest.fixture(scope="module")
-def cell():
-    return Cell.load()
-
-
-def home(cell, arm):
-    return cell.home[cell.arm_slice(arm)]
+from cell_poses import L_FRONT, R_INTO_L_FRONT, arm_home as home
 
 
 def test_progress_of_an_arm_on_time_late_and_slowed(cell):

@@ -15,6 +15,7 @@ import pytest
 
 from multi_arm_planner import Cell, Trajectory
 from multi_arm_planner.safety_monitor import SafetyMonitor, load_cell
+from cell_poses import L_FRONT, R_INTO_L_FRONT
 from quintic_oracle import spline_state
 
 CROSSING_LEFT = np.array([0.0, -0.2, 0.0, 0.0, 0.0, 0.0])
@@ -410,10 +411,6 @@ def test_arms_are_paired_at_the_same_instant_not_by_their_latest_messages(monito
     assert monitor.on_joint_state(right, home_right, 1.02) is None  # the left arm's 1.02 is not in yet
     assert monitor.on_joint_state(left, left_in, 1.02) is not None
     assert monitor.status().collisions == 1
-
-
-L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998, 1.2, 0.0])
-R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])  # collides with left at L_FRONT
 
 
 def test_the_time_margin_is_how_soon_one_arm_came_where_the_other_had_been(monitor, cell):

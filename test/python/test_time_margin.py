@@ -4,20 +4,9 @@ around t, independent of the certification's motion bounds."""
 import numpy as np
 import pytest
 
-from multi_arm_planner import Cell
 from multi_arm_planner.state_checker import StateChecker
 
-L_FRONT = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998, 1.2, 0.0])
-R_INTO_L_FRONT = np.array([-0.6259, -2.8072, 0.1896, -1.1279, -1.7967, 1.0354])  # collides with left at L_FRONT
-
-
-@pytest.fixture(scope="module")
-def cell():
-    return Cell.load()
-
-
-def home(cell, arm):
-    return cell.home[cell.arm_slice(arm)]
+from cell_poses import L_FRONT, R_INTO_L_FRONT, arm_home as home
 
 
 def free_around(cell, right_q, left, t, margin, step=0.001):
