@@ -2,10 +2,12 @@
      (sim:=false leaves them out, for real arms), state_validity_server, rework_server, dual_commander and
      safety_monitor, all in namespace two_arms. -->
 <launch>
-  <arg name="config" default="$(find multi_arm_planner)/config/two_arms.yaml"/>
+  <arg name="sim" default="true"/>         <!-- false: no simulated controllers (real arms), the real-arm margins -->
+  <!-- sim:=false starts with the margins a real cell should have (config/two_arms_real.yaml: 5 mm padding, 0.1 s
+       time margin) -->
+  <arg name="config" default="$(eval find('multi_arm_planner') + ('/config/two_arms.yaml' if arg('sim') else '/config/two_arms_real.yaml'))"/>
   <arg name="planner" default="birrt"/>   <!-- rrt, rrt_star, birrt, birrt_star -->
   <arg name="backend" default="fcl"/>     <!-- fcl or bullet -->
-  <arg name="sim" default="true"/>
   <arg name="budget" default="1.0"/>      <!-- planning budget per goal (s) -->
   <arg name="goal_timeout" default="0.0"/> <!-- seconds a goal may wait in the queue (0: forever) -->
   <arg name="rework" default="in_process"/> <!-- in_process (pybind11) or service (rework_server) -->

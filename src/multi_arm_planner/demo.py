@@ -21,6 +21,9 @@ def main(argv=None):
                                                  "scenario (format: docs/demo.md) and reports on it.")
     parser.add_argument("--scenario", required=True, help="scenario YAML file")
     parser.add_argument("--output", required=True, help="directory for report.md, report.json and the pictures")
+    parser.add_argument("--config", default=None,
+                        help="cell configuration (default config/two_arms.yaml; e.g. config/two_arms_real.yaml for "
+                             "the real-arm margins, with the simulated arms)")
     args = parser.parse_args(argv)
     # A TERM (e.g. from a test's timeout) unwinds like Ctrl-C, through PrivateRos' exit: the cell is stopped.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
@@ -28,7 +31,8 @@ def main(argv=None):
     from . import Cell
     from .demo_render import render_animation, render_timeline
 
-    cell = Cell.load()
+    config = os.path.abspath(args.config) if args.config else None
+    cell = Cell.load(config)
     try:
         scenario = load_scenario(args.scenario, cell)
     except ScenarioError as e:
@@ -43,7 +47,7 @@ def main(argv=None):
           f"planner {scenario.planner}", flush=True)
     started = time.time()
     try:
-        record = run_scenario(scenario, cell, output, out=lambda line: print(line, flush=True))
+        record = run_scenario(scenario, cell, output, out=lambda line: print(line, flush=True), config=config)
     except CellError as e:
         print(f"demo: {e}", file=sys.stderr)
         return 1

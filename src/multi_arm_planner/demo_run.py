@@ -123,9 +123,9 @@ class CellRun:
         return recorder.record(scenario, end, history, failure)
 
 
-def run_scenario(scenario, cell, output_dir, out=print):
-    """Starts the default cell (its own master, its own ROS_HOME), adds the canopy, harvests, stops the cell (also
-    on errors and Ctrl-C); returns the record. The logs of the commander and of the safety monitor (its collision
+def run_scenario(scenario, cell, output_dir, out=print, config=None):
+    """Starts the cell (two_arms.launch with `config`, default the default cell, simulated arms; its own master,
+    its own ROS_HOME), adds the canopy, harvests, stops the cell (also on errors and Ctrl-C); returns the record. The logs of the commander and of the safety monitor (its collision
     events in detail) are kept in output_dir for the reader; the run itself learns nothing from them."""
     import rospy
 
@@ -136,7 +136,8 @@ def run_scenario(scenario, cell, output_dir, out=print):
     try:
         with PrivateRos(log_dir=os.path.join(ros_home, "log")) as ros:
             out(f"demo: starting the cell (private ROS master on port {ros.port}) ...")
-            ros.launch("two_arms.launch", f"planner:={scenario.planner}")
+            ros.launch("two_arms.launch", f"planner:={scenario.planner}", "sim:=true",
+                       *([f"config:={config}"] if config else []))
             run = CellRun(scenario, cell, out)
             run.wait_until_ready()
             if scenario.canopy:

@@ -462,3 +462,19 @@ def test_scripts_demo_harvests_the_small_scenario(tmp_path):
     assert "| too_far |" in (out / "report.md").read_text()
     assert f"Report and pictures: {out}" in proc.stdout
     assert "reached by" in proc.stdout and "takes left_side" in proc.stdout  # the live progress
+
+
+def test_the_small_scenario_is_harvested_with_the_real_arm_margins(tmp_path):
+    """config/two_arms_real.yaml (what two_arms.launch sim:=false starts with: 5 mm padding, 0.1 s time margin) with
+    the simulated arms: the same outcomes, and the commander plans with those margins."""
+    out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "demo"), "--scenario",
+                           str(SCENARIOS / "test_small.yaml"), "--output", str(out),
+                           "--config", str(ROOT / "config" / "two_arms_real.yaml")],
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    report = json.loads((out / "report.json").read_text())
+    outcomes = {g["fruit"]: g["outcome"] for g in report["goals"]}
+    assert outcomes == {"left_side": "reached", "right_side": "reached", "middle": "reached", "too_far": "rejected"}
+    assert report["success"] and report["totals"]["collisions"] == 0
+    assert "time margin 0.1 s" in (out / "commander.log").read_text().splitlines()[0]
