@@ -19,7 +19,8 @@ string MAKE_WAY=make_way    # `arm` goes home so that the goal can be served (go
 string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan and could reach it (reason)
 string LATE=late            # `arm` fell behind its plan (reason: by how much); its trajectory is re-timed to its
                             # real progress and no plan is committed against it until it has ended
-                            # (reason_code late); or its motion's start moved later, checked again, because the
+                            # (reason_code late), or to its controller's new speed scaling at once (reason_code
+                            # speed_scaling); or its motion's start moved later, checked again, because the
                             # motion before ended late (reason_code start_postponed)
 Header header               # stamp: when it happened, on the cell's clock
 uint32 goal_id              # the commander's id (1, 2, ... in order of reception); 0: an arm's make-way move home

@@ -34,6 +34,7 @@ class ArmTracker:
         self._q_time = 0.0        # ... and when it was true: its stamp (progress along a trajectory)
         self._server = False      # the controller's action server answers
         self._foreign = ()        # running goals someone else sent (e.g. a commander before a restart)
+        self._speed_scaling = 1.0  # the controller's speed scaling, as it reports it (1 when it does not)
         self._planning = False
         self._queue = []          # committed motions not finished yet: [trajectory, tag, sent], the head first
         self._started = False     # the head's start time has come and been reported
@@ -49,6 +50,15 @@ class ArmTracker:
             self._q_arrival = self.clock()
             # A loaded machine delivers joint states late; the stamp says when the arm was there.
             self._q_time = float(stamp) or self._q_arrival
+
+    def on_speed_scaling(self, factor):
+        """The controller's speed scaling (UR's speed_scaling_factor): the rate its trajectories run at now."""
+        with self._lock:
+            self._speed_scaling = float(factor)
+
+    def speed_scaling(self):
+        with self._lock:
+            return self._speed_scaling
 
     def on_server(self, up):
         with self._lock:

@@ -42,6 +42,7 @@ WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
 MAKE_WAY_TRIES = 3     # planning attempts of a make-way move home that failed for its timing
 BACKLOG_GOALS = 64     # queued goals (in priority order) that count in an arm's backlog
+MIN_KNOWN_SCALING = 0.05  # a speed scaling below this (a pause) is left to the lag watch: no rate to re-time at
 SCAN_PAUSE = 0.002     # s at least between two scans of the queue by an arm that found nothing to take
 
 
@@ -77,6 +78,7 @@ class Commander:
         if lag_tolerance is None:
             lag_tolerance = cell.time_margin if cell.time_margin > 0 else LAG_TOLERANCE
         self.monitor = ExecutionMonitor(lag_tolerance)
+        self._scaling_assumed = {}  # arm -> (executing trajectory, the speed scaling its timing assumes)
         self.reworks = 0
         # SelectGroup's kinematics run while the workers plan in `cell` (a Cell is not thread safe): its own copy.
         # Kinematics do not depend on the environment, so it never needs the environment's edits.
@@ -504,10 +506,12 @@ class Commander:
                       end_time=trajectory.end_time)
 
     def _check_progress(self, arm):
-        """When `arm` falls behind its committed trajectory, every other arm whose remaining motion could meet it
-        (going on from where it really is, stopped, slowed or at full speed) is stopped — and the late arm too if
-        its path runs into where they stop — and its trajectory is re-timed to its real progress (the motions it
-        had queued after it are dropped: they relied on its timing)."""
+        """When `arm` falls behind its committed trajectory, or its controller reports a new speed scaling (UR's
+        slider: the trajectory then runs at that rate, known at once instead of seen as lag), every other arm whose
+        remaining motion could meet it (going on from where it really is, stopped, slowed or at full speed) is
+        stopped — and the late arm too if its path runs into where they stop — and its trajectory is re-timed to its
+        real progress or to the new scaling (the motions it had queued after it are dropped: they relied on its
+        timing)."""
         group = self.groups[arm]
         trajectory = group.executing_trajectory()
         q, seen = group.measured()
@@ -515,7 +519,15 @@ class Commander:
             self.monitor.forget(arm)
             return
         progress = self.monitor.observe(arm, trajectory, q, seen)
-        if progress.lag <= self.monitor.lag_tolerance:
+        scaling = group.speed_scaling()
+        assumed = self._scaling_assumed.get(arm)
+        if assumed is None or assumed[0] is not trajectory:
+            assumed = self._scaling_assumed[arm] = (trajectory, 1.0)  # a plan runs at full speed
+        if scaling > MIN_KNOWN_SCALING and abs(scaling - assumed[1]) > 1e-3:
+            why, code, rate = f"{arm} runs at speed scaling {scaling:.2f}", "speed_scaling", scaling / assumed[1]
+        elif progress.lag > self.monitor.lag_tolerance:
+            why, code, rate = f"{arm} is {progress.lag:.2f} s behind its plan", "late", None
+        else:
             return
         now = self.clock()
         with self._commit_lock:
@@ -530,7 +542,6 @@ class Commander:
                         m = m.progressed(now - m.start_time, now)  # from now on (the rest is past)
                     motions[other] = m
             hit = endangered(self.planner, arm, futures, motions)
-            why = f"{arm} is {progress.lag:.2f} s behind its plan"
             stops = [(other, f"{why} and could reach it") for other in hit]
             if hit:
                 # A stopped arm decelerates straight on (Trajectory.stopping, as its controller stops it): that
@@ -546,7 +557,10 @@ class Commander:
             for other, reason in stops:
                 self.groups[other].stop(reason)
                 self._arm_version[other] += 1
-            dropped = group.retime(self.monitor.retimed(arm, trajectory, progress, now))
+            # (A motion re-timed for its speed scaling before it has started still starts when it was to start.)
+            retimed = self.monitor.retimed(arm, trajectory, progress, max(now, trajectory.start_time), rate)
+            self._scaling_assumed[arm] = (retimed, scaling)
+            dropped = group.retime(retimed)
             self._version += 1
             self._arm_version[arm] += 1
         head = group.head()
@@ -554,7 +568,7 @@ class Commander:
         self.emit(ev.LATE, head[1] if head else None,
                   f"{why} (at {progress.at:.2f} s of {trajectory.duration:.2f} s, rate {progress.rate:.2f}): re-timed; "
                   f"{'stopped ' + ', '.join(hit) if hit else 'no other arm endangered'}", "warn", arm=arm,
-                  reason_code="late", reason=f"{why}, at {progress.at:.2f} s of {trajectory.duration:.2f} s", **times)
+                  reason_code=code, reason=f"{why}, at {progress.at:.2f} s of {trajectory.duration:.2f} s", **times)
         for other, reason in stops:
             head = self.groups[other].head()
             self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code="late_arm", reason=reason)

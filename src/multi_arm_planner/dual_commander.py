@@ -43,9 +43,13 @@ EVENT_QUEUE = 50000
 class DualCommander:
     def __init__(self, cell, planner="birrt", budget=1.0, retries=5, capacity=1000, goal_timeout=0.0,
                  estimate_scale=2.0, log_dir=None, rework="in_process", make_way=True, time_margin=None,
-                 sampler="uniform"):
+                 sampler="uniform", controllers=None, speed_scaling_topics=None):
         """`time_margin` (s; None: the configuration's collision.time_margin) is the timing error every plan is
-        certified against, and how far behind its plan an arm may fall before the others are protected."""
+        certified against, and how far behind its plan an arm may fall before the others are protected.
+        `controllers` {arm: controller namespace} (default `<arm>_controller`; e.g. ur_robot_driver's
+        `scaled_pos_joint_traj_controller`): the FollowJointTrajectory action is `<namespace>/follow_joint_trajectory`.
+        `speed_scaling_topics` {arm: topic} (default `<namespace>/speed_scaling_factor`): the controller's speed
+        scaling (std_msgs/Float64), which re-times the arm's committed motion at once."""
         self.cell = cell
         if time_margin is not None:
             cell.time_margin = float(time_margin)
@@ -64,9 +68,15 @@ class DualCommander:
         self._rejections = RejectionLog(self._log, rospy.get_time)
         # Measured, shared by every arm: how long a goal takes to reach a controller, and a result to come back.
         delivery, result_delay = Latency(initial=0.05), Latency(initial=0.05)
-        self.groups = [GroupCommander(cell, arm, f"{arm}_controller/follow_joint_trajectory",
+        controllers = {arm: f"{arm}_controller" for arm in cell.arms} | dict(controllers or {})
+        scaling = {arm: f"{controllers[arm]}/speed_scaling_factor" for arm in cell.arms} | dict(speed_scaling_topics or {})
+        unknown = sorted((set(controllers) | set(scaling)) - set(cell.arms))
+        if unknown:
+            raise ValueError(f"controllers / speed_scaling_topics name arms the cell does not have: {unknown}")
+        self.groups = [GroupCommander(cell, arm, f"{controllers[arm]}/follow_joint_trajectory",
                                       self.log.for_module(f"group_commander.{arm}"), delivery=delivery,
-                                      result_delay=result_delay) for arm in cell.arms]
+                                      result_delay=result_delay, speed_scaling_topic=scaling[arm])
+                       for arm in cell.arms]
         if rework not in ("in_process", "service"):
             raise ValueError(f"rework must be in_process or service, got {rework!r}")
         reworker = ServiceReworker(cell) if rework == "service" else None

@@ -78,12 +78,13 @@ class ExecutionMonitor:
         lag = 0.0 if track.at >= trajectory.duration - 1e-9 else max(due - track.at, 0.0)
         return Progress(track.at, lag, float(min(max(rate, 0.0), 1.5)))
 
-    def retimed(self, arm, trajectory, progress, now):
-        """The late arm's trajectory from where it is, at its observed rate (full speed if it has not started
-        moving yet), from `now`: what the others plan against from then on. The arm's progress history carries
+    def retimed(self, arm, trajectory, progress, now, rate=None):
+        """The late arm's trajectory from where it is, at `rate` (default its observed rate; full speed if it has
+        not started moving yet), from `now`: what the others plan against from then on. The arm's progress history carries
         over into the new trajectory's time, so its rate is measured over the whole window: measured afresh after
         every re-timing, a slowed arm would be re-timed at full speed again and again."""
-        rate = progress.rate if progress.rate > 0.05 else 1.0
+        if rate is None:
+            rate = progress.rate if progress.rate > 0.05 else 1.0
         retimed = trajectory.progressed(progress.at, now, rate)
         track = self._tracks.get(arm)
         if track is not None and track.trajectory is trajectory:

@@ -12,6 +12,7 @@ import rospy
 from actionlib import ActionClient, CommState
 from actionlib_msgs.msg import GoalStatus, GoalStatusArray
 from geometry_msgs.msg import PoseStamped
+from std_msgs.msg import Float64
 
 from .arm_tracker import ArmTracker
 from .goal_input import quaternion_from_matrix
@@ -32,9 +33,12 @@ except ImportError:
 
 
 class GroupCommander(ArmTracker):
-    def __init__(self, cell, arm, action_name, log=None, state_timeout=1.0, delivery=None, result_delay=None):
+    def __init__(self, cell, arm, action_name, log=None, state_timeout=1.0, delivery=None, result_delay=None,
+                 speed_scaling_topic=None):
         """`delivery` and `result_delay` (latency.Latency) receive what this arm measures: seconds from sending a
-        goal until the controller's status lists it, and from a trajectory's end until its result arrives."""
+        goal until the controller's status lists it, and from a trajectory's end until its result arrives.
+        `speed_scaling_topic` (std_msgs/Float64, as ur_robot_driver's speed_scaling_factor): the rate the
+        controller runs trajectories at; unpublished, 1."""
         super().__init__(arm, cell.home[cell.arm_slice(arm)], rospy.get_time, state_timeout)
         self.cell = cell
         self.joint_names = cell.arm_joint_names(arm)
@@ -52,6 +56,8 @@ class GroupCommander(ArmTracker):
         self._action_name = action_name
         self._status_sub = rospy.Subscriber(action_name + "/status", GoalStatusArray, self._on_action_status,
                                             queue_size=5)
+        self._scaling_sub = None if not speed_scaling_topic else rospy.Subscriber(
+            speed_scaling_topic, Float64, lambda msg: self.on_speed_scaling(msg.data), queue_size=1)
 
     # --- inputs ------------------------------------------------------------------------------------------
     def on_joint_state_msg(self, msg):

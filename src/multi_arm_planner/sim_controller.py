@@ -48,7 +48,9 @@ Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
   commander certifies its protective stops with; `SimController._stop`, the one place it stops). The goal is
   reported canceled at once; a goal arriving during the stop continues from the stopping motion.
   `~stop_deceleration` 0 stops instantly (positions hold, velocity jumps to zero), as no real arm can.
-* Speed scaling (`~speed_scaling`, like UR's): the arm runs the trajectory's time axis at this rate (0 pauses it).
+* Speed scaling (`~speed_scaling`, like UR's): the arm runs the trajectory's time axis at this rate (0 pauses it),
+  and says so on `<arm>_controller/speed_scaling_factor` (std_msgs/Float64, latched, on every change), as
+  ur_robot_driver publishes `speed_scaling_factor`.
   It is re-read every control cycle from rospy's parameter cache (`rospy.get_param_cached`: the master pushes
   changes, so `rosparam set` works at run time without polling the master); a change takes effect from the
   moment it is seen, the trajectory time integrated piecewise. Published velocities are the trajectory's times
@@ -469,6 +471,13 @@ class SimControllerNode:
         rospy.set_param("~start_latency_jitter", self.controller.start_latency_jitter)
         self._bad_params = set()
         self._publisher = rospy.Publisher("joint_states", JointState, queue_size=50)
+        # As ur_robot_driver publishes it (std_msgs/Float64, latched), on every change.
+        from std_msgs.msg import Float64
+        self._Float64 = Float64
+        self._scaling_publisher = rospy.Publisher(f"{arm}_controller/speed_scaling_factor", Float64, queue_size=1,
+                                                  latch=True)
+        self._scaling_publisher.publish(Float64(self.controller.speed_scaling))
+        self._published_scaling = self.controller.speed_scaling
         self._server = actionlib.ActionServer(f"{arm}_controller/follow_joint_trajectory", FollowJointTrajectoryAction,
                                               self._on_goal, self._on_cancel, auto_start=False)
         self._lock = self._server.lock  # actionlib calls our callbacks holding it; the control cycle takes it too
@@ -533,6 +542,9 @@ class SimControllerNode:
             try:
                 setter(value)
                 self._bad_params.discard(name)
+                if name == "speed_scaling" and self.controller.speed_scaling != self._published_scaling:
+                    self._published_scaling = self.controller.speed_scaling
+                    self._scaling_publisher.publish(self._Float64(self._published_scaling))
             except (TypeError, ValueError) as e:
                 if name not in self._bad_params:  # say it once, keep the last good value
                     self._bad_params.add(name)

@@ -254,13 +254,15 @@ def _readme_value(cell):
     word = words[0]
     if word in ("true", "false"):
         return word == "true"
+    if word in ("{}", "[]"):
+        return ast.literal_eval(word)
     try:
         return float(word)
     except ValueError:
         return word
 
 
-TYPE_NAMES = {bool: "bool", int: "int", float: "double", str: "string"}
+TYPE_NAMES = {bool: "bool", int: "int", float: "double", str: "string", dict: "dict", list: "list"}
 
 
 def test_parameter_tables_are_what_the_code_reads():

@@ -12,6 +12,8 @@
   restarted server takes up the edited environment.
 * The commander's motion preempted by another client's goal: it ends where the arm stopped, the arm is waited for
   while the other motion runs, and the goal is reached afterwards.
+* The left controller's speed scaling drops mid-motion (UR's slider): the controller reports it on
+  speed_scaling_factor and the commander re-times the motion at once (a `late` event, reason code speed_scaling).
 """
 import subprocess
 import time
@@ -68,10 +70,10 @@ class TestFaults(CellTestCase):
         late_by = reached.header.stamp.to_sec() - self.client.committed(left)[-1].end_time.to_sec()
         self.assertGreater(late_by, 0.3, "the left arm was not late: the scenario did not happen")
         stops = [e for e in self.client.events(kinds=("stopped",)) if e.header.stamp.to_sec() >= t0]
-        for e in stops:
+        for e in stops:  # for its lateness, or for its speed scaling, which its controller reports
             self.assertEqual(e.reason_code, "late_arm", describe(e))
-            self.assertIn("left_arm is", e.reason)
-            self.assertIn("behind its plan", e.reason)
+            self.assertTrue("left_arm is" in e.reason and "behind its plan" in e.reason
+                            or "left_arm runs at speed scaling 0.50" in e.reason, describe(e))
         rospy.loginfo(f"test_1: the left arm arrived {late_by:.2f} s after its plan's end; stops: "
                       f"{[describe(e) for e in stops]}")
         self.assert_no_collisions()
@@ -191,6 +193,35 @@ class TestFaults(CellTestCase):
         # The commander waited for it: had its retry been sent at once, it would have preempted the other motion.
         self.assertEqual(other.get_state(), GoalStatus.SUCCEEDED, "the other client's motion was preempted")
         self.wait_reached(goal, 40.0, "(the preempted goal, taken up again)")
+        self.assert_no_collisions()
+
+
+    def test_6_a_speed_scaling_change_re_times_the_motion_at_once(self):
+        # The left controller's speed scaling drops to 0.5 mid-motion (UR's slider): it says so on
+        # speed_scaling_factor, and the commander re-times the left motion then, not once the lag shows.
+        self.wait_reached(self.send_q("left_arm", LONG_FROM), 15.0, "(left to the long move's start)")
+        self.wait_idle()
+        goal = self.send_q("left_arm", LONG_TO)
+        committed = self.client.wait_committed(goal, 10.0)
+        self.wait_for(lambda: np.abs(self.monitor.joints("left_arm") - LONG_FROM).max() > 0.2, 10.0,
+                      "the left arm under way")
+        changed = now_()
+        set_lateness(0.5, 0.0)
+        late = self.wait_for(lambda: [e for e in self.client.events(goal, ("late",)) if e.reason_code == "speed_scaling"],
+                             5.0, "the re-timing for the new speed scaling")[0]
+        try:
+            # At once: well before a 0.05 s lag could build up at half speed (0.1 s of motion) plus the
+            # parameter's way to the controller and the message's way back.
+            self.assertLess(late.header.stamp.to_sec() - changed, 0.5, describe(late))
+            self.assertIn("left_arm runs at speed scaling 0.50", late.reason)
+            # The rest now takes twice as long: the re-timed end is later than the committed one by about the
+            # rest's duration.
+            rest = committed.end_time.to_sec() - late.header.stamp.to_sec()
+            self.assertGreater(rest, 0.2, "the change came too late in the motion to tell")
+            self.assertAlmostEqual(late.end_time.to_sec() - committed.end_time.to_sec(), rest, delta=0.25 * rest + 0.05)
+            self.wait_reached(goal, 20.0, "(the slowed left arm)")
+        finally:
+            set_lateness(1.0, 0.0)
         self.assert_no_collisions()
 
 
