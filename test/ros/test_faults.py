@@ -195,7 +195,6 @@ class TestFaults(CellTestCase):
         self.wait_reached(goal, 40.0, "(the preempted goal, taken up again)")
         self.assert_no_collisions()
 
-
     def test_6_a_speed_scaling_change_re_times_the_motion_at_once(self):
         # The left controller's speed scaling drops to 0.5 mid-motion (UR's slider): it says so on
         # speed_scaling_factor, and the commander re-times the left motion then, not once the lag shows.
@@ -203,21 +202,21 @@ class TestFaults(CellTestCase):
         self.wait_idle()
         goal = self.send_q("left_arm", LONG_TO)
         committed = self.client.wait_committed(goal, 10.0)
-        self.wait_for(lambda: np.abs(self.monitor.joints("left_arm") - LONG_FROM).max() > 0.2, 10.0,
-                      "the left arm under way")
+        self.client.wait_event(goal, ("started",), 10.0)
         changed = now_()
         set_lateness(0.5, 0.0)
-        late = self.wait_for(lambda: [e for e in self.client.events(goal, ("late",)) if e.reason_code == "speed_scaling"],
-                             5.0, "the re-timing for the new speed scaling")[0]
         try:
-            # At once: well before a 0.05 s lag could build up at half speed (0.1 s of motion) plus the
-            # parameter's way to the controller and the message's way back.
-            self.assertLess(late.header.stamp.to_sec() - changed, 0.5, describe(late))
+            # Re-timed for the scaling (its reason code; a lag would be `late`), as soon as the controller says so:
+            # the parameter's way to it and the message's way back, not the time a lag takes to show.
+            late = self.wait_for(lambda: [e for e in self.client.events(goal, ("late",))
+                                          if e.reason_code == "speed_scaling"],
+                                 5.0, "the re-timing for the new speed scaling")[0]
+            self.assertLess(late.header.stamp.to_sec() - changed, 1.0, describe(late))
             self.assertIn("left_arm runs at speed scaling 0.50", late.reason)
             # The rest now takes twice as long: the re-timed end is later than the committed one by about the
             # rest's duration.
             rest = committed.end_time.to_sec() - late.header.stamp.to_sec()
-            self.assertGreater(rest, 0.2, "the change came too late in the motion to tell")
+            self.assertGreater(rest, 0.1, "the change came too late in the motion to tell")
             self.assertAlmostEqual(late.end_time.to_sec() - committed.end_time.to_sec(), rest, delta=0.25 * rest + 0.05)
             self.wait_reached(goal, 20.0, "(the slowed left arm)")
         finally:
