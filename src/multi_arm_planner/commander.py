@@ -506,8 +506,9 @@ class Commander:
                       end_time=trajectory.end_time)
 
     def _check_progress(self, arm):
-        """When `arm` falls behind its committed trajectory, or its controller reports a new speed scaling (UR's
-        slider: the trajectory then runs at that rate, known at once instead of seen as lag), every other arm whose
+        """When `arm` falls behind its committed trajectory, or its controller reports a speed scaling that moves the
+        motion's end by more than the lag tolerance (UR's slider: the trajectory then runs at that rate, known at
+        once instead of seen as lag), every other arm whose
         remaining motion could meet it (going on from where it really is, stopped, slowed or at full speed) is
         stopped — and the late arm too if its path runs into where they stop — and its trajectory is re-timed to its
         real progress or to the new scaling (the motions it had queued after it are dropped: they relied on its
@@ -523,7 +524,11 @@ class Commander:
         assumed = self._scaling_assumed.get(arm)
         if assumed is None or assumed[0] is not trajectory:
             assumed = self._scaling_assumed[arm] = (trajectory, 1.0)  # a plan runs at full speed
-        if scaling > MIN_KNOWN_SCALING and abs(scaling - assumed[1]) > 1e-3:
+        # A new scaling moves the motion's end by `shift`; within the lag tolerance the time margin covers it (the
+        # lag watch takes over should it grow), beyond it the arm is re-timed now rather than once the lag shows.
+        shift = (trajectory.duration - progress.at) * (assumed[1] / scaling - 1.0) if scaling > MIN_KNOWN_SCALING \
+            else 0.0
+        if abs(shift) > self.monitor.lag_tolerance:
             why, code, rate = f"{arm} runs at speed scaling {scaling:.2f}", "speed_scaling", scaling / assumed[1]
         elif progress.lag > self.monitor.lag_tolerance:
             why, code, rate = f"{arm} is {progress.lag:.2f} s behind its plan", "late", None
