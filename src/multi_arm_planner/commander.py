@@ -508,11 +508,10 @@ class Commander:
     def _check_progress(self, arm):
         """When `arm` falls behind its committed trajectory, or its controller reports a speed scaling that moves the
         motion's end by more than the lag tolerance (UR's slider: the trajectory then runs at that rate, known at
-        once instead of seen as lag), every other arm whose
-        remaining motion could meet it (going on from where it really is, stopped, slowed or at full speed) is
-        stopped — and the late arm too if its path runs into where they stop — and its trajectory is re-timed to its
-        real progress or to the new scaling (the motions it had queued after it are dropped: they relied on its
-        timing)."""
+        once instead of seen as lag), every other arm whose remaining motion could meet it (going on from where it
+        really is, stopped, slowed or at full speed) is stopped — and the late arm too if its path runs into where
+        they stop — and its trajectory is re-timed to its real progress or to the new scaling (the motions it had
+        queued after it are dropped: they relied on its timing)."""
         group = self.groups[arm]
         trajectory = group.executing_trajectory()
         q, seen = group.measured()

@@ -125,8 +125,9 @@ class CellRun:
 
 def run_scenario(scenario, cell, output_dir, out=print, config=None):
     """Starts the cell (two_arms.launch with `config`, default the default cell, simulated arms; its own master,
-    its own ROS_HOME), adds the canopy, harvests, stops the cell (also on errors and Ctrl-C); returns the record. The logs of the commander and of the safety monitor (its collision
-    events in detail) are kept in output_dir for the reader; the run itself learns nothing from them."""
+    its own ROS_HOME), adds the canopy, harvests, stops the cell (also on errors and Ctrl-C); returns the record.
+    The logs of the commander and of the safety monitor (its collision events in detail) are kept in output_dir for
+    the reader; the run itself learns nothing from them."""
     import rospy
 
     from .ros_launch import PrivateRos

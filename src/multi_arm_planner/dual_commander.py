@@ -69,7 +69,8 @@ class DualCommander:
         # Measured, shared by every arm: how long a goal takes to reach a controller, and a result to come back.
         delivery, result_delay = Latency(initial=0.05), Latency(initial=0.05)
         controllers = {arm: f"{arm}_controller" for arm in cell.arms} | dict(controllers or {})
-        scaling = {arm: f"{controllers[arm]}/speed_scaling_factor" for arm in cell.arms} | dict(speed_scaling_topics or {})
+        scaling = {arm: f"{controllers[arm]}/speed_scaling_factor" for arm in cell.arms} | \
+            dict(speed_scaling_topics or {})
         unknown = sorted((set(controllers) | set(scaling)) - set(cell.arms))
         if unknown:
             raise ValueError(f"controllers / speed_scaling_topics name arms the cell does not have: {unknown}")

@@ -80,9 +80,9 @@ class ExecutionMonitor:
 
     def retimed(self, arm, trajectory, progress, now, rate=None):
         """The late arm's trajectory from where it is, at `rate` (default its observed rate; full speed if it has
-        not started moving yet), from `now`: what the others plan against from then on. The arm's progress history carries
-        over into the new trajectory's time, so its rate is measured over the whole window: measured afresh after
-        every re-timing, a slowed arm would be re-timed at full speed again and again."""
+        not started moving yet), from `now`: what the others plan against from then on. The arm's progress history
+        carries over into the new trajectory's time, so its rate is measured over the whole window: measured afresh
+        after every re-timing, a slowed arm would be re-timed at full speed again and again."""
         if rate is None:
             rate = progress.rate if progress.rate > 0.05 else 1.0
         retimed = trajectory.progressed(progress.at, now, rate)
