@@ -286,10 +286,11 @@ class TestBadInput(CellTestCase):
         self.assertEqual(delta["received"], BURST)
         self.assertEqual(ended(), BURST, f"goals without an outcome (silently dropped?): {delta}")
         self.assertEqual(delta["discarded"], 0, delta)
-        # At most 1000 waiting at once, and a slot frees only when the arm takes a goal: the rest was rejected. The
-        # waiting ones are cleared — or expired, when taking the burst in took longer than goal_timeout (a loaded
-        # machine; checked below against each goal's own events).
-        self.assertGreaterEqual(delta["rejected"], BURST - 1000 - delta["reached"], delta)
+        # At most 1000 waiting at once, and a slot frees only when the arm takes a goal or a waiting goal expires:
+        # the rest was rejected. The waiting ones are cleared — or expired, when taking the burst in took longer
+        # than goal_timeout (a loaded machine; checked below against each goal's own events).
+        self.assertGreaterEqual(delta["rejected"], BURST - 1000 - delta["reached"] - delta["expired"], delta)
+        self.assertLessEqual(delta["cleared"], 1000, delta)
         self.assertGreater(delta["cleared"] + delta["expired"], 900, delta)
         self.assertGreaterEqual(delta["reached"], 1, delta)
         self.assertLess(gaps.max(), 1.0, "the status stalled during the burst")
