@@ -31,7 +31,7 @@ from . import goal_events as ev
 from .execution_monitor import LAG_TOLERANCE, ExecutionMonitor, endangered
 from .latency import Latency
 from .planner import Planner
-from .trajectory import Trajectory
+from .trajectory import Trajectory, concatenate
 
 # Naive-plan errors that no waiting can cure: the arm cannot reach the pose at all (the other arms do not matter).
 PERMANENT_ERRORS = ("unreachable", "outside_limits", "goal_in_collision")
@@ -219,11 +219,11 @@ class Commander:
                 if goal.assign_to and goal.assign_to != arm:
                     spoken.add(goal.assign_to)  # that arm is kept for it, whether or not it can go now
                     continue
-                if not self._ready(goal):
+                ready = [a for a in self._may_take(goal) if self._ready(goal, a)]
+                if not ready:
                     continue
                 any_ready = True
-                candidates = [a for a in ([goal.assign_to] if goal.assign_to else self.groups)
-                              if a not in goal.unfit and a not in spoken and available[a]]
+                candidates = [a for a in ready if a not in spoken and available[a]]
                 if not candidates:
                     continue
                 if len(candidates) == 1:
@@ -243,9 +243,10 @@ class Commander:
                     return None
             if not any_ready and self._quiescent():
                 waiting = self.queue.snapshot()
-                if not any(self._ready(g) for g in waiting):
-                    for goal in waiting:  # refused, and nothing in the cell will move to change that
-                        if goal.waiting_for["until"] == float("inf") and self.queue.remove(goal):
+                if not any(self._ready(g, a) for g in waiting for a in self._may_take(g)):
+                    for goal in waiting:  # refused by every arm, and nothing in the cell will move to change that
+                        if all(goal.waiting_for[a]["until"] == float("inf") for a in self._may_take(goal)) and \
+                                self.queue.remove(goal):
                             self.finish(goal, ev.DISCARDED, f"{goal.reason}; nothing in the cell will change that",
                                         code=goal.reason_code)
             return None
@@ -294,15 +295,22 @@ class Commander:
                 out[arms[0]] += t if t < float("inf") else 0.0
         return out
 
-    def _ready(self, goal):
-        """A refused goal waits until what blocked it changes: an arm's committed motion (a commit, a motion that
-        ended or stopped), the environment, or the time when a motion that was under way at the refusal ends."""
-        w = goal.waiting_for
-        if w is None:
+    def _may_take(self, goal):
+        """The arms that may take the goal: the one it is assigned to, or every arm that can reach it."""
+        return [a for a in ([goal.assign_to] if goal.assign_to else self.groups) if a not in goal.unfit]
+
+    def _ready(self, goal, arm):
+        """A goal refused to `arm` waits, for that arm, until what blocked it changes: the environment, and for a
+        goal configuration in the way of where the other arms will rest, where they will rest; otherwise any arm's
+        committed motion (a commit, a motion that ended or stopped) or the time when a motion that was under way
+        at the refusal ends. Another arm may take it meanwhile."""
+        w = goal.waiting_for.get(arm)
+        if w is None or self._environment_version != w["environment"]:
             return True
-        if self._environment_version != w["environment"] or self.clock() >= w["until"]:
-            return True
-        return any(self._arm_version[a] != v for a, v in w["arms"].items())
+        if "rests" in w:
+            return any(float(np.abs(self.groups[o].horizon()[0] - q).max()) > HOME_TOLERANCE
+                       for o, q in w["rests"].items())
+        return self.clock() >= w["until"] or any(self._arm_version[a] != v for a, v in w["arms"].items())
 
     def _quiescent(self):
         """Nothing in the cell will move by itself: every arm idle and available, none asked to make way (the
@@ -390,15 +398,20 @@ class Commander:
         Trajectory: the one announced stays as it was; a moved start — or `recheck` (something was committed since
         the plan was checked) — is checked again against the others' committed motions. The trajectory to execute,
         or None when it no longer holds."""
-        soonest = self.clock() + self.delivery.bound()
+        now = self.clock()
+        soonest = now + self.delivery.bound()
+        checked = trajectory
         if trajectory.start_time < soonest:
             trajectory = trajectory.progressed(0.0, soonest)
+            # The arm waits at the start meanwhile, longer than planned: that wait is checked too.
+            held = Trajectory(trajectory.joint_names, [0.0], [trajectory.positions[0]], now)
+            checked = concatenate([held, trajectory])
             recheck = True
         if not recheck:
             return trajectory
         committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
         checker = self.planner.collision_checker(arm, committed)
-        free = checker.is_trajectory_valid(arm, trajectory) and \
+        free = checker.is_trajectory_valid(arm, checked) and \
             self.planner.rest_is_free(checker, arm, trajectory, committed)
         return trajectory if free else None
 
@@ -424,7 +437,10 @@ class Commander:
                     dropped = group.postpone(postponed) if on_time else group.finish(False)
                     self._arm_version[arm] += 1
                     self._version += 1
+                halted = [] if on_time else self._protect_from_halted(arm, f"{arm}'s motion was not sent")
             if not on_time:
+                self._report_stops(halted, f"{arm}'s motion was not sent and it stays where it is, in their way",
+                                   "halted_arm")
                 self._motion_failed(arm, goal, "commit_conflict", "its start came before its goal could be sent, "
                                     "and starting later conflicts with the other arms")
             elif postponed is not None:
@@ -445,6 +461,12 @@ class Commander:
             with self._commit_lock:
                 dropped = group.finish(ok)
                 self._arm_version[arm] += 1
+                # An arm we stopped stops as certified when it was stopped; one that ended short for a reason of
+                # its own stays where it is, which the others' motions were not certified against.
+                halted = [] if ok or reason.startswith("stopped") else \
+                    self._protect_from_halted(arm, f"{arm}'s motion failed")
+            self._report_stops(halted, f"{arm}'s motion failed ({reason}) and it stays where it is, in their way",
+                               "halted_arm")
             if ok:
                 self._motion_reached(arm, goal)
             else:
@@ -479,7 +501,7 @@ class Commander:
                 continue
             self.emit(ev.FAILED, goal, f"goal {goal.id}: dropped: the motion before it did not end as planned",
                       "warn", reason_code="dropped", reason="the motion before it did not end as planned")
-            goal.waiting_for = None
+            goal.waiting_for.clear()
             self._requeue(goal)
         for arm in self.groups:
             if self._homing.get(arm) is not None and self.groups[arm].queued() == 0 and \
@@ -538,29 +560,14 @@ class Commander:
             if group.executing_trajectory() is not trajectory:
                 return
             futures = self.monitor.futures(arm, trajectory, progress, now)
-            motions = {}
-            for other, g in self.groups.items():
-                if other != arm:
-                    m = g.motion()
-                    if isinstance(m, Trajectory) and m.start_time < now:
-                        m = m.progressed(now - m.start_time, now)  # from now on (the rest is past)
-                    motions[other] = m
-            hit = endangered(self.planner, arm, futures, motions)
-            stops = [(other, f"{why} and could reach it") for other in hit]
+            hit, stopped = self._stop_endangered(arm, futures, now, why)
+            self_stop = None
             if hit:
-                # A stopped arm decelerates straight on (Trajectory.stopping, as its controller stops it): that
-                # motion is what the late arm must be free of, and what is checked against it.
-                stopped = {o: (self._stopping(o, m, now) if o in hit else m) for o, m in motions.items()}
-                for other in endangered(self.planner, arm, futures, {o: stopped[o] for o in hit}):
-                    self.log("warn", f"{other}: even its stop may meet the late {arm}; stopped all the same (going "
-                                     "on may meet it too, and a stopped arm moves the least)")
-                checker = self.planner.collision_checker(arm, stopped)
                 rest = trajectory.progressed(progress.at, now)
-                if not checker.is_trajectory_valid(arm, rest):
-                    stops.append((arm, f"{why} and its path runs into {', '.join(hit)}, stopped"))
-            for other, reason in stops:
-                self.groups[other].stop(reason)
-                self._arm_version[other] += 1
+                if not self.planner.collision_checker(arm, stopped).is_trajectory_valid(arm, rest):
+                    self_stop = f"{why} and its path runs into {', '.join(hit)}, stopped"
+                    self.groups[arm].stop(self_stop)
+                    self._arm_version[arm] += 1
             # (A motion re-timed for its speed scaling before it has started still starts when it was to start.)
             retimed = self.monitor.retimed(arm, trajectory, progress, max(now, trajectory.start_time), rate)
             self._scaling_assumed[arm] = (retimed, scaling)
@@ -573,10 +580,45 @@ class Commander:
                   f"{why} (at {progress.at:.2f} s of {trajectory.duration:.2f} s, rate {progress.rate:.2f}): re-timed; "
                   f"{'stopped ' + ', '.join(hit) if hit else 'no other arm endangered'}", "warn", arm=arm,
                   reason_code=code, reason=f"{why}, at {progress.at:.2f} s of {trajectory.duration:.2f} s", **times)
-        for other, reason in stops:
-            head = self.groups[other].head()
-            self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code="late_arm", reason=reason)
+        self._report_stops(hit, f"{why} and could reach it", "late_arm")
+        if self_stop:
+            self._report_stops([arm], self_stop, "late_arm")
         self._requeue_dropped(dropped)
+
+    def _stop_endangered(self, arm, futures, now, why):
+        """Under the commit lock: stops every other arm whose remaining motion could meet `arm` going on as any of
+        `futures` (the execution monitor's judgement, `endangered`). Returns the stopped arms and every other arm's
+        motion from now on, the stopped ones as they decelerate (Trajectory.stopping: what their controllers do,
+        and what `arm` must then be free of)."""
+        motions = {}
+        for other, g in self.groups.items():
+            if other != arm:
+                m = g.motion()
+                if isinstance(m, Trajectory) and m.start_time < now:
+                    m = m.progressed(now - m.start_time, now)  # from now on (the rest is past)
+                motions[other] = m
+        hit = endangered(self.planner, arm, futures, motions)
+        stopped = {o: (self._stopping(o, m, now) if o in hit else m) for o, m in motions.items()}
+        for other in endangered(self.planner, arm, futures, {o: stopped[o] for o in hit}):
+            self.log("warn", f"{other}: even its stop may meet {arm}; stopped all the same (going on may meet it "
+                             "too, and a stopped arm moves the least)")
+        for other in hit:
+            self.groups[other].stop(f"{why} and could reach it")
+            self._arm_version[other] += 1
+        return hit, stopped
+
+    def _report_stops(self, arms, reason, code):
+        for other in arms:
+            head = self.groups[other].head()
+            self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code=code, reason=reason)
+
+    def _protect_from_halted(self, arm, why):
+        """Under the commit lock, once `arm`'s motion has ended short of its plan for a reason of its own (its
+        controller rejected or aborted the goal, or it was never sent): the other arms' motions were certified
+        against `arm` moving as committed, but it stays where it is. Those that could meet it there are stopped.
+        Returns them."""
+        hit, _ = self._stop_endangered(arm, [("halted", self.groups[arm].joints())], self.clock(), why)
+        return hit
 
     def _stopping(self, arm, motion, now):
         """How `arm`, executing `motion` (its committed trajectory from `now`), stops when its goal is cancelled
@@ -643,21 +685,24 @@ class Commander:
         self._requeue(goal)
 
     def _retry(self, goal, code, reason, pause=True, result=None, refused=True):
-        """A failed attempt: the goal goes back to the queue with a retry less, and (`pause`) waits there until
-        something it was blocked by changes: any arm's motion, the environment, or the end of a motion that was
-        under way."""
+        """A failed attempt: the goal goes back to the queue with a retry less, and (`pause`) waits there, for the
+        arm that tried it, until something it was blocked by changes (`_ready`)."""
         if refused:
             self.emit(ev.REFUSED, goal, f"goal {goal.id}: {reason}", "warn", reason_code=code, reason=reason,
                       **(_plan_fields(result) if result is not None else {}))
         goal.reason_code = code
-        goal.waiting_for = None
+        goal.waiting_for.pop(goal.arm, None)
         if pause:
             with self._commit_lock:
                 now = self.clock()
-                ends = [m.end_time for m in (g.motion() for g in self.groups.values())
-                        if isinstance(m, Trajectory) and m.end_time > now]
-                goal.waiting_for = {"arms": dict(self._arm_version), "environment": self._environment_version,
-                                    "until": min(ends) if ends else float("inf")}
+                if code == "goal_blocked":  # only where the others will rest matters (Planner.executable)
+                    record = {"rests": {o: g.horizon()[0] for o, g in self.groups.items() if o != goal.arm},
+                              "until": float("inf")}
+                else:
+                    ends = [m.end_time for m in (g.motion() for g in self.groups.values())
+                            if isinstance(m, Trajectory) and m.end_time > now]
+                    record = {"arms": dict(self._arm_version), "until": min(ends) if ends else float("inf")}
+                goal.waiting_for[goal.arm] = dict(record, environment=self._environment_version)
         if self.queue.retry(goal, reason):
             self._requeue(goal, put=False)
         else:

@@ -100,18 +100,22 @@ class GroupCommander(ArmTracker):
 
     # --- execution ---------------------------------------------------------------------------------------
     def stop(self, reason):
-        """Stops the running motion (cancel: the controller stops the arm); execute() returns (False, reason)."""
-        with self._goal_lock:
-            handle = self._handle
-        if handle is None or not self.request_stop(reason):
+        """Stops the head motion (cancel: the controller stops the arm); execute() returns (False, reason). A motion
+        not yet sent is stopped too: execute() then does not send it, or cancels it as soon as it is sent."""
+        if not self.request_stop(reason):
             return
         self.log("warn", f"{self.name}: stopping: {reason}")
-        handle.cancel()
+        with self._goal_lock:
+            handle = self._handle
+        if handle is not None:
+            handle.cancel()
 
     def execute(self, trajectory, on_sent=None):
         """Sends `trajectory` (header.stamp = its absolute start) and blocks until the controller is done: (True,
         '') when it reached the end, else (False, why). `on_sent()` runs once the goal is on its way. The caller
         then ends the motion in the tracker (`finish`)."""
+        if self.stop_reason():
+            return False, f"stopped: {self.stop_reason()}"
         done = threading.Event()
         goal = FollowJointTrajectoryGoal()
         goal.trajectory = trajectory.to_msg()
@@ -128,6 +132,8 @@ class GroupCommander(ArmTracker):
             self._own_goals.append(goal_id)
             self._in_flight[goal_id] = rospy.get_time()
             self._handle = handle
+        if self.stop_reason():  # stop() ran while it was being sent (it saw no handle yet)
+            handle.cancel()
         if on_sent is not None:
             on_sent()
         try:

@@ -178,7 +178,7 @@ def test_a_refused_goal_is_tried_again_when_the_blocking_arm_moves(setup):
     assert cmd.select("right_arm") is blocked
     cmd.dispatch(blocked, "right_arm")
     cmd.current["right_arm"] = None
-    assert blocked.outcome == "" and blocked.retries == 1 and blocked.waiting_for is not None  # one retry spent
+    assert blocked.outcome == "" and blocked.retries == 1 and "right_arm" in blocked.waiting_for  # one retry spent
     mover = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "left_arm", 0)
     # Nothing about the left arm has changed yet: the blocked goal is not tried again, the left arm's goal goes.
     assert cmd.select("right_arm") is None
@@ -317,3 +317,97 @@ def test_a_motion_whose_predecessor_ended_late_starts_later_and_says_so():
     assert executed.start_time == late.start_time
     started, = of["started"]
     assert started.stamp == started.start_time == late.start_time
+
+
+class RejectingGroup(RealTimeGroup):
+    """Its controller rejects the arm's first motion once another arm has committed one (the arm stays where it
+    is); every motion can be stopped, and the arm then stays where it is too."""
+
+    def __init__(self, cell, name, clock, others=None):
+        super().__init__(cell, name, clock)
+        self.others, self.rejected, self.stops = others, False, []
+
+    def stop(self, reason):
+        self.stops.append(reason)
+        super().stop(reason)
+
+    def execute(self, trajectory, on_sent=None):
+        if self.others is not None and not self.rejected:
+            if on_sent is not None:
+                on_sent()
+            assert wait_until(lambda: self.others().queued() > 0, 10.0)
+            self.rejected = True
+            return False, "error -1: the controller rejected the goal"
+        if on_sent is not None:
+            on_sent()
+        while self.clock() < trajectory.end_time and not self.stop_reason():
+            time.sleep(0.005)
+        if self.stop_reason():
+            self.q = trajectory.sample(self.clock())
+            return False, f"stopped: {self.stop_reason()}"
+        self.q = trajectory.positions[-1].copy()
+        self.executed.append(trajectory)
+        return True, ""
+
+
+def test_an_arm_whose_motion_failed_stops_the_arm_that_planned_on_it(cell):
+    # The left arm leaves L_FRONT for home; the right arm is planned to where the left arm was, after it has left.
+    # The left arm's controller rejects its goal, so it stays at L_FRONT: the right arm must not go on.
+    clock = time.monotonic
+    events = []
+    groups = {}
+    groups["right_arm"] = RejectingGroup(cell, "right_arm", clock)
+    groups["left_arm"] = RejectingGroup(cell, "left_arm", clock, others=lambda: groups["right_arm"])
+    groups["left_arm"].q = L_FRONT.copy()
+    cmd = Commander(cell, [groups[a] for a in cell.arms], "birrt", GoalQueue(retries=1), clock,
+                    on_event=events.append)
+    cmd.make_way = False
+    left = cmd.submit(cell.fk("left_arm", cell.home[cell.arm_slice("left_arm")]), "left_arm", 1)
+    cmd.start()
+    try:
+        assert wait_until(lambda: any(e.event == "committed" and e.goal_id == left.id for e in events), 10.0)
+        right = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
+        assert wait_until(lambda: any(e.event == "stopped" for e in events), 15.0), \
+            [(e.event, e.goal_id, e.reason) for e in events]
+    finally:
+        cmd.stop()
+    committed = next(e for e in events if e.event == "committed" and e.goal_id == right.id).trajectory
+    # The oracle: the right arm's committed motion, sampled densely, meets the left arm held at L_FRONT.
+    full = cell.home.copy()
+    full[cell.arm_slice("left_arm")] = L_FRONT
+    hits = []
+    for t in np.arange(committed.start_time, committed.end_time + 1e-9, 0.01):
+        full[cell.arm_slice("right_arm")] = committed.sample(t)
+        hits.append(not cell.check(full))
+    assert any(hits)
+    stopped = next(e for e in events if e.event == "stopped")
+    assert stopped.arm == "right_arm" and stopped.reason_code == "halted_arm" and stopped.goal_id == right.id
+    assert groups["right_arm"].stops and "left_arm's motion failed" in groups["right_arm"].stops[0]
+    failed = next(e for e in events if e.event == "failed" and e.goal_id == left.id)
+    assert failed.reason_code == "execution_failed"
+    # Stopped before it reached the left arm.
+    reached_at = committed.start_time + hits.index(True) * 0.01
+    assert stopped.stamp < reached_at, (stopped.stamp, reached_at)
+
+
+def test_a_shared_goal_refused_for_where_an_arm_rests_goes_to_that_arm(setup):
+    # The left arm rests at L_FRONT; a goal for either arm there is refused to the right arm (its goal
+    # configuration meets the left arm where it rests). Until that rest changes the right arm does not try again,
+    # but the left arm may take it at once — and does, rather than the goal waiting or being discarded.
+    cell, cmd, outcomes = setup
+    cmd.make_way = False
+    cmd.groups["left_arm"].q = L_FRONT.copy()
+    goal = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "", 1)
+    assert cmd._fastest_move("left_arm", L_FRONT, goal.pose) < float("inf")  # the left arm can reach it
+    assert cmd.queue.remove(goal)  # taken by the right arm, as select would give it
+    cmd.dispatch(goal, "right_arm")
+    cmd.current["right_arm"] = None
+    refused, = [e for e in cmd.events if e.event == "refused"]
+    assert refused.reason_code == "goal_blocked" and refused.arm == "right_arm"
+    assert cmd.select("right_arm") is None
+    assert cmd.select("left_arm") is goal
+    cmd.current["left_arm"] = None
+    cmd.queue.put(goal)
+    cmd.start()
+    assert wait_for(outcomes, 1)
+    assert goal.outcome == "reached" and goal.arm == "left_arm", goal.reason
