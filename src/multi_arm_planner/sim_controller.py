@@ -61,9 +61,16 @@ Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
   random latency uniform in [0, jitter] (seeded by `~seed`), as a loaded PC or network delivers goals.
 * Publishing: the control loop runs on a fixed 1/rate grid; cycles the OS delayed (up to 0.25 s) are run late,
   each stamped with and sampled at its own grid time, so joint_states average the full rate (see `spin`).
+* Measurement as a real arm's (`JointStateChannel`, all 0 = off): `~tracking_noise` (rad) adds to every published
+  position a Gaussian error of that standard deviation (clipped at 3 sigma), as tracking error and encoder noise
+  (the arm itself, its goal checks and its feedback follow the trajectory exactly); `~joint_state_drop` drops
+  each message with that probability; `~joint_state_jitter` (s) delays each message by a random [0, jitter] s,
+  in order, released on the control cycles (stamps stay the time the state belongs to), as a driver on a loaded
+  PC or network delivers them. Seeded by `~seed`.
 * Parameters (private): `~rate` (control and publish rate, default 125 Hz), `~speed_scaling` (1.0),
   `~start_latency` (0 s), `~start_latency_jitter` (0 s), `~seed` (0), `~start_tolerance` (1e-3 rad),
-  `~stop_deceleration` (1.0), `~initial_positions` (default the arm's home from the cell configuration), `~arm`,
+  `~stop_deceleration` (1.0), `~tracking_noise` (0 rad), `~joint_state_drop` (0), `~joint_state_jitter` (0 s),
+  `~initial_positions` (default the arm's home from the cell configuration), `~arm`,
   `~config` (read by scripts/sim_controller).
 """
 
@@ -142,6 +149,40 @@ class _Goal:
 
 def _finite(values):
     return all(math.isfinite(float(v)) for v in values)
+
+
+class JointStateChannel:
+    """What an observer receives of the arm's state (see the module's "Measurement"): `push` one control cycle's
+    state, get the (stamp, positions, velocities) to publish now, in order."""
+
+    def __init__(self, tracking_noise=0.0, drop=0.0, jitter=0.0, seed=0):
+        for label, value, top in (("tracking_noise", tracking_noise, math.inf), ("joint_state_drop", drop, 1.0),
+                                  ("joint_state_jitter", jitter, math.inf)):
+            if not (math.isfinite(float(value)) and 0.0 <= float(value) <= top):
+                raise ValueError(f"{label} must be a finite number in [0, {top}], got {value!r}")
+        self.tracking_noise, self.drop, self.jitter = float(tracking_noise), float(drop), float(jitter)
+        self._rng = np.random.default_rng([seed, 1])  # a stream of its own: the goals' latencies stay as they were
+        self._held = collections.deque()  # (release time, message), release times non-decreasing
+        self._last_release = -math.inf
+
+    def push(self, stamp, positions, velocities):
+        """The state measured at `stamp` (s); returns the messages due at `stamp`."""
+        if self.drop > 0 and self._rng.random() < self.drop:
+            return self.due(stamp)
+        positions = np.array(positions, dtype=float)
+        if self.tracking_noise > 0:
+            sigma = self.tracking_noise
+            positions += np.clip(self._rng.normal(0.0, sigma, positions.shape), -3 * sigma, 3 * sigma)
+        release = stamp + (self._rng.uniform(0.0, self.jitter) if self.jitter > 0 else 0.0)
+        self._last_release = max(self._last_release, release)  # a connection keeps the order
+        self._held.append((self._last_release, (stamp, positions, np.array(velocities, dtype=float))))
+        return self.due(stamp)
+
+    def due(self, now):
+        out = []
+        while self._held and self._held[0][0] <= now:
+            out.append(self._held.popleft()[1])
+        return out
 
 
 class SimController:
@@ -465,6 +506,10 @@ class SimControllerNode:
             start_tolerance=float(rospy.get_param("~start_tolerance", 1e-3)),
             stop_deceleration=float(rospy.get_param("~stop_deceleration", 1.0)),
             start_latency_jitter=rospy.get_param("~start_latency_jitter", 0.0), seed=int(rospy.get_param("~seed", 0)))
+        self.channel = JointStateChannel(float(rospy.get_param("~tracking_noise", 0.0)),
+                                         float(rospy.get_param("~joint_state_drop", 0.0)),
+                                         float(rospy.get_param("~joint_state_jitter", 0.0)),
+                                         int(rospy.get_param("~seed", 0)))
         # Written back so the parameter cache (re-read every cycle) sees them, and changes, from the start.
         rospy.set_param("~speed_scaling", self.controller.speed_scaling)
         rospy.set_param("~start_latency", self.controller.start_latency)
@@ -521,12 +566,13 @@ class SimControllerNode:
             self._read_params(now)
             feedback, outcome = self.controller.step(now)
             c = self.controller
-            js = self._JointState()
-            js.header.stamp = stamp
-            js.name = list(c.joint_names)
-            js.position = c.position.tolist()
-            js.velocity = c.velocity.tolist()
-            self._publisher.publish(js)
+            for measured, positions, velocities in self.channel.push(now, c.position, c.velocity):
+                js = self._JointState()
+                js.header.stamp = rospy.Time.from_sec(measured) if measured != now else stamp
+                js.name = list(c.joint_names)
+                js.position = positions.tolist()
+                js.velocity = velocities.tolist()
+                self._publisher.publish(js)
             if feedback is not None:
                 feedback.handle.publish_feedback(self._feedback_msg(stamp, feedback))
             if outcome is not None:

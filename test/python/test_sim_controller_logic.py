@@ -13,7 +13,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from multi_arm_planner.msg import FollowJointTrajectoryGoal
 from multi_arm_planner.sim_controller import (INVALID_GOAL, INVALID_JOINTS, OLD_HEADER_TIMESTAMP, GoalRejected,
-                                              SimController)
+                                              JointStateChannel, SimController)
 from quintic_oracle import msg_spline_state as spline_state
 
 ARM = "left_arm"
@@ -282,3 +282,46 @@ def test_start_latency_jitter_delays_each_goal_at_random_within_it(cell, home):
     assert not np.array_equal(d, delays(4))
     with pytest.raises(ValueError, match="start_latency_jitter"):
         SimController(cell, ARM, start_latency_jitter=-0.1)
+
+
+def channel_run(channel, cycles=5000):
+    """Pushes `cycles` states (position k * 1e-3 on every joint, stamped every DT); returns what was published,
+    [(release time, stamp, positions)]."""
+    out = []
+    for k in range(cycles):
+        t = k * DT
+        out += [(t, s, q) for s, q, _ in channel.push(t, np.full(6, k * 1e-3), np.zeros(6))]
+    return out
+
+
+def test_the_joint_state_channel_passes_states_through_when_off():
+    out = channel_run(JointStateChannel(), 100)
+    assert [(r, s) for r, s, _ in out] == [(k * DT, k * DT) for k in range(100)]
+    assert all(np.array_equal(q, np.full(6, round(s / DT) * 1e-3)) for _, s, q in out)
+
+
+def test_the_joint_state_channel_drops_delays_and_adds_noise_as_asked():
+    sigma, drop, jitter = 2e-4, 0.1, 0.03
+    out = channel_run(JointStateChannel(sigma, drop, jitter, seed=5))
+    stamps = np.array([s for _, s, _ in out])
+    released = np.array([r for r, _, _ in out])
+    # Dropped: binomial(5000, 0.1) has sd 21; 10 sd either side.
+    assert 5000 * (1 - drop) - 210 < len(out) < 5000 * (1 - drop) + 210
+    # In order, each released no earlier than it was measured and at most the jitter (plus a cycle) later.
+    assert np.all(np.diff(stamps) > 0) and np.all(np.diff(released) >= 0)
+    delay = released - stamps
+    assert delay.min() >= 0 and delay.max() <= jitter + DT + 1e-12 and delay.mean() > jitter / 4
+    # Noise: the error against the true position, per joint, has the asked spread and is clipped at 3 sigma.
+    error = np.array([q - round(s / DT) * 1e-3 for _, s, q in out])
+    assert np.abs(error).max() <= 3 * sigma + 1e-12
+    np.testing.assert_allclose(error.std(axis=0), sigma, rtol=0.1)
+    assert np.abs(error.mean(axis=0)).max() < 0.1 * sigma
+    # Seeded: the same seed gives the same messages.
+    again = channel_run(JointStateChannel(sigma, drop, jitter, seed=5))
+    assert [(r, s) for r, s, _ in again] == [(r, s) for r, s, _ in out]
+
+
+@pytest.mark.parametrize("kwargs", [{"tracking_noise": -1e-3}, {"drop": 1.5}, {"jitter": math.nan}])
+def test_the_joint_state_channel_refuses_impossible_settings(kwargs):
+    with pytest.raises(ValueError):
+        JointStateChannel(**kwargs)
