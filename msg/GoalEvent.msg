@@ -19,7 +19,7 @@ string MAKE_WAY=make_way    # `arm` goes home so that the goal can be served (go
 string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan, or its motion failed, and could reach it (reason)
 string LATE=late            # `arm` fell behind its plan (reason: by how much); its trajectory is re-timed to its
                             # real progress and no plan is committed against it until it has ended
-                            # (reason_code late), or to its controller's new speed scaling at once (reason_code
+                            # (reason_code late; ahead when it ran ahead of it), or to its controller's new speed scaling at once (reason_code
                             # speed_scaling); or its motion's start moved later, checked again, because the
                             # motion before ended late (reason_code start_postponed)
 Header header               # stamp: when it happened, on the cell's clock

@@ -437,7 +437,7 @@ class Commander:
                     dropped = group.postpone(postponed) if on_time else group.finish(False)
                     self._arm_version[arm] += 1
                     self._version += 1
-                halted = [] if on_time else self._protect_from_halted(arm, f"{arm}'s motion was not sent")
+                halted = {} if on_time else self._protect_from_halted(arm, f"{arm}'s motion was not sent")
             if not on_time:
                 self._report_stops(halted, f"{arm}'s motion was not sent and it stays where it is, in their way",
                                    "halted_arm")
@@ -463,7 +463,7 @@ class Commander:
                 self._arm_version[arm] += 1
                 # An arm we stopped stops as certified when it was stopped; one that ended short for a reason of
                 # its own stays where it is, which the others' motions were not certified against.
-                halted = [] if ok or reason.startswith("stopped") else \
+                halted = {} if ok or reason.startswith("stopped") else \
                     self._protect_from_halted(arm, f"{arm}'s motion failed")
             self._report_stops(halted, f"{arm}'s motion failed ({reason}) and it stays where it is, in their way",
                                "halted_arm")
@@ -553,6 +553,8 @@ class Commander:
             why, code, rate = f"{arm} runs at speed scaling {scaling:.2f}", "speed_scaling", scaling / assumed[1]
         elif progress.lag > self.monitor.lag_tolerance:
             why, code, rate = f"{arm} is {progress.lag:.2f} s behind its plan", "late", None
+        elif -progress.lag > self.monitor.lag_tolerance:
+            why, code, rate = f"{arm} is {-progress.lag:.2f} s ahead of its plan", "ahead", None
         else:
             return
         now = self.clock()
@@ -561,13 +563,12 @@ class Commander:
                 return
             futures = self.monitor.futures(arm, trajectory, progress, now)
             hit, stopped = self._stop_endangered(arm, futures, now, why)
-            self_stop = None
+            self_stop, self_goal = None, {}
             if hit:
                 rest = trajectory.progressed(progress.at, now)
                 if not self.planner.collision_checker(arm, stopped).is_trajectory_valid(arm, rest):
                     self_stop = f"{why} and its path runs into {', '.join(hit)}, stopped"
-                    self.groups[arm].stop(self_stop)
-                    self._arm_version[arm] += 1
+                    self_goal = {arm: self._stop_arm(arm, self_stop)}
             # (A motion re-timed for its speed scaling before it has started still starts when it was to start.)
             retimed = self.monitor.retimed(arm, trajectory, progress, max(now, trajectory.start_time), rate)
             self._scaling_assumed[arm] = (retimed, scaling)
@@ -582,14 +583,14 @@ class Commander:
                   reason_code=code, reason=f"{why}, at {progress.at:.2f} s of {trajectory.duration:.2f} s", **times)
         self._report_stops(hit, f"{why} and could reach it", "late_arm")
         if self_stop:
-            self._report_stops([arm], self_stop, "late_arm")
+            self._report_stops(self_goal, self_stop, "late_arm")
         self._requeue_dropped(dropped)
 
     def _stop_endangered(self, arm, futures, now, why):
         """Under the commit lock: stops every other arm whose remaining motion could meet `arm` going on as any of
-        `futures` (the execution monitor's judgement, `endangered`). Returns the stopped arms and every other arm's
-        motion from now on, the stopped ones as they decelerate (Trajectory.stopping: what their controllers do,
-        and what `arm` must then be free of)."""
+        `futures` (the execution monitor's judgement, `endangered`). Returns the stopped arms ({arm: its goal})
+        and every other arm's motion from now on, the stopped ones as they decelerate (Trajectory.stopping: what
+        their controllers do, and what `arm` must then be free of)."""
         motions = {}
         for other, g in self.groups.items():
             if other != arm:
@@ -602,23 +603,30 @@ class Commander:
         for other in endangered(self.planner, arm, futures, {o: stopped[o] for o in hit}):
             self.log("warn", f"{other}: even its stop may meet {arm}; stopped all the same (going on may meet it "
                              "too, and a stopped arm moves the least)")
+        goals = {}
         for other in hit:
-            self.groups[other].stop(f"{why} and could reach it")
-            self._arm_version[other] += 1
-        return hit, stopped
+            goals[other] = self._stop_arm(other, f"{why} and could reach it")
+        return goals, stopped
 
-    def _report_stops(self, arms, reason, code):
-        for other in arms:
-            head = self.groups[other].head()
-            self.emit(ev.STOPPED, head[1] if head else None, arm=other, reason_code=code, reason=reason)
+    def _stop_arm(self, arm, reason):
+        """Under the commit lock: stops `arm`'s motion; returns its goal (None for a make-way move)."""
+        head = self.groups[arm].head()
+        self.groups[arm].stop(reason)
+        self._arm_version[arm] += 1
+        return head[1] if head else None
+
+    def _report_stops(self, goals, reason, code):
+        """The `stopped` events of the arms stopped: {arm: its goal}."""
+        for arm, goal in goals.items():
+            self.emit(ev.STOPPED, goal, arm=arm, reason_code=code, reason=reason)
 
     def _protect_from_halted(self, arm, why):
         """Under the commit lock, once `arm`'s motion has ended short of its plan for a reason of its own (its
         controller rejected or aborted the goal, or it was never sent): the other arms' motions were certified
         against `arm` moving as committed, but it stays where it is. Those that could meet it there are stopped.
-        Returns them."""
-        hit, _ = self._stop_endangered(arm, [("halted", self.groups[arm].joints())], self.clock(), why)
-        return hit
+        Returns them ({arm: its goal})."""
+        goals, _ = self._stop_endangered(arm, [("halted", self.groups[arm].joints())], self.clock(), why)
+        return goals
 
     def _stopping(self, arm, motion, now):
         """How `arm`, executing `motion` (its committed trajectory from `now`), stops when its goal is cancelled

@@ -45,7 +45,9 @@ def test_a_slowed_arm_is_re_timed_at_its_rate_not_again_and_again(cell):
         p = monitor.observe("left_arm", committed, slow.sample(300.0 + 0.3 * (t - 300.0)), t)
         if p.lag > monitor.lag_tolerance:
             committed, retimings = monitor.retimed("left_arm", committed, p, t), retimings + 1
-    assert 1 <= retimings <= 4
+    # While it has hardly moved (a quintic's first ~0.1 s at 0.3x changes the joints by less than STILL) nothing
+    # says how fast it is: it is re-timed at full speed whenever it falls the tolerance behind again.
+    assert 1 <= retimings <= 8
     assert p.rate == pytest.approx(1.0, abs=0.1)  # relative to the committed (re-timed) trajectory
     for t in (300.0 + 2.0 * slow.duration, 300.0 + 3.0 * slow.duration):  # where it will be, as committed
         assert np.abs(committed.sample(t) - slow.sample(300.0 + 0.3 * (t - 300.0))).max() < 0.05
@@ -80,3 +82,42 @@ def test_progressed_is_the_same_spline_cut_and_stretched(cell):
     assert rest.end_time == pytest.approx(20.0 + (traj.duration - 0.7) / 0.5)
     with pytest.raises(ValueError):
         traj.progressed(0.0, 0.0, 0.0)
+
+
+def test_an_arm_ahead_of_its_plan_is_seen_ahead_and_one_on_time_is_not(cell):
+    # A move, a hold of 0.5 s at its end, and back: an arm resting there while the plan rests is on time.
+    there = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT], start_time=100.0)
+    back = cell.time_parameterize("left_arm", [L_FRONT, home(cell, "left_arm")], start_time=there.end_time + 0.5)
+    from multi_arm_planner.trajectory import concatenate
+    plan = concatenate([there, back])
+    monitor = ExecutionMonitor(0.05)
+    for t in np.arange(100.0, plan.end_time, 0.008):
+        p = monitor.observe("left_arm", plan, plan.sample(t), t)
+        assert abs(p.lag) < 0.01, (t, p)
+    # Running at 1.25x the plan (its speed scaling went up): ahead by a quarter of the time it has run.
+    fast = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT], start_time=200.0)
+    for t in np.arange(200.0, 200.0 + 0.7 * fast.duration, 0.008):
+        p = monitor.observe("left_arm", fast, fast.sample(200.0 + 1.25 * (t - 200.0)), t)
+    assert p.lag == pytest.approx(-0.25 * (t - 200.0), abs=0.02)
+    assert p.rate == pytest.approx(1.25, abs=0.05)
+    # Arrived at its end early: ahead by the time the plan still needs.
+    p = monitor.observe("left_arm", fast, fast.positions[-1], fast.end_time - 0.3)
+    assert p.lag == pytest.approx(-0.3, abs=0.03)  # (the last few ms of a move are within encoder noise of its end)
+
+
+def test_a_late_start_does_not_count_as_a_slow_arm(cell):
+    # The arm stands at its start for 0.3 s, then runs at half speed, watched as the Commander does: its rate is
+    # measured once it moves, so its re-timed trajectory runs at half speed, not at the average that includes the
+    # standing (measured so, every re-timing made the prediction slower: 2.5 s grew to 8 s).
+    plan = cell.time_parameterize("left_arm", [home(cell, "left_arm"), L_FRONT], start_time=300.0)
+    monitor = ExecutionMonitor(0.05)
+
+    def real(t):
+        return plan.sample(300.0 + 0.5 * max(t - 300.3, 0.0))
+    committed, retimings = plan, 0
+    for t in np.arange(300.0, 300.3 + 2.0 * plan.duration, 0.008):
+        p = monitor.observe("left_arm", committed, real(t), t)
+        if abs(p.lag) > monitor.lag_tolerance:
+            committed, retimings = monitor.retimed("left_arm", committed, p, t), retimings + 1
+    assert retimings <= 10  # every ~56 ms while it stands (re-timed at full speed: nothing says it is slow yet)
+    assert committed.end_time == pytest.approx(300.3 + 2.0 * plan.duration, abs=0.1)
