@@ -66,7 +66,7 @@ Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
   (the arm itself, its goal checks and its feedback follow the trajectory exactly); `~joint_state_drop` drops
   each message with that probability; `~joint_state_jitter` (s) delays each message by a random [0, jitter] s,
   in order, released on the control cycles (stamps stay the time the state belongs to), as a driver on a loaded
-  PC or network delivers them. Seeded by `~seed`.
+  PC or network delivers them. Seeded by `~seed`; re-read every cycle, like `~speed_scaling`.
 * Parameters (private): `~rate` (control and publish rate, default 125 Hz), `~speed_scaling` (1.0),
   `~start_latency` (0 s), `~start_latency_jitter` (0 s), `~seed` (0), `~start_tolerance` (1e-3 rad),
   `~stop_deceleration` (1.0), `~tracking_noise` (0 rad), `~joint_state_drop` (0), `~joint_state_jitter` (0 s),
@@ -156,14 +156,29 @@ class JointStateChannel:
     state, get the (stamp, positions, velocities) to publish now, in order."""
 
     def __init__(self, tracking_noise=0.0, drop=0.0, jitter=0.0, seed=0):
-        for label, value, top in (("tracking_noise", tracking_noise, math.inf), ("joint_state_drop", drop, 1.0),
-                                  ("joint_state_jitter", jitter, math.inf)):
-            if not (math.isfinite(float(value)) and 0.0 <= float(value) <= top):
-                raise ValueError(f"{label} must be a finite number in [0, {top}], got {value!r}")
-        self.tracking_noise, self.drop, self.jitter = float(tracking_noise), float(drop), float(jitter)
+        self.tracking_noise = self.drop = self.jitter = 0.0
+        self.set_tracking_noise(tracking_noise)
+        self.set_drop(drop)
+        self.set_jitter(jitter)
         self._rng = np.random.default_rng([seed, 1])  # a stream of its own: the goals' latencies stay as they were
         self._held = collections.deque()  # (release time, message), release times non-decreasing
         self._last_release = -math.inf
+
+    @staticmethod
+    def _checked(label, value, top=math.inf):
+        value = float(value)
+        if not (math.isfinite(value) and 0.0 <= value <= top):
+            raise ValueError(f"{label} must be a finite number in [0, {top}], got {value!r}")
+        return value
+
+    def set_tracking_noise(self, sigma):
+        self.tracking_noise = self._checked("tracking_noise", sigma)
+
+    def set_drop(self, probability):
+        self.drop = self._checked("joint_state_drop", probability, 1.0)
+
+    def set_jitter(self, jitter):
+        self.jitter = self._checked("joint_state_jitter", jitter)
 
     def push(self, stamp, positions, velocities):
         """The state measured at `stamp` (s); returns the messages due at `stamp`."""
@@ -506,14 +521,16 @@ class SimControllerNode:
             start_tolerance=float(rospy.get_param("~start_tolerance", 1e-3)),
             stop_deceleration=float(rospy.get_param("~stop_deceleration", 1.0)),
             start_latency_jitter=rospy.get_param("~start_latency_jitter", 0.0), seed=int(rospy.get_param("~seed", 0)))
-        self.channel = JointStateChannel(float(rospy.get_param("~tracking_noise", 0.0)),
-                                         float(rospy.get_param("~joint_state_drop", 0.0)),
-                                         float(rospy.get_param("~joint_state_jitter", 0.0)),
-                                         int(rospy.get_param("~seed", 0)))
+        self.channel = JointStateChannel(rospy.get_param("~tracking_noise", 0.0),
+                                         rospy.get_param("~joint_state_drop", 0.0),
+                                         rospy.get_param("~joint_state_jitter", 0.0), int(rospy.get_param("~seed", 0)))
         # Written back so the parameter cache (re-read every cycle) sees them, and changes, from the start.
         rospy.set_param("~speed_scaling", self.controller.speed_scaling)
         rospy.set_param("~start_latency", self.controller.start_latency)
         rospy.set_param("~start_latency_jitter", self.controller.start_latency_jitter)
+        rospy.set_param("~tracking_noise", self.channel.tracking_noise)
+        rospy.set_param("~joint_state_drop", self.channel.drop)
+        rospy.set_param("~joint_state_jitter", self.channel.jitter)
         self._bad_params = set()
         self._publisher = rospy.Publisher("joint_states", JointState, queue_size=50)
         # As ur_robot_driver publishes it (std_msgs/Float64, latched), on every change.
@@ -578,10 +595,13 @@ class SimControllerNode:
             if outcome is not None:
                 self._finish(outcome)
 
-    def _read_params(self, now, names=("speed_scaling", "start_latency", "start_latency_jitter")):
+    def _read_params(self, now, names=("speed_scaling", "start_latency", "start_latency_jitter", "tracking_noise",
+                                       "joint_state_drop", "joint_state_jitter")):
         setters = {"speed_scaling": lambda v: self.controller.set_speed_scaling(v, now),
                    "start_latency": self.controller.set_start_latency,
-                   "start_latency_jitter": self.controller.set_start_latency_jitter}
+                   "start_latency_jitter": self.controller.set_start_latency_jitter,
+                   "tracking_noise": self.channel.set_tracking_noise, "joint_state_drop": self.channel.set_drop,
+                   "joint_state_jitter": self.channel.set_jitter}
         for name in names:
             setter = setters[name]
             value = self._rospy.get_param_cached("~" + name, None)

@@ -325,3 +325,8 @@ def test_the_joint_state_channel_drops_delays_and_adds_noise_as_asked():
 def test_the_joint_state_channel_refuses_impossible_settings(kwargs):
     with pytest.raises(ValueError):
         JointStateChannel(**kwargs)
+    channel = JointStateChannel()  # as set at run time (rosparam set): refused, the setting unchanged
+    name, value = next(iter(kwargs.items()))
+    with pytest.raises(ValueError):
+        getattr(channel, f"set_{name}")(value)
+    assert getattr(channel, name) == 0.0
