@@ -241,7 +241,12 @@ class TestSimController(unittest.TestCase):
         target = self.target(arm, OFFSET_FAR)
         goal, msg = self.motion(arm, target, delay=0.1)
         sent = self.send(arm, goal)
-        time.sleep(0.9)
+        # Cancelled half-way (by where the arm is, not by a sleep a loaded machine stretches): its stop, straight on,
+        # ends well short of the target.
+        deadline = time.time() + 10.0
+        while np.abs(self.current(arm) - start_q).max() < 0.5 * np.abs(target - start_q).max() \
+                and time.time() < deadline:
+            time.sleep(0.005)
         t_cancel = now()
         sent.cancel()
         state, result = sent.wait(5)

@@ -418,19 +418,19 @@ class TestTwoArms(CellTestCase):
 
     # The status shows a retried goal with the priority retries lowered it to, not the one it was sent with.
     def test_7b_retried_goal_shows_its_lowered_priority_in_the_queue(self):
-        # A left-arm goal into the right arm at home (priority 1), refused each time the left arm is free, and
-        # tried again after each of the left arm's priority-0 moves (its motion changed what the goal was blocked
-        # by): after 5 refusals at priority 1 its priority drops to 0, and the status' queue shows it so. Once no
-        # move is left it is discarded at once.
-        self.prepare_long_move()
-        long_goal = self.start_long_move()
+        # A left-arm goal into the right arm at home (priority 1), refused, and tried again each time the right arm
+        # rests somewhere else (what the goal was blocked by changed) -- the right arm moves between home and a pose
+        # next to it, where the goal is blocked as well: after 5 refusals at priority 1 its priority drops to 0,
+        # and the status' queue shows it so. Once no move is left it is discarded at once.
         T = CELL.fk("left_arm", LEFT_INTO_RIGHT_HOME)
+        near_home = H + np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
         t0 = now()
+        # Queued first, so the cell is busy (a goal refused in a cell where nothing moves is discarded at once).
+        moves = [self.send_q("right_arm", near_home if k % 2 == 0 else H, priority=0) for k in range(11)]
+        self.wait_busy("right_arm", moves[0])
         goal = self.send(T, "left_arm", priority=1)
-        moves = [self.send_q("left_arm", LEFT_SIDE[name], priority=0) for name in ("b", "c", "b", "c", "b", "c", "b")]
-        self.assertIsNone(self.client.outcome(long_goal), "the long move ended before the goals were queued")
-        for g in [long_goal] + moves:
-            self.wait_reached(g, 20.0, "(a left-arm move)")
+        for g in moves:
+            self.wait_reached(g, 20.0, "(a right-arm move)")
         out = self.wait_outcome(goal, 15.0)
         self.assertEqual(out.event, "discarded", describe(out))
         self.assertIn("will rest", out.reason)
