@@ -16,12 +16,14 @@ string EXPIRED=expired      # final: it waited longer than ~goal_timeout
 string CLEARED=cleared      # final: removed from the queue by clear_queue
 string MAKE_WAY=make_way    # `arm` goes home so that the goal can be served (goal_id: that goal; the move itself
                             # then shows as committed/started/reached events with goal_id 0)
-string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan, or its motion failed, and could reach it (reason)
+string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan, or its motion failed, and
+                            # could reach it (reason)
 string LATE=late            # `arm` fell behind its plan (reason: by how much); its trajectory is re-timed to its
                             # real progress and no plan is committed against it until it has ended
-                            # (reason_code late; ahead when it ran ahead of it), or to its controller's new speed scaling at once (reason_code
-                            # speed_scaling); or its motion's start moved later, checked again, because the
-                            # motion before ended late (reason_code start_postponed)
+                            # (reason_code late; ahead when it ran ahead of it), or to its controller's new
+                            # speed scaling at once (reason_code speed_scaling); or its motion's start moved
+                            # later, checked again, because the motion before ended late (reason_code
+                            # start_postponed)
 Header header               # stamp: when it happened, on the cell's clock
 uint32 goal_id              # the commander's id (1, 2, ... in order of reception); 0: an arm's make-way move home
 string event

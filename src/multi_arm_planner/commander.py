@@ -439,8 +439,7 @@ class Commander:
                     self._version += 1
                 halted = {} if on_time else self._protect_from_halted(arm, f"{arm}'s motion was not sent")
             if not on_time:
-                self._report_stops(halted, f"{arm}'s motion was not sent and it stays where it is, in their way",
-                                   "halted_arm")
+                self._report_stops(halted, f"{arm}'s motion was not sent and could reach it", "halted_arm")
                 self._motion_failed(arm, goal, "commit_conflict", "its start came before its goal could be sent, "
                                     "and starting later conflicts with the other arms")
             elif postponed is not None:
@@ -463,10 +462,9 @@ class Commander:
                 self._arm_version[arm] += 1
                 # An arm we stopped stops as certified when it was stopped; one that ended short for a reason of
                 # its own stays where it is, which the others' motions were not certified against.
-                halted = {} if ok or reason.startswith("stopped") else \
-                    self._protect_from_halted(arm, f"{arm}'s motion failed")
-            self._report_stops(halted, f"{arm}'s motion failed ({reason}) and it stays where it is, in their way",
-                               "halted_arm")
+                why = f"{arm}'s motion failed ({reason})"
+                halted = {} if ok or reason.startswith("stopped") else self._protect_from_halted(arm, why)
+            self._report_stops(halted, f"{why} and could reach it", "halted_arm")
             if ok:
                 self._motion_reached(arm, goal)
             else:

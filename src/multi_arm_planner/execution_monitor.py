@@ -4,10 +4,10 @@ plans that relied on its timing.
 A plan is checked against the other arms' committed trajectories *in time*. Real controllers start late and run
 slower than planned (UR speed scaling, network latency), so the Commander watches every executing arm: where along
 its trajectory the measured joints are (`progress`) and how far behind the plan that is (`lag`). When an arm falls
-behind (or runs ahead) by more than a tolerance, every other arm's remaining motion is checked against the late arm going on from
-where it really is at any of several rates (stopped, slowed, full speed: RATES); an arm whose motion could then
-meet it is endangered and is stopped. The late arm's trajectory is re-timed to its real progress, so new plans use
-its real timing. ROS-free."""
+behind (or runs ahead) by more than a tolerance, every other arm's remaining motion is checked against the late
+arm going on from where it really is at any of several rates (stopped, slowed, full speed: RATES); an arm whose
+motion could then meet it is endangered and is stopped. The late arm's trajectory is re-timed to its real
+progress, so new plans use its real timing. ROS-free."""
 
 import collections
 

@@ -25,7 +25,7 @@ class Goal:
         self.attempts = 0
         self.unfit = {}        # arm -> why that arm can never reach this pose
         self.reason_code = ""  # why the last attempt failed, machine-readable
-        self.waiting_for = {}  # arm -> after its refusal, what must change before that arm tries again (Commander._ready)
+        self.waiting_for = {}  # arm -> what must change before that arm tries it again (Commander._ready)
         self.min_estimate = 0.0  # seconds the next attempt's planning estimate gets at least (a rework ran out)
         self.make_way_tries = 0  # make-way moves home for it that failed to be planned
         self.planning_started = 0.0

@@ -151,6 +151,15 @@ def _finite(values):
     return all(math.isfinite(float(v)) for v in values)
 
 
+def _setting(label, value, top=math.inf):
+    """`value` as a float when it is a finite number in [0, top]; else ValueError naming `label`."""
+    value = float(value)
+    if not (math.isfinite(value) and 0.0 <= value <= top):
+        raise ValueError(f"{label} must be a finite number " + (f"in [0, {top:g}]" if top < math.inf else ">= 0")
+                         + f", got {value!r}")
+    return value
+
+
 class JointStateChannel:
     """What an observer receives of the arm's state (see the module's "Measurement"): `push` one control cycle's
     state, get the (stamp, positions, velocities) to publish now, in order."""
@@ -164,21 +173,14 @@ class JointStateChannel:
         self._held = collections.deque()  # (release time, message), release times non-decreasing
         self._last_release = -math.inf
 
-    @staticmethod
-    def _checked(label, value, top=math.inf):
-        value = float(value)
-        if not (math.isfinite(value) and 0.0 <= value <= top):
-            raise ValueError(f"{label} must be a finite number in [0, {top}], got {value!r}")
-        return value
-
     def set_tracking_noise(self, sigma):
-        self.tracking_noise = self._checked("tracking_noise", sigma)
+        self.tracking_noise = _setting("tracking_noise", sigma)
 
     def set_drop(self, probability):
-        self.drop = self._checked("joint_state_drop", probability, 1.0)
+        self.drop = _setting("joint_state_drop", probability, 1.0)
 
     def set_jitter(self, jitter):
-        self.jitter = self._checked("joint_state_jitter", jitter)
+        self.jitter = _setting("joint_state_jitter", jitter)
 
     def push(self, stamp, positions, velocities):
         """The state measured at `stamp` (s); returns the messages due at `stamp`."""
@@ -232,9 +234,7 @@ class SimController:
                              ("goal_time_tolerance", goal_time_tolerance), ("check_step", check_step)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{label} must be a positive number, got {value!r}")
-        if not (math.isfinite(stop_deceleration) and stop_deceleration >= 0):
-            raise ValueError(f"stop_deceleration must be a number >= 0, got {stop_deceleration!r}")
-        self.stop_deceleration = float(stop_deceleration)
+        self.stop_deceleration = _setting("stop_deceleration", stop_deceleration)
         self.position = q0.copy()
         self.velocity = np.zeros(n)
         self.acceleration = np.zeros(n)
@@ -269,17 +269,11 @@ class SimController:
 
     def set_start_latency(self, latency):
         """Seconds added to the start of every goal accepted from now on."""
-        latency = float(latency)
-        if not (math.isfinite(latency) and latency >= 0):
-            raise ValueError(f"start_latency must be a finite number >= 0, got {latency!r}")
-        self.start_latency = latency
+        self.start_latency = _setting("start_latency", latency)
 
     def set_start_latency_jitter(self, jitter):
         """Each goal accepted from now on starts a further uniform random [0, jitter] s late."""
-        jitter = float(jitter)
-        if not (math.isfinite(jitter) and jitter >= 0):
-            raise ValueError(f"start_latency_jitter must be a finite number >= 0, got {jitter!r}")
-        self.start_latency_jitter = jitter
+        self.start_latency_jitter = _setting("start_latency_jitter", jitter)
 
     @property
     def active_handle(self):
@@ -513,6 +507,7 @@ class SimControllerNode:
         self._rospy = rospy
         self._JointState = JointState
         self.rate = float(rospy.get_param("~rate", 125.0))
+        seed = int(rospy.get_param("~seed", 0))
         if not (math.isfinite(self.rate) and self.rate > 0):
             raise ValueError(f"~rate must be a positive number, got {self.rate!r}")
         self.controller = SimController(
@@ -520,10 +515,10 @@ class SimControllerNode:
             speed_scaling=rospy.get_param("~speed_scaling", 1.0), start_latency=rospy.get_param("~start_latency", 0.0),
             start_tolerance=float(rospy.get_param("~start_tolerance", 1e-3)),
             stop_deceleration=float(rospy.get_param("~stop_deceleration", 1.0)),
-            start_latency_jitter=rospy.get_param("~start_latency_jitter", 0.0), seed=int(rospy.get_param("~seed", 0)))
+            start_latency_jitter=rospy.get_param("~start_latency_jitter", 0.0), seed=seed)
         self.channel = JointStateChannel(rospy.get_param("~tracking_noise", 0.0),
                                          rospy.get_param("~joint_state_drop", 0.0),
-                                         rospy.get_param("~joint_state_jitter", 0.0), int(rospy.get_param("~seed", 0)))
+                                         rospy.get_param("~joint_state_jitter", 0.0), seed)
         # Written back so the parameter cache (re-read every cycle) sees them, and changes, from the start.
         rospy.set_param("~speed_scaling", self.controller.speed_scaling)
         rospy.set_param("~start_latency", self.controller.start_latency)

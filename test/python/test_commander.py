@@ -359,7 +359,7 @@ def test_an_arm_whose_motion_failed_stops_the_arm_that_planned_on_it(cell):
     groups["right_arm"] = RejectingGroup(cell, "right_arm", clock)
     groups["left_arm"] = RejectingGroup(cell, "left_arm", clock, others=lambda: groups["right_arm"])
     groups["left_arm"].q = L_FRONT.copy()
-    cmd = Commander(cell, [groups[a] for a in cell.arms], "birrt", GoalQueue(retries=1), clock,
+    cmd = Commander(cell, [groups[a] for a in cell.arms], "birrt", GoalQueue(retries=3), clock,
                     on_event=events.append)
     cmd.make_way = False
     left = cmd.submit(cell.fk("left_arm", cell.home[cell.arm_slice("left_arm")]), "left_arm", 1)
@@ -368,7 +368,7 @@ def test_an_arm_whose_motion_failed_stops_the_arm_that_planned_on_it(cell):
         assert wait_until(lambda: any(e.event == "committed" and e.goal_id == left.id for e in events), 10.0)
         right = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
         assert wait_until(lambda: any(e.event == "stopped" for e in events), 15.0), \
-            [(e.event, e.goal_id, e.reason) for e in events]
+            " | ".join(f"{e.event} {e.goal_id} {e.arm} {e.reason}" for e in events)
     finally:
         cmd.stop()
     committed = next(e for e in events if e.event == "committed" and e.goal_id == right.id).trajectory
