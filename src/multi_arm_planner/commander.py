@@ -301,22 +301,26 @@ class Commander:
 
     def _ready(self, goal, arm):
         """A goal refused to `arm` waits, for that arm, until what blocked it changes: the environment, and for a
-        goal configuration in the way of where the other arms will rest, where they will rest; otherwise any arm's
-        committed motion (a commit, a motion that ended or stopped) or the time when a motion that was under way
-        at the refusal ends. Another arm may take it meanwhile."""
+        goal configuration in the way of where the other arms will rest, where they will rest (or an arm busy then
+        being idle now: it may make way); otherwise any arm's committed motion (a commit, a motion that ended or
+        stopped) or the time when a motion that was under way at the refusal ends. Another arm may take it
+        meanwhile."""
         w = goal.waiting_for.get(arm)
         if w is None or self._environment_version != w["environment"]:
             return True
-        if "rests" in w:
+        if "rests" in w:  # where they will rest moved, or an arm then busy is idle now (it may make way)
             return any(float(np.abs(self.groups[o].horizon()[0] - q).max()) > HOME_TOLERANCE
-                       for o, q in w["rests"].items())
+                       for o, q in w["rests"].items()) or any(self._idle(o) for o in w["busy"])
         return self.clock() >= w["until"] or any(self._arm_version[a] != v for a, v in w["arms"].items())
+
+    def _idle(self, arm):
+        """Neither moving (or about to) nor planning."""
+        return not self.groups[arm].busy() and self.current[arm] is None
 
     def _quiescent(self):
         """Nothing in the cell will move by itself: every arm idle and available, none asked to make way (the
         caller knows that no waiting goal is ready)."""
-        return not self._make_way and not self._homing and \
-            all(not g.busy() and self.current[n] is None for n, g in self.groups.items())
+        return not self._make_way and not self._homing and all(self._idle(n) for n in self.groups)
 
     # --- Dispatch (Fig. 2) --------------------------------------------------------------------------------
     def dispatch(self, goal, arm):
@@ -644,7 +648,7 @@ class Commander:
         with self._commit_lock:
             committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
         for name, group in self.groups.items():
-            if name == arm or name in self._make_way or group.busy() or self.current[name] is not None:
+            if name == arm or name in self._make_way or not self._idle(name):
                 continue
             if float(np.abs(group.joints() - self._home(name)).max()) <= HOME_TOLERANCE:
                 continue
@@ -702,8 +706,9 @@ class Commander:
             with self._commit_lock:
                 now = self.clock()
                 if code == "goal_blocked":  # only where the others will rest matters (Planner.executable)
-                    record = {"rests": {o: g.horizon()[0] for o, g in self.groups.items() if o != goal.arm},
-                              "until": float("inf")}
+                    others = [o for o in self.groups if o != goal.arm]
+                    record = {"rests": {o: self.groups[o].horizon()[0] for o in others},
+                              "busy": [o for o in others if not self._idle(o)], "until": float("inf")}
                 else:
                     ends = [m.end_time for m in (g.motion() for g in self.groups.values())
                             if isinstance(m, Trajectory) and m.end_time > now]

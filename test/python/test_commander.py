@@ -411,3 +411,26 @@ def test_a_shared_goal_refused_for_where_an_arm_rests_goes_to_that_arm(setup):
     cmd.start()
     assert wait_for(outcomes, 1)
     assert goal.outcome == "reached" and goal.arm == "left_arm", goal.reason
+
+
+def test_a_goal_blocked_by_where_a_busy_arm_will_rest_is_tried_again_when_it_is_idle_and_it_makes_way(cell):
+    # The left arm is on its way to L_FRONT when a right-arm goal into L_FRONT arrives: refused (the left arm will
+    # rest there), it waits. Once the left arm is idle it is tried again, and the left arm makes way (goes home) --
+    # nothing moved the left arm's rest, but an idle arm may move out of the way, a busy one could not.
+    clock = time.monotonic
+    events = []
+    groups = [RealTimeGroup(cell, a, clock) for a in cell.arms]
+    cmd = Commander(cell, groups, "birrt", GoalQueue(retries=5), clock, on_event=events.append)
+    left = cmd.submit(cell.fk("left_arm", L_FRONT), "left_arm", 1)
+    cmd.start()
+    try:
+        assert wait_until(lambda: any(e.event == "committed" and e.goal_id == left.id for e in events), 10.0)
+        right = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
+        assert wait_until(lambda: right.outcome, 30.0), " | ".join(f"{e.event} {e.goal_id} {e.arm} {e.reason}"
+                                                                   for e in events)
+    finally:
+        cmd.stop()
+    assert left.outcome == "reached" and right.outcome == "reached", right.reason
+    refused = [e for e in events if e.event == "refused" and e.goal_id == right.id]
+    assert refused and refused[0].reason_code == "goal_blocked"
+    assert [e for e in events if e.event == "make_way" and e.arm == "left_arm"]
