@@ -189,18 +189,22 @@ class Trajectory:
         controllers and the safety monitor both use it. ValueError when `new` ends before `at`."""
         new = new.reordered(self.joint_names)
         at = float(at)
-        new_times = new.start_time + np.asarray(new.times, dtype=float)
-        if new_times[-1] < at:
-            raise ValueError(f"the trajectory ended {at - new_times[-1]:.3f} s before it arrived")
-        switch = max(float(new.start_time), at)
-        own_times = self.start_time + np.asarray(self.times, dtype=float)
+        # Times relative to `at`, each the difference of the two absolute starts plus a trajectory's own times: at
+        # ROS time (~1.8e9 s) an absolute time has only ~2e-7 s of precision, and points moved by that much bend
+        # a move at its minimum duration past a velocity limit (what concatenate avoids too).
+        new_offset = float(new.start_time) - at
+        new_times = new_offset + np.asarray(new.times, dtype=float)
+        if new_times[-1] < 0.0:
+            raise ValueError(f"the trajectory ended {-new_times[-1]:.3f} s before it arrived")
+        switch = max(new_offset, 0.0)
+        own_times = (float(self.start_time) - at) + np.asarray(self.times, dtype=float)
         own = [(t, self.positions[k], self.velocities[k], self.accelerations[k])
-               for k, t in enumerate(own_times) if at < t < switch]
-        ends = [(at, *self.state(at))] + own + ([(switch, *self.state(switch))] if switch > at else [])
+               for k, t in enumerate(own_times) if 0.0 < t < switch]
+        ends = [(0.0, *self.state(at))] + own + ([(switch, *self.state(at + switch))] if switch > 0.0 else [])
         later = [(t, new.positions[k], new.velocities[k], new.accelerations[k])
                  for k, t in enumerate(new_times) if t > switch]
         points = ends + later
-        return Trajectory(self.joint_names, [p[0] - at for p in points], [p[1] for p in points], at,
+        return Trajectory(self.joint_names, [p[0] for p in points], [p[1] for p in points], at,
                           [p[2] for p in points], [p[3] for p in points])
 
 

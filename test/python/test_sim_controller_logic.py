@@ -146,6 +146,23 @@ def test_the_limit_check_covers_the_bridge_from_a_moving_arm(cell, sim, home):
     assert e.value.code == INVALID_GOAL and sim.active_handle == "A"
 
 
+def test_a_motion_at_its_limits_stamped_at_ros_time_keeps_its_own_spacing(cell, home):
+    # At ROS time (~1.8e9 s) an absolute time has ~2e-7 s of precision: the joined trajectory's points must be
+    # spaced as the message's (time_from_start differences, exact to a nanosecond), or a move at its minimum
+    # duration bends past the velocity limit and is rejected. Seeded: these moves include one that was.
+    rng = np.random.default_rng(0)
+    lower, upper = np.asarray(cell.joint_limits(ARM), dtype=float)[:, :2].T
+    for k in range(300):
+        waypoints = np.clip(rng.uniform(lower * 0.9, upper * 0.9, size=(int(rng.integers(2, 5)), len(home))), -3, 3)
+        stamp = 1.77e9 + 10.0 * k + 0.123456
+        msg = cell.time_parameterize(ARM, waypoints, stamp, stop_at_waypoints=bool(k % 2)).to_msg()
+        sim = SimController(cell, ARM, initial_positions=waypoints[0])
+        sim.accept("A", goal_of(msg), stamp - 0.05)  # raises GoalRejected when a limit is broken
+        sent = np.array([p.time_from_start.to_sec() for p in msg.points])
+        executed = np.asarray(sim.trajectory.times, dtype=float)
+        np.testing.assert_allclose(np.diff(executed[1:]), np.diff(sent), rtol=0, atol=2e-9)
+
+
 def stepped(sim, t0, t1, dt):
     """Positions every dt from t0 (exclusive) to t1, as an array, with their times."""
     times = t0 + dt * np.arange(1, int(round((t1 - t0) / dt)) + 1)
