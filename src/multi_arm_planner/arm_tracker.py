@@ -19,6 +19,9 @@ from .trajectory import concatenate
 
 HOLD_TOLERANCE = 0.05  # rad: a measured state this close to the held point is that point, arriving late
 OVERDUE_TOLERANCE = 0.05  # s past a trajectory's end before an arm still executing it counts as overdue
+# s after a stop's predicted end until the arm counts as at rest: the cancel reaches the controller a little after
+# the stop was decided, so the arm comes to rest a little later (and further on) than predicted.
+SETTLE_TIME = 0.1
 STATUSES = ("idle", "planning", "waiting", "moving", "unavailable")
 
 
@@ -41,6 +44,8 @@ class ArmTracker:
         self._late = False        # the head fell behind its plan: its timing is not to be trusted
         self._hold = None         # where the controller holds the arm after a motion that succeeded
         self._stop_reason = ""
+        self._stop_motion = None  # how the arm stops when the running motion is stopped as requested ...
+        self._settling = None     # ... and, once the controller has given it up, how it is still coming to rest
 
     # --- inputs ---------------------------------------------------------------------------------------------
     def on_joint_state(self, q, stamp):
@@ -84,6 +89,7 @@ class ArmTracker:
                 self._hold = None
                 self._started = self._late = False
                 self._stop_reason = ""
+                self._stop_motion = self._settling = None
             self._queue.append([trajectory, tag, False])
 
     def retime(self, trajectory):
@@ -112,12 +118,17 @@ class ArmTracker:
             dropped, self._queue[1:] = self._queue[1:], []
             return [tuple(m[:2]) for m in dropped]
 
-    def request_stop(self, reason):
-        """Marks the running motion as stopped for `reason`; False when nothing runs."""
+    def request_stop(self, reason, stopping=None):
+        """Marks the running motion as stopped for `reason`; False when nothing runs. `stopping`: the trajectory
+        along which the arm decelerates to rest (Trajectory.stopping), if it is moving: a controller reports the
+        cancel at once, but the arm goes on moving along it, and the others must plan against that, and this arm
+        must not plan from where it passes."""
         with self._lock:
             if not self._queue:
                 return False
             self._stop_reason = reason
+            if stopping is not None and len(stopping.times) > 1:
+                self._stop_motion = stopping
             return True
 
     def stop_reason(self):
@@ -138,9 +149,23 @@ class ArmTracker:
                 self._hold = np.array(head.positions[-1], dtype=float)
             else:
                 dropped, self._queue = [tuple(m[:2]) for m in self._queue], []
+                self._settling = self._stop_motion
             self._started = self._late = False
             self._stop_reason = ""
+            self._stop_motion = None
             return dropped
+
+    def settling(self):
+        """True while a stopped arm is still coming to rest: until a joint state measured SETTLE_TIME after its
+        stop's predicted end has arrived. Until then it takes no new motion (it would be planned from a state the
+        arm passes through, at rest, while the arm moves)."""
+        with self._lock:
+            if self._settling is None or self._queue:
+                return False
+            if self._q_time < self._settling.end_time + SETTLE_TIME:
+                return True
+            self._settling = None
+            return False
 
     def start_due(self):
         """True once per motion, when the head trajectory, sent, reaches its start time (the arm starts moving). Not
@@ -177,6 +202,8 @@ class ArmTracker:
                 return "moving" if head[2] and self.clock() >= head[0].start_time else "waiting"
             if not self.available():
                 return "unavailable"
+            if self.settling():
+                return "moving"
             return "planning" if self._planning else "idle"
 
     def executing(self):
@@ -190,7 +217,7 @@ class ArmTracker:
 
     def busy(self):
         with self._lock:
-            return bool(self._queue) or not self.available()
+            return bool(self._queue) or not self.available() or self.settling()
 
     def overdue(self):
         """True while the arm is still executing after its trajectory should have ended (it started late or runs
@@ -258,4 +285,6 @@ class ArmTracker:
             pending = [m[0] for m in self._queue if m[0].end_time > now]
             if pending:
                 return pending[0] if len(pending) == 1 else concatenate(pending)
+            if self.settling() and self._settling.end_time > now:
+                return self._settling
             return self.joints() if self._q is not None else self._home.copy()

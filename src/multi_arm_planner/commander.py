@@ -157,11 +157,11 @@ class Commander:
             self._wake.notify_all()
 
     def free_arms(self):
-        """The arms that can take work now: available, not planning, not making way, with room for a next motion
-        and a known timing."""
+        """The arms that can take work now: available, not planning, not making way, with room for a next motion,
+        a known timing and not still coming to rest from a stop."""
         return [n for n, g in self.groups.items()
                 if g.available() and self.current[n] is None and n not in self._homing and g.queued() < PIPELINE
-                and g.position_known()]
+                and g.position_known() and not g.settling()]
 
     def working_on(self, arm):
         """The goal `arm` plans or executes now (None when idle or making way)."""
@@ -254,6 +254,8 @@ class Commander:
     def _take_make_way(self, arm):
         """The goal `arm` was asked to make way for (it is then homing), or None."""
         with self._select_lock:
+            if self.groups[arm].settling():
+                return None  # still coming to rest from a stop: the request waits
             for_goal = self._make_way.pop(arm, None)
             if for_goal is not None and self.groups[arm].queued() == 0:
                 self._homing[arm] = for_goal
@@ -570,7 +572,7 @@ class Commander:
                 rest = trajectory.progressed(progress.at, now)
                 if not self.planner.collision_checker(arm, stopped).is_trajectory_valid(arm, rest):
                     self_stop = f"{why} and its path runs into {', '.join(hit)}, stopped"
-                    self_goal = {arm: self._stop_arm(arm, self_stop)}
+                    self_goal = {arm: self._stop_arm(arm, self_stop, self._stopping(arm, rest, now))}
             # (A motion re-timed for its speed scaling before it has started still starts when it was to start.)
             retimed = self.monitor.retimed(arm, trajectory, progress, max(now, trajectory.start_time), rate)
             self._scaling_assumed[arm] = (retimed, scaling)
@@ -607,13 +609,14 @@ class Commander:
                              "too, and a stopped arm moves the least)")
         goals = {}
         for other in hit:
-            goals[other] = self._stop_arm(other, f"{why} and could reach it")
+            goals[other] = self._stop_arm(other, f"{why} and could reach it", stopped[other])
         return goals, stopped
 
-    def _stop_arm(self, arm, reason):
-        """Under the commit lock: stops `arm`'s motion; returns its goal (None for a make-way move)."""
+    def _stop_arm(self, arm, reason, stopping):
+        """Under the commit lock: stops `arm`'s motion, which it leaves along `stopping` (Trajectory.stopping);
+        returns its goal (None for a make-way move)."""
         head = self.groups[arm].head()
-        self.groups[arm].stop(reason)
+        self.groups[arm].stop(reason, stopping if isinstance(stopping, Trajectory) else None)
         self._arm_version[arm] += 1
         return head[1] if head else None
 

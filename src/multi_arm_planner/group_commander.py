@@ -99,10 +99,11 @@ class GroupCommander(ArmTracker):
             self._status_seen.wait_for(lambda: self._status_stamp >= stamp, timeout=STATUS_WAIT)
 
     # --- execution ---------------------------------------------------------------------------------------
-    def stop(self, reason):
-        """Stops the head motion (cancel: the controller stops the arm); execute() returns (False, reason). A motion
-        not yet sent is stopped too: execute() then does not send it, or cancels it as soon as it is sent."""
-        if not self.request_stop(reason):
+    def stop(self, reason, stopping=None):
+        """Stops the head motion (cancel: the controller stops the arm, along `stopping` when it is moving: see
+        ArmTracker.request_stop); execute() returns (False, reason). A motion not yet sent is stopped too: execute()
+        then does not send it, or cancels it as soon as it is sent."""
+        if not self.request_stop(reason, stopping):
             return
         self.log("warn", f"{self.name}: stopping: {reason}")
         with self._goal_lock:

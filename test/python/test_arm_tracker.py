@@ -107,6 +107,29 @@ def test_a_failed_motion_is_not_planned_against(tracker, clock):
     assert not tracker.request_stop("nothing runs")
 
 
+def test_a_stopped_arm_is_planned_against_as_it_decelerates_and_takes_no_motion_until_at_rest(tracker, clock):
+    from multi_arm_planner.arm_tracker import SETTLE_TIME
+    moving = motion(clock.t + 0.1)
+    tracker.commit(moving)
+    clock.t += 1.0
+    stopping = Trajectory.stopping(NAMES, moving.state(clock.t), clock.t, np.full(6, 5.0))
+    assert stopping.duration > 0.05  # it really moves on after the cancel
+    tracker.on_joint_state(moving.sample(clock.t), clock.t)
+    assert tracker.request_stop("another arm is late", stopping)
+    tracker.finish(False)  # the controller reports the cancel at once, the arm still decelerating
+    assert tracker.motion() is stopping and tracker.busy() and tracker.settling()
+    assert tracker.status() == "moving"
+    clock.t = stopping.end_time + SETTLE_TIME / 2
+    tracker.on_joint_state(stopping.positions[-1], clock.t)
+    # At rest as predicted, but not yet measured there long enough: the cancel may have arrived late.
+    np.testing.assert_allclose(tracker.motion(), stopping.positions[-1])
+    assert tracker.busy() and tracker.status() == "moving"
+    clock.t = stopping.end_time + SETTLE_TIME
+    tracker.on_joint_state(stopping.positions[-1] + 1e-3, clock.t)
+    assert not tracker.busy() and tracker.status() == "idle"
+    np.testing.assert_allclose(tracker.motion(), stopping.positions[-1] + 1e-3)
+
+
 def test_late_and_overdue_arms_are_not_known(tracker, clock):
     trajectory = motion(clock.t + 0.1)
     tracker.commit(trajectory)

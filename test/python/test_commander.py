@@ -36,8 +36,8 @@ class FakeGroup(ArmTracker):
     def q(self, value):
         self.on_joint_state(value, self.clock())
 
-    def stop(self, reason):
-        self.request_stop(reason)
+    def stop(self, reason, stopping=None):
+        self.request_stop(reason, stopping)
 
     def execute(self, trajectory, on_sent=None):
         if on_sent is not None:
@@ -327,9 +327,9 @@ class RejectingGroup(RealTimeGroup):
         super().__init__(cell, name, clock)
         self.others, self.rejected, self.stops = others, False, []
 
-    def stop(self, reason):
+    def stop(self, reason, stopping=None):
         self.stops.append(reason)
-        super().stop(reason)
+        super().stop(reason, stopping)
 
     def execute(self, trajectory, on_sent=None):
         if self.others is not None and not self.rejected:
