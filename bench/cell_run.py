@@ -228,11 +228,11 @@ def analyse(r):
     events = r["events"]
     committed = of_kind(events, "committed")
     ms = [e["planning_time"] * 1e3 for e in committed]
-    # Every plan Plan found was judged against its estimate: committed, refused as an overrun, or refused because
-    # something was committed meanwhile (commit_conflict).
+    # Every plan Plan found was judged against its estimate: it missed it when it overran (committed with a later
+    # start, reason_code overrun, or refused as an overrun when that later start conflicted).
     planned = of_kind(events, "planned")
     refused = of_kind(events, "refused")
-    misses = [e for e in refused if e["code"] == "overrun"]
+    misses = [e for e in refused + committed if e["code"] == "overrun"]
     # A refused rework_failed attempt with reworks > 0 ran Rework and it failed; with 0, no time was left to run it.
     failed_rework = [e for e in refused if e["code"] == "rework_failed" and e["reworks"] > 0]
     no_time = [e for e in refused if e["code"] == "rework_failed" and e["reworks"] == 0]

@@ -7,7 +7,8 @@ string REJECTED=rejected    # final: malformed, the queue is full, or no arm can
 string PLANNED=planned      # an arm's Plan found a trajectory (planning_time, estimate, reworks); not committed yet
 string REFUSED=refused      # a planning attempt failed (reason_code: the Planner's error code, overrun, ...)
 string COMMITTED=committed  # the trajectory is committed (the other arms plan against it; it is sent to the arm's
-                            # controller before its start, after the arm's motions committed before it)
+                            # controller before its start, after the arm's motions committed before it);
+                            # reason_code overrun: planning overran its estimate, it starts later, checked again
 string STARTED=started      # the trajectory's start time has come: the arm moves
 string REACHED=reached      # final: the arm executed its trajectory to the pose
 string FAILED=failed        # the execution failed (stopped, controller error, controller lost); retried

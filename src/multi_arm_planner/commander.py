@@ -371,8 +371,9 @@ class Commander:
             return None, result, result.reason, result.error
         if goal is not None:
             self.emit(ev.PLANNED, goal, **_plan_fields(result))
-        if result.to_wait < 0:
-            return None, result, f"planning took {-result.to_wait:.3f} s longer than estimated", "overrun"
+        # Planning overran its estimate: the start moves later (checked again at commit) rather than the plan being
+        # thrown away and made again, which costs another planning time.
+        overran = f"planning took {-result.to_wait:.3f} s longer than estimated" if result.to_wait < 0 else ""
         with self._commit_lock:
             uncertain = [n for n, g in self.groups.items() if n != arm and not g.position_known()]
             if uncertain:  # the plan was checked against a timing that is not to be trusted now
@@ -381,8 +382,10 @@ class Commander:
             q_now, free_now = group.horizon()
             if free_now != free_at or not np.allclose(q_now, start, atol=HOME_TOLERANCE):
                 return None, result, f"{arm}'s own motion changed while this plan was made", "commit_conflict"
-            trajectory = self._keep_in_time(arm, result.trajectory, self._version != version)
+            trajectory = self._keep_in_time(arm, result.trajectory, self._version != version or bool(overran))
             if trajectory is None:
+                if overran:
+                    return None, result, f"{overran}, and the later start conflicts with the others", "overrun"
                 return None, result, "the plan conflicts with what was committed while it was made", \
                     "commit_conflict"
             # Announced before the motion is in the arm's queue, so no `started` can come before its `committed`.
@@ -390,7 +393,9 @@ class Commander:
                                           f"{result.planning_time * 1e3:.1f} ms, {result.reworks} rework(s), starts "
                                           f"in {trajectory.start_time - self.clock():.3f} s", arm=arm,
                       **_plan_fields(result), start_time=trajectory.start_time, end_time=trajectory.end_time,
-                      trajectory=trajectory, reworked=result.reworked)
+                      trajectory=trajectory, reworked=result.reworked,
+                      **({"reason_code": "overrun", "reason": f"{overran}: it starts later, checked again"}
+                         if overran else {}))
             group.commit(trajectory, goal)
             self._version += 1
             self._arm_version[arm] += 1

@@ -112,16 +112,18 @@ def test_analyse_reads_latency_reworks_misses_and_failures_from_the_events():
         event(5, "failed", "stopped", "execution failed: stopped", arm="right_arm"),
         event(6, "refused", "goal_blocked", "collides with where left_arm will rest", arm="right_arm"),
         event(6, "discarded", "goal_blocked", "collides with where left_arm will rest", arm="right_arm"),
+        event(7, "planned", planning_time=0.030, estimate=0.020),  # overran, committed with a later start
+        event(7, "committed", "overrun", "planning took 0.010 s longer than estimated: it starts later", 0.030, 0.020),
     ]
     run = {"events": events, "counters": counters(4, reached=2, discarded=1), "wall_s": 60.0}
     x = cell_run.analyse(run)
-    assert x["latencies_ms"] == pytest.approx([2.5, 12.0]) and x["median_ms"] == pytest.approx(7.25)
-    assert x["per_arm_median_ms"] == pytest.approx({"left_arm": 2.5, "right_arm": 12.0})
-    assert (x["planned_attempts"], x["reworked_plans"], x["reworks_total"]) == (2, 1, 1)
-    assert x["planning_attempts"] == 6  # 2 committed + 4 refused
+    assert x["latencies_ms"] == pytest.approx([2.5, 12.0, 30.0]) and x["median_ms"] == pytest.approx(12.0)
+    assert x["per_arm_median_ms"] == pytest.approx({"left_arm": 16.25, "right_arm": 12.0})
+    assert (x["planned_attempts"], x["reworked_plans"], x["reworks_total"]) == (3, 1, 1)
+    assert x["planning_attempts"] == 7  # 3 committed + 4 refused
     assert (x["failed_rework_attempts"], x["no_time_for_rework_attempts"], x["rework_ran_attempts"]) == (1, 1, 2)
-    assert (x["estimate_judged"], x["estimate_misses"], x["goals_with_a_miss"]) == (3, 1, 1)
-    assert x["estimate_met"] == pytest.approx(2 / 3) and x["overruns_s"] == pytest.approx([0.010])
+    assert (x["estimate_judged"], x["estimate_misses"], x["goals_with_a_miss"]) == (4, 2, 2)
+    assert x["estimate_met"] == pytest.approx(2 / 4) and x["overruns_s"] == pytest.approx([0.010, 0.010])
     assert {k: v[0] for k, v in x["retry_reasons"].items()} == {"rework_failed": 2, "overrun": 1, "stopped": 1,
                                                                 "goal_blocked": 1}
     assert list(x["retry_reasons"])[0] == "rework_failed"  # the most frequent first, with an example reason

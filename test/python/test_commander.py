@@ -112,6 +112,31 @@ def test_every_goal_ends_in_one_outcome(setup):
     assert by_id[goals[4].id].outcome == "rejected" and "unknown arm" in by_id[goals[4].id].reason
 
 
+def test_a_plan_that_overran_its_estimate_starts_later_instead_of_being_made_again(setup):
+    cell, cmd, outcomes = setup
+    plan = cmd.planner.plan
+    overran = []
+
+    def late_plan(*args, **kwargs):  # as if planning had taken 0.2 s longer than estimated: its start is past
+        result = plan(*args, **kwargs)
+        if result.trajectory is not None and not overran:
+            result.trajectory.start_time = cmd.clock() - 0.1
+            result = result._replace(to_wait=-0.2)
+            overran.append(result.trajectory)
+        return result
+    cmd.planner.plan = late_plan
+    cmd.start()
+    goal = cmd.submit(front_centre(), "", 0)
+    assert wait_for(outcomes, 1) and outcomes[0].outcome == "reached", outcomes[0].reason
+    events = [e for e in cmd.events if e.goal_id == goal.id]
+    assert [e.event for e in events].count("planned") == 1 and not [e for e in events if e.event == "refused"]
+    committed = next(e for e in events if e.event == "committed")
+    assert committed.reason_code == "overrun" and "longer than estimated" in committed.reason
+    # The executed trajectory is the planned one, started no sooner than it could be sent once committed.
+    assert committed.start_time >= committed.stamp and overran[0].start_time < committed.stamp
+    np.testing.assert_allclose(committed.trajectory.positions, overran[0].positions)
+
+
 def test_clear_empties_the_queue(setup):
     cell, cmd, outcomes = setup
     for _ in range(3):
