@@ -42,6 +42,7 @@ WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
 MAKE_WAY_TRIES = 3     # planning attempts of a make-way move home that failed for its timing
 BACKLOG_GOALS = 64     # queued goals (in priority order) that count in an arm's backlog
+REORDER_GOALS = 16     # any-arm goals of one priority among which an arm picks the one it is best placed for
 MIN_KNOWN_SCALING = 0.05  # a speed scaling below this (a pause) is left to the lag watch: no rate to re-time at
 SCAN_PAUSE = 0.002     # s at least between two scans of the queue by an arm that found nothing to take
 
@@ -204,8 +205,9 @@ class Commander:
         """SelectGroup, decided centrally: the goal `arm` is to work on now, taken from the queue, or None. The
         ready goals are walked in priority order; each goes to the arm, among those that may take it, that can
         finish it soonest (`finish_time`) counting the work only that arm can do after it (`backlogs`); a goal whose
-        best arm cannot take work now waits for it, so that no lower goal takes its place. Goals refused until
-        something changes are skipped, and those nothing will change any more are discarded."""
+        best arm cannot take work now waits for it, so that no lower goal takes its place. An arm to take an any-arm
+        goal takes, of the goals of that priority, the one it is best placed for (`_best_placed`). Goals refused
+        until something changes are skipped, and those nothing will change any more are discarded."""
         with self._select_lock:
             if arm not in self.free_arms():
                 return None
@@ -214,7 +216,8 @@ class Commander:
             any_ready = False
             queued = self.queue.snapshot()
             backlog = None
-            for goal in queued:
+            given = set()  # goals given to other arms in this walk (ids)
+            for index, goal in enumerate(queued):
                 # Cheap first: the queue may hold a thousand goals, and this runs whenever something changes.
                 if goal.assign_to and goal.assign_to != arm:
                     spoken.add(goal.assign_to)  # that arm is kept for it, whether or not it can go now
@@ -233,12 +236,16 @@ class Commander:
                     best = min(candidates, key=lambda a: (self.finish_time(a, goal) + backlog[a],
                                                           list(self.groups).index(a)))
                 if best == arm:
+                    if not goal.assign_to:
+                        backlog = backlog or self.backlogs(queued)
+                        goal = self._best_placed(arm, queued[index:], given, available, backlog)
                     if not self.queue.remove(goal):
                         return None
                     self.current[arm] = goal
                     self._make_way.pop(arm, None)
                     return goal
                 spoken.add(best)  # given to it, or kept for it until it can take work
+                given.add(goal.id)
                 if arm in spoken:
                     return None
             if not any_ready and self._quiescent():
@@ -296,6 +303,29 @@ class Commander:
                 t = self.reach_time(arms[0], goal)
                 out[arms[0]] += t if t < float("inf") else 0.0
         return out
+
+    def _best_placed(self, arm, level, given, available, backlog):
+        """Among equal priorities the order may change to save time: of the any-arm goals at the head of `level`
+        (the rest of the queue from a goal `arm` is to take; up to REORDER_GOALS of that goal's priority, none past
+        a goal assigned to `arm`, which keeps its order), the one `arm` is best placed for against the other arms:
+        first those no other arm can take, then the least of its finish time minus the soonest other arm's (so
+        each arm works where the others are not, and the arms meet only over shared goals), ties by its own finish
+        time."""
+        first = level[0]
+        best, best_key = first, None
+        for goal in level[:REORDER_GOALS]:
+            if goal.priority != first.priority or goal.assign_to == arm:
+                break
+            if goal.assign_to or goal.id in given or arm not in self._may_take(goal) or not self._ready(goal, arm):
+                continue
+            own = self.finish_time(arm, goal) + backlog[arm]
+            if own == float("inf"):
+                continue
+            others = [self.finish_time(b, goal) + backlog[b] for b in self._may_take(goal) if b != arm and available[b]]
+            key = (own - min(others) if others else -float("inf"), own)
+            if best_key is None or key < best_key:
+                best, best_key = goal, key
+        return best
 
     def _may_take(self, goal):
         """The arms that may take the goal: the one it is assigned to, or every arm that can reach it."""

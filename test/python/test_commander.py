@@ -249,9 +249,35 @@ def test_a_shared_goal_goes_to_the_arm_the_others_cannot_relieve(setup):
     backlog = cmd.backlogs(cmd.queue.snapshot())
     assert backlog["left_arm"] == 0.0 and backlog["right_arm"] > 1.0, backlog
     # The right arm has seconds of work nobody else can do: the shared goal, first in the queue, goes left, and
-    # the right arm starts on its own.
-    assert cmd.select("right_arm") is others[0]
+    # the right arm starts on its own (the one of them it reaches soonest: they have equal priorities).
+    soonest = min(others, key=lambda g: cmd.finish_time("right_arm", g))
+    assert cmd.select("right_arm") is soonest
     assert cmd.select("left_arm") is goal
+
+
+def test_among_equal_priorities_each_arm_starts_where_the_other_cannot_work(setup):
+    cell, cmd, outcomes = setup
+    # A row sent from left to right, every fruit for any arm: first fruit only the left arm reaches, then shared
+    # ones, then fruit only the right arm reaches. In queue order the right arm would take the second fruit, out
+    # of its reach; it starts on its own end instead, and the left arm on its own.
+    rng = np.random.default_rng(5)
+    only = {"left_arm": [], "right_arm": []}
+    while min(len(v) for v in only.values()) < 3:
+        arm = "left_arm" if len(only["left_arm"]) < 3 else "right_arm"
+        other = "right_arm" if arm == "left_arm" else "left_arm"
+        pose = reachable(cell, arm, rng.uniform(-np.pi, np.pi, 6))
+        if pose[2, 3] > 0.1 and not cell.ik(other, pose):
+            only[arm].append(pose)
+    left = [cmd.submit(p, "", 0) for p in only["left_arm"]]
+    shared = [cmd.submit(front_centre(), "", 0)]
+    right = [cmd.submit(p, "", 0) for p in only["right_arm"]]
+    assert cmd.select("right_arm") in right
+    assert cmd.select("left_arm") in left
+    # Higher priorities still come first: a shared goal above them all goes before any of the row.
+    urgent = cmd.submit(front_centre(), "", 3)
+    cmd.current = dict.fromkeys(cmd.groups)
+    assert urgent in (cmd.select("right_arm"), cmd.select("left_arm"))
+    assert len(cmd.queue.snapshot()) == len(left) + len(shared) + len(right) - 3
 
 
 def test_every_event_of_a_goal_in_order(setup):
