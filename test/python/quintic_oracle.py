@@ -7,8 +7,10 @@ import numpy as np
 
 def spline_state(start, times, positions, velocities, accelerations, t):
     """(positions, velocities, accelerations) at absolute time t of the quintic Hermite spline through the points at
-    start + times (held still at the first point before them, at the last one after them)."""
-    times = start + np.asarray(times, dtype=float)
+    start + times (held still at the first point before them, at the last one after them). In time from the start,
+    as JTC's integer nanoseconds are: at ROS time (~1.8e9 s) an absolute time has only ~2e-7 s of precision."""
+    times = np.asarray(times, dtype=float)
+    t = t - start
     p, v, a = (np.asarray(x, dtype=float) for x in (positions, velocities, accelerations))
     rest = np.zeros(p.shape[1])
     if len(times) == 1 or t <= times[0]:
