@@ -41,6 +41,7 @@ HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
 WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
 MAKE_WAY_TRIES = 3     # planning attempts of a make-way move home that failed for its timing
+MAKE_WAY_HOLD = 1.0    # s at most an arm that made way waits at home for the goal it made way for to be taken
 BACKLOG_GOALS = 64     # queued goals (in priority order) that count in an arm's backlog
 REORDER_GOALS = 16     # any-arm goals of one priority among which an arm picks the one it is best placed for
 MIN_KNOWN_SCALING = 0.05  # a speed scaling below this (a pause) is left to the lag watch: no rate to re-time at
@@ -76,6 +77,7 @@ class Commander:
         self.make_way = bool(make_way)  # an idle arm parked in another arm's way goes home when that frees a goal
         self._make_way = {}             # arm asked to go home -> the goal it makes way for
         self._homing = {}               # arms going home to make way -> the goal they make way for
+        self._held = {}                 # arms home after making way -> (that goal, until when they wait for it)
         if lag_tolerance is None:
             lag_tolerance = cell.time_margin if cell.time_margin > 0 else LAG_TOLERANCE
         self.monitor = ExecutionMonitor(lag_tolerance)
@@ -162,7 +164,7 @@ class Commander:
         a known timing and not still coming to rest from a stop."""
         return [n for n, g in self.groups.items()
                 if g.available() and self.current[n] is None and n not in self._homing and g.queued() < PIPELINE
-                and g.position_known() and not g.settling()]
+                and g.position_known() and not g.settling() and not self._holding(n)]
 
     def working_on(self, arm):
         """The goal `arm` plans or executes now (None when idle or making way)."""
@@ -352,7 +354,8 @@ class Commander:
     def _quiescent(self):
         """Nothing in the cell will move by itself: every arm idle and available, none asked to make way (the
         caller knows that no waiting goal is ready)."""
-        return not self._make_way and not self._homing and all(self._idle(n) for n in self.groups)
+        return not self._make_way and not self._homing and not any(self._holding(a) for a in list(self._held)) \
+            and all(self._idle(n) for n in self.groups)
 
     # --- Dispatch (Fig. 2) --------------------------------------------------------------------------------
     def dispatch(self, goal, arm):
@@ -514,9 +517,22 @@ class Commander:
             self._requeue_dropped(dropped)
             self._notify()
 
+    def _holding(self, arm):
+        """An arm home after making way takes no work until the goal it made way for has been taken (or has its
+        outcome), for at most MAKE_WAY_HOLD: a goal it took at once could bring it back into the way first (seen:
+        a goal blocked for 22 s while the arm that made way four times kept taking goals back into its way)."""
+        held = self._held.get(arm)
+        if held is None:
+            return False
+        goal, until = held
+        if self.clock() < until and not goal.outcome and any(g is goal for g in self.queue.snapshot()):
+            return True
+        self._held.pop(arm, None)
+        return False
+
     def _motion_reached(self, arm, goal):
         if arm in self._homing and goal is None:
-            self._homing.pop(arm, None)
+            self._held[arm] = (self._homing.pop(arm), self.clock() + MAKE_WAY_HOLD)
         if goal is None:
             self.emit(ev.REACHED, None, arm=arm)
         else:

@@ -183,6 +183,24 @@ def test_a_goal_nothing_will_unblock_is_discarded_without_spending_its_retries(s
     assert not [e for e in cmd.events if e.event == "make_way"]
 
 
+def test_an_arm_that_made_way_waits_at_home_until_the_goal_it_made_way_for_is_taken(setup):
+    cell, cmd, outcomes = setup
+    blocked = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
+    cmd.submit(cell.fk("left_arm", L_FRONT), "left_arm", 0)  # would take the left arm back into its way
+    cmd._homing["left_arm"] = blocked  # the left arm went home to make way for it, and is there now
+    cmd._motion_reached("left_arm", None)
+    assert "left_arm" not in cmd.free_arms() and cmd.select("left_arm") is None
+    assert cmd.select("right_arm") is blocked  # taken: the left arm is free again
+    assert "left_arm" in cmd.free_arms()
+    # Waiting is bounded: a goal nobody takes holds the arm no longer than MAKE_WAY_HOLD.
+    cmd.queue.put(blocked)
+    cmd.current["right_arm"] = None
+    cmd._homing["left_arm"] = blocked
+    cmd._motion_reached("left_arm", None)
+    cmd._held["left_arm"] = (blocked, cmd.clock() - 1e-3)
+    assert "left_arm" in cmd.free_arms()
+
+
 def test_make_way_only_when_it_frees_the_goal(setup):
     cell, cmd, outcomes = setup
     left = cmd.groups["left_arm"]
