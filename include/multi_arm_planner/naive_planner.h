@@ -18,6 +18,7 @@ struct NaivePlanRequest {
   int arm = 0;
   Eigen::VectorXd start;       ///< the arm's current joints
   Eigen::Isometry3d goal = Eigen::Isometry3d::Identity();  ///< tool link pose in the world frame
+  Eigen::VectorXd goal_joints;  ///< when set, the goal configuration itself (one IK solution of a pose): no IK
   double start_time = 0.0;     ///< absolute start time of the trajectory
   double budget = 1.0;         ///< seconds for the OMPL fallback
 };
@@ -37,9 +38,10 @@ struct NaivePlanResult {
   double planning_time = 0.0;
 };
 
-/// \brief Chooses the IK solution within limits, free of self and environment collision and nearest in joint space
-/// (by the time the slowest joint needs); takes the straight path if certified free, else plans one with OMPL's
-/// RRT-Connect plus shortcutting; then time-parameterises it. `scene` is copied and focused on the arm.
+/// \brief Of the IK solutions within limits and free of self and environment collision (or `goal_joints` when
+/// given), takes the nearest (by the time the slowest joint needs) that a certified straight move reaches, else
+/// plans a path to any of them with OMPL's RRT-Connect plus shortcutting; then time-parameterises it. `scene` is
+/// copied and focused on the arm.
 NaivePlanResult naivePlan(const CollisionScene& scene, const NaivePlanRequest& request);
 
 }  // namespace multi_arm_planner::core

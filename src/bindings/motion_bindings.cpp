@@ -189,7 +189,10 @@ void defineMotion(py::module_& m) {
     NaivePlanRequest r;
     r.arm = armIndex(s, arm);
     r.start = Eigen::Map<const Eigen::VectorXd>(s.armState(r.arm, start), start.shape(0));
-    r.goal = s.pose(goal);
+    if (goal.ndim() == 1)  // a goal configuration
+      r.goal_joints = Eigen::Map<const Eigen::VectorXd>(s.armState(r.arm, goal), goal.shape(0));
+    else
+      r.goal = s.pose(goal);
     r.start_time = start_time;
     r.budget = budget;
     NaivePlanResult res;

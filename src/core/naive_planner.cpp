@@ -3,6 +3,7 @@
 
 #include <ompl/base/MotionValidator.h>
 #include <ompl/base/ProblemDefinition.h>
+#include <ompl/base/goals/GoalStates.h>
 #include <ompl/base/SpaceInformation.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 #include <ompl/geometric/PathGeometric.h>
@@ -77,19 +78,26 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
     return fail(NaivePlanError::StartInvalid, "start is in collision with the arm itself or the environment");
 
   std::size_t outside = 0;
-  const auto solutions = arm.inverseKinematics(req.goal, req.start.data(), &outside);
+  std::vector<Eigen::VectorXd> solutions;
+  if (req.goal_joints.size()) {
+    if (static_cast<std::size_t>(req.goal_joints.size()) != arm.numJoints() || !req.goal_joints.allFinite())
+      throw std::invalid_argument("naive plan: goal joints need " + std::to_string(arm.numJoints()) + " finite values");
+    if (arm.withinLimits(req.goal_joints.data()))
+      solutions.push_back(req.goal_joints);
+    else
+      outside = 1;
+  } else {
+    solutions = arm.inverseKinematics(req.goal, req.start.data(), &outside);
+  }
   if (solutions.empty()) {
     return outside ? fail(NaivePlanError::OutsideLimits, std::to_string(outside) +
                                                              " IK solutions reach the pose, all outside the joint limits")
                    : fail(NaivePlanError::Unreachable, "the pose is out of reach of " + arm.name());
   }
-  for (const auto& q : solutions) {
-    if (space.valid(q.data())) {
-      out.goal = q;
-      break;
-    }
-  }
-  if (out.goal.size() == 0) {
+  std::vector<Eigen::VectorXd> valid_goals;  // the valid solutions, nearest first
+  for (const auto& q : solutions)
+    if (space.valid(q.data())) valid_goals.push_back(q);
+  if (valid_goals.empty()) {
     space.full_a.segment(space.offset, space.dof) = solutions.front();
     std::ostringstream why;
     why << "all " << solutions.size() << " IK solutions collide";
@@ -98,10 +106,17 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
     return fail(NaivePlanError::GoalInCollision, why.str());
   }
 
-  if (space.motion(req.start.data(), out.goal.data())) {
-    out.straight = true;
-    out.waypoints = {req.start, out.goal};
-  } else {
+  // The nearest solution the straight move reaches; when none, a path to any of them (the nearest may lie beyond
+  // what the arm can pass from here while another is a straight move or a short path away).
+  for (const auto& q : valid_goals) {
+    if (space.motion(req.start.data(), q.data())) {
+      out.goal = q;
+      out.straight = true;
+      out.waypoints = {req.start, out.goal};
+      break;
+    }
+  }
+  if (!out.straight) {
     ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
     auto rv = std::make_shared<ob::RealVectorStateSpace>(arm.numJoints());
     ob::RealVectorBounds bounds(arm.numJoints());
@@ -115,13 +130,17 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
         [&space](const ob::State* s) { return space.valid(s->as<ob::RealVectorStateSpace::StateType>()->values); });
     si->setMotionValidator(std::make_shared<ArmMotionValidator>(si, space));
     si->setup();
-    ob::ScopedState<> start(rv), goal(rv);
-    for (std::size_t j = 0; j < arm.numJoints(); ++j) {
-      start[j] = req.start[j];
-      goal[j] = out.goal[j];
+    ob::ScopedState<> start(rv);
+    for (std::size_t j = 0; j < arm.numJoints(); ++j) start[j] = req.start[j];
+    auto goals = std::make_shared<ob::GoalStates>(si);
+    for (const auto& q : valid_goals) {
+      ob::ScopedState<> goal(rv);
+      for (std::size_t j = 0; j < arm.numJoints(); ++j) goal[j] = q[j];
+      goals->addState(goal);
     }
     auto pdef = std::make_shared<ob::ProblemDefinition>(si);
-    pdef->setStartAndGoalStates(start, goal);
+    pdef->addStartState(start);
+    pdef->setGoal(goals);
     auto planner = std::make_shared<og::RRTConnect>(si);
     planner->setProblemDefinition(pdef);
     planner->setup();
@@ -137,6 +156,7 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
       const double* v = path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values;
       out.waypoints.emplace_back(Eigen::Map<const Eigen::VectorXd>(v, arm.numJoints()));
     }
+    out.goal = out.waypoints.back();
   }
   out.trajectory = timeParameterize(out.waypoints, arm.limits(), req.start_time);
   out.success = true;

@@ -153,10 +153,10 @@ class Cell:
         """'' when `trajectory` stays within every joint's position, velocity, acceleration and jerk limit, else which."""
         return _core.check_limits(self._scene, arm, trajectory._core)
 
-    def naive_plan(self, arm, start, goal_pose, start_time=0.0, budget=1.0):
-        """The GroupCommander's naive trajectory from `start` (the arm's joints) to a 4x4 tool pose in world,
-        ignoring the other arms: a NaivePlan."""
-        d = _core.naive_plan(self._scene, arm, np.asarray(start, dtype=float), np.asarray(goal_pose, dtype=float),
+    def naive_plan(self, arm, start, goal, start_time=0.0, budget=1.0):
+        """The GroupCommander's naive trajectory from `start` (the arm's joints) to `goal` — a 4x4 tool pose in
+        world (to its nearest free IK solution), or the arm's goal joints — ignoring the other arms: a NaivePlan."""
+        d = _core.naive_plan(self._scene, arm, np.asarray(start, dtype=float), np.asarray(goal, dtype=float),
                              float(start_time), float(budget))
         trajectory = Trajectory.wrap(self.arm_joint_names(arm), d["trajectory"]) if d["success"] else None
         return NaivePlan(d["success"], d["error"], d["reason"], d["goal"], d["straight"], trajectory,

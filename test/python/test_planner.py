@@ -174,6 +174,38 @@ def test_a_blocked_ik_choice_gives_way_to_another_solution(cell):
     assert np.abs(cell.fk("right_arm", goal) - pose).max() < 1e-6
 
 
+# A right-arm start from which the pose of GOAL_Q's tool has a nearest IK solution the arm cannot reach (no path
+# within a second), while others are a straight move away (found with the e2e benchmark's goal sampler, seed 12).
+START_Q = np.array([-2.201094498778826, -0.48645069788062134, -0.9307164559423504, -2.5855753986231114,
+                    -2.864002404734124, -1.8385535881132213])
+GOAL_Q = np.array([0.4141335971274702, -0.8212442586551996, -2.3238135857600977, -1.3256555980322378,
+                   -1.6061068875658777, 3.059091449496302])
+
+
+def test_a_naive_plan_takes_an_ik_solution_it_can_reach(cell):
+    pose = cell.fk("right_arm", GOAL_Q)
+    nearest = cell.ik("right_arm", pose, seed=START_Q)[0]
+    assert not cell.naive_plan("right_arm", START_Q, nearest, 0.0, 0.3).success  # that one: no path
+    naive = cell.naive_plan("right_arm", START_Q, pose, 0.0, 1.0)
+    assert naive.success and naive.straight, naive.reason
+    np.testing.assert_allclose(cell.fk("right_arm", naive.trajectory.positions[-1]), pose, atol=1e-9)
+    np.testing.assert_allclose(naive.trajectory.positions[-1], naive.goal)
+
+
+def test_a_naive_plan_to_joints_checks_them(cell):
+    naive = cell.naive_plan("right_arm", H, GOAL_Q)
+    assert naive.success
+    np.testing.assert_array_equal(naive.trajectory.positions[-1], GOAL_Q)
+    beyond = GOAL_Q.copy()
+    beyond[0] = 7.0  # outside the joint limits (+-2 pi)
+    assert cell.naive_plan("right_arm", H, beyond).error == "outside_limits"
+    into_base = np.array([0.0, 0.0, np.pi, 0.0, 0.0, 0.0])  # folded back onto itself
+    folded = cell.home.copy()
+    folded[cell.arm_slice("right_arm")] = into_base
+    assert not cell.check(folded)
+    assert cell.naive_plan("right_arm", H, into_base).error == "goal_in_collision"
+
+
 def test_plan_to_joints_ends_exactly_there(cell):
     # Make-way moves go to the home joint state itself, not to an IK solution of its tool pose.
     start = np.array([-1.429, -2.151, 0.94, -1.931, 1.429, 1.571])
