@@ -39,9 +39,10 @@ struct NaivePlanResult {
 };
 
 /// \brief Of the IK solutions within limits and free of self and environment collision (or `goal_joints` when
-/// given), takes the nearest (by the time the slowest joint needs) that a certified straight move reaches, else
-/// plans a path to any of them with OMPL's RRT-Connect plus shortcutting; then time-parameterises it. `scene` is
-/// copied and focused on the arm.
+/// given), goes to the nearest (by the time the slowest joint needs): straight if certified free, else by a path
+/// OMPL's RRT-Connect plus shortcutting finds within a quarter of the budget; failing that, to the nearest other
+/// one a straight move reaches, else by a path to any of them. Then time-parameterises it. `scene` is copied and
+/// focused on the arm.
 NaivePlanResult naivePlan(const CollisionScene& scene, const NaivePlanRequest& request);
 
 }  // namespace multi_arm_planner::core

@@ -106,34 +106,32 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
     return fail(NaivePlanError::GoalInCollision, why.str());
   }
 
-  // The nearest solution the straight move reaches; when none, a path to any of them (the nearest may lie beyond
-  // what the arm can pass from here while another is a straight move or a short path away).
-  for (const auto& q : valid_goals) {
-    if (space.motion(req.start.data(), q.data())) {
-      out.goal = q;
-      out.straight = true;
-      out.waypoints = {req.start, out.goal};
-      break;
-    }
+  ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+  auto rv = std::make_shared<ob::RealVectorStateSpace>(arm.numJoints());
+  ob::RealVectorBounds bounds(arm.numJoints());
+  for (std::size_t j = 0; j < arm.numJoints(); ++j) {
+    bounds.setLow(j, arm.limits()[j].lower);
+    bounds.setHigh(j, arm.limits()[j].upper);
   }
-  if (!out.straight) {
-    ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
-    auto rv = std::make_shared<ob::RealVectorStateSpace>(arm.numJoints());
-    ob::RealVectorBounds bounds(arm.numJoints());
-    for (std::size_t j = 0; j < arm.numJoints(); ++j) {
-      bounds.setLow(j, arm.limits()[j].lower);
-      bounds.setHigh(j, arm.limits()[j].upper);
-    }
-    rv->setBounds(bounds);
-    auto si = std::make_shared<ob::SpaceInformation>(rv);
-    si->setStateValidityChecker(
-        [&space](const ob::State* s) { return space.valid(s->as<ob::RealVectorStateSpace::StateType>()->values); });
-    si->setMotionValidator(std::make_shared<ArmMotionValidator>(si, space));
-    si->setup();
+  rv->setBounds(bounds);
+  auto si = std::make_shared<ob::SpaceInformation>(rv);
+  si->setStateValidityChecker(
+      [&space](const ob::State* s) { return space.valid(s->as<ob::RealVectorStateSpace::StateType>()->values); });
+  si->setMotionValidator(std::make_shared<ArmMotionValidator>(si, space));
+  si->setup();
+  auto straight = [&](const Eigen::VectorXd& q) {
+    if (!space.motion(req.start.data(), q.data())) return false;
+    out.goal = q;
+    out.straight = true;
+    out.waypoints = {req.start, q};
+    return true;
+  };
+  // RRT-Connect plus shortcutting to any of `targets` within `seconds`.
+  auto path_to = [&](const std::vector<Eigen::VectorXd>& targets, double seconds) {
     ob::ScopedState<> start(rv);
     for (std::size_t j = 0; j < arm.numJoints(); ++j) start[j] = req.start[j];
     auto goals = std::make_shared<ob::GoalStates>(si);
-    for (const auto& q : valid_goals) {
+    for (const auto& q : targets) {
       ob::ScopedState<> goal(rv);
       for (std::size_t j = 0; j < arm.numJoints(); ++j) goal[j] = q[j];
       goals->addState(goal);
@@ -144,20 +142,29 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
     auto planner = std::make_shared<og::RRTConnect>(si);
     planner->setProblemDefinition(pdef);
     planner->setup();
-    if (planner->solve(ob::timedPlannerTerminationCondition(std::max(0.0, req.budget - elapsed()))) !=
+    if (planner->solve(ob::timedPlannerTerminationCondition(std::max(0.0, seconds))) !=
         ob::PlannerStatus::EXACT_SOLUTION)
-      return fail(NaivePlanError::NoPath, "no collision-free path to the goal found within " +
-                                              std::to_string(req.budget) + " s");
+      return false;
     og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
     og::PathSimplifier simplifier(si);
     simplifier.reduceVertices(path);
     simplifier.shortcutPath(path);
+    out.waypoints.clear();
     for (std::size_t i = 0; i < path.getStateCount(); ++i) {
       const double* v = path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values;
       out.waypoints.emplace_back(Eigen::Map<const Eigen::VectorXd>(v, arm.numJoints()));
     }
     out.goal = out.waypoints.back();
-  }
+    return true;
+  };
+  // The nearest solution, straight or by a path found within a quarter of the budget; else, as the nearest may
+  // lie beyond what the arm can pass from where it is, the nearest other one a straight move reaches, else a path
+  // to any of them with the rest of the budget.
+  bool found = straight(valid_goals.front()) || path_to({valid_goals.front()}, req.budget / 4 - elapsed());
+  for (std::size_t i = 1; i < valid_goals.size() && !found; ++i) found = straight(valid_goals[i]);
+  if (!found && !path_to(valid_goals, req.budget - elapsed()))
+    return fail(NaivePlanError::NoPath, "no collision-free path to the goal found within " +
+                                            std::to_string(req.budget) + " s");
   out.trajectory = timeParameterize(out.waypoints, arm.limits(), req.start_time);
   out.success = true;
   out.planning_time = elapsed();
