@@ -303,18 +303,22 @@ class Planner:
     def other_goal(self, cc, arm, start, pose, naive, committed):
         """The naive plan's IK solution collides with where another arm will rest: another solution of the same
         pose that does not (the naive plan's own choice ignores the other arms), reached by a certified straight
-        move or else by a naive plan to that solution (with a quarter of the naive budget), as a NaivePlan with the
-        same start time; None when there is none."""
+        move, or else by a naive plan to that solution (all of them within a quarter of the naive budget: a
+        refusal must not cost the arm seconds), as a NaivePlan with the same start time; None when there is none."""
         settle = _settle_time(naive.trajectory, committed)
         start_time = naive.trajectory.start_time
-        for q in self.cell.ik(arm, pose, seed=start):
-            if np.abs(q - naive.goal).max() < 1e-6 or not cc.is_valid(arm, q, settle + 1.0):
-                continue
+        others = [q for q in self.cell.ik(arm, pose, seed=start)
+                  if np.abs(q - naive.goal).max() >= 1e-6 and cc.is_valid(arm, q, settle + 1.0)]
+        for q in others:
             alternative = self.straight_naive(arm, start, q, committed, start_time)
-            if alternative is None:
-                alternative = self.cell.naive_plan(arm, start, q, start_time, self.naive_budget / 4)
-                if not alternative.success:
-                    continue
-            if self.executable(cc, arm, alternative.trajectory, committed)[0] == "":
+            if alternative is not None and self.executable(cc, arm, alternative.trajectory, committed)[0] == "":
+                return alternative
+        deadline = self.clock() + self.naive_budget / 4
+        for q in others:
+            left = deadline - self.clock()
+            if left <= 0.0:
+                break
+            alternative = self.cell.naive_plan(arm, start, q, start_time, left)
+            if alternative.success and self.executable(cc, arm, alternative.trajectory, committed)[0] == "":
                 return alternative
         return None
