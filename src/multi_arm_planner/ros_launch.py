@@ -46,10 +46,54 @@ class PrivateRos:
     def __exit__(self, *exc):
         for p in reversed(self._procs):
             if p.poll() is None:
+                # roslaunch starts each node in a session of its own: killing its group does not reach them.
+                nodes = {pid: _started(pid) for pid in descendants(p.pid)}
                 os.killpg(p.pid, signal.SIGINT)
                 try:
-                    p.wait(timeout=15)
+                    # Longer than roslaunch's own escalation (SIGINT, 15 s later SIGTERM, 2 s later SIGKILL): killed
+                    # sooner, it leaves a node that is slow to stop running without a master (seen: simulated
+                    # controllers still alive hours after their demo run).
+                    p.wait(timeout=ROSLAUNCH_STOP + 3.0)
                 except subprocess.TimeoutExpired:
                     os.killpg(p.pid, signal.SIGKILL)
+                for pid, started in nodes.items():  # whatever outlived roslaunch (the same process, not a new one)
+                    if started is not None and _started(pid) == started:
+                        try:
+                            os.kill(pid, signal.SIGKILL)
+                        except ProcessLookupError:
+                            pass
         self._procs.clear()
         return False
+
+
+ROSLAUNCH_STOP = 17.0  # s roslaunch takes at most to stop its nodes (its SIGINT and SIGTERM timeouts)
+
+
+def _stat(pid):
+    """The fields of /proc/<pid>/stat after the command name (state first), or None when it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+
+
+def _started(pid):
+    """When the process started (clock ticks since boot), or None when it is gone."""
+    fields = _stat(pid)
+    return None if fields is None else int(fields[19])
+
+
+def descendants(pid):
+    """The pids of every process below `pid` (Linux: from /proc), children first."""
+    children = {}
+    for entry in os.listdir("/proc"):
+        fields = _stat(entry) if entry.isdigit() else None
+        if fields is not None:
+            children.setdefault(int(fields[1]), []).append(int(entry))
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(0), []):
+            out.append(child)
+            todo.append(child)
+    return out
