@@ -106,19 +106,6 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
     return fail(NaivePlanError::GoalInCollision, why.str());
   }
 
-  ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
-  auto rv = std::make_shared<ob::RealVectorStateSpace>(arm.numJoints());
-  ob::RealVectorBounds bounds(arm.numJoints());
-  for (std::size_t j = 0; j < arm.numJoints(); ++j) {
-    bounds.setLow(j, arm.limits()[j].lower);
-    bounds.setHigh(j, arm.limits()[j].upper);
-  }
-  rv->setBounds(bounds);
-  auto si = std::make_shared<ob::SpaceInformation>(rv);
-  si->setStateValidityChecker(
-      [&space](const ob::State* s) { return space.valid(s->as<ob::RealVectorStateSpace::StateType>()->values); });
-  si->setMotionValidator(std::make_shared<ArmMotionValidator>(si, space));
-  si->setup();
   auto straight = [&](const Eigen::VectorXd& q) {
     if (!space.motion(req.start.data(), q.data())) return false;
     out.goal = q;
@@ -127,7 +114,24 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
     return true;
   };
   // RRT-Connect plus shortcutting to any of `targets` within `seconds`.
+  std::shared_ptr<ob::SpaceInformation> si;  // set up for the first path search only: a straight move needs none
   auto path_to = [&](const std::vector<Eigen::VectorXd>& targets, double seconds) {
+    if (!si) {
+      ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+      auto space_rv = std::make_shared<ob::RealVectorStateSpace>(arm.numJoints());
+      ob::RealVectorBounds bounds(arm.numJoints());
+      for (std::size_t j = 0; j < arm.numJoints(); ++j) {
+        bounds.setLow(j, arm.limits()[j].lower);
+        bounds.setHigh(j, arm.limits()[j].upper);
+      }
+      space_rv->setBounds(bounds);
+      si = std::make_shared<ob::SpaceInformation>(space_rv);
+      si->setStateValidityChecker(
+          [&space](const ob::State* s) { return space.valid(s->as<ob::RealVectorStateSpace::StateType>()->values); });
+      si->setMotionValidator(std::make_shared<ArmMotionValidator>(si, space));
+      si->setup();
+    }
+    const ob::StateSpacePtr& rv = si->getStateSpace();
     ob::ScopedState<> start(rv);
     for (std::size_t j = 0; j < arm.numJoints(); ++j) start[j] = req.start[j];
     auto goals = std::make_shared<ob::GoalStates>(si);

@@ -590,14 +590,14 @@ class SimControllerNode:
             if outcome is not None:
                 self._finish(outcome)
 
-    def _read_params(self, now, names=("speed_scaling", "start_latency", "start_latency_jitter", "tracking_noise",
-                                       "joint_state_drop", "joint_state_jitter")):
+    def _read_params(self, now, names=None):
+        """Applies the re-readable settings `names` (default: every one) from the parameter cache."""
         setters = {"speed_scaling": lambda v: self.controller.set_speed_scaling(v, now),
                    "start_latency": self.controller.set_start_latency,
                    "start_latency_jitter": self.controller.set_start_latency_jitter,
                    "tracking_noise": self.channel.set_tracking_noise, "joint_state_drop": self.channel.set_drop,
                    "joint_state_jitter": self.channel.set_jitter}
-        for name in names:
+        for name in names or setters:
             setter = setters[name]
             value = self._rospy.get_param_cached("~" + name, None)
             try:
