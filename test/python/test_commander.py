@@ -15,7 +15,7 @@ from multi_arm_planner.arm_tracker import ArmTracker
 from multi_arm_planner.commander import Commander
 from multi_arm_planner.goal_queue import GoalQueue
 
-from cell_poses import L_FRONT, R_INTO_L_FRONT
+from cell_poses import L_FRONT, R_INTO_L_FRONT, arm_home
 
 
 class FakeGroup(ArmTracker):
@@ -395,12 +395,14 @@ class RejectingGroup(RealTimeGroup):
     def __init__(self, cell, name, clock, others=None):
         super().__init__(cell, name, clock)
         self.others, self.rejected, self.stops = others, False, []
+        self.sent = threading.Event()  # set once the commander has handed the arm's first motion to its controller
 
     def stop(self, reason, stopping=None):
         self.stops.append(reason)
         super().stop(reason, stopping)
 
     def execute(self, trajectory, on_sent=None):
+        self.sent.set()
         if self.others is not None and not self.rejected:
             if on_sent is not None:
                 on_sent()
@@ -434,7 +436,9 @@ def test_an_arm_whose_motion_failed_stops_the_arm_that_planned_on_it(cell):
     left = cmd.submit(cell.fk("left_arm", cell.home[cell.arm_slice("left_arm")]), "left_arm", 1)
     cmd.start()
     try:
-        assert wait_until(lambda: any(e.event == "committed" and e.goal_id == left.id for e in events), 10.0)
+        # The right goal comes once the left motion is with its controller: before that, on a slow machine, the left
+        # motion could start late and conflict with the right one — another failure (commit_conflict), tested apart.
+        assert wait_until(groups["left_arm"].sent.is_set, 10.0)
         right = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
         assert wait_until(lambda: any(e.event == "stopped" for e in events), 15.0), \
             " | ".join(f"{e.event} {e.goal_id} {e.arm} {e.reason}" for e in events)
@@ -455,6 +459,64 @@ def test_an_arm_whose_motion_failed_stops_the_arm_that_planned_on_it(cell):
     failed = next(e for e in events if e.event == "failed" and e.goal_id == left.id)
     assert failed.reason_code == "execution_failed"
     # Stopped before it reached the left arm.
+    reached_at = committed.start_time + hits.index(True) * 0.01
+    assert stopped.stamp < reached_at, (stopped.stamp, reached_at)
+
+
+class FirstResultLateGroup(RejectingGroup):
+    """Its controller reports the end of the arm's first motion `late` seconds after it (the arm stands at its end
+    meanwhile); every motion can be stopped, as a RejectingGroup's."""
+
+    def __init__(self, cell, name, clock, late):
+        super().__init__(cell, name, clock)
+        self.late = late
+
+    def execute(self, trajectory, on_sent=None):
+        result = super().execute(trajectory, on_sent)
+        if self.late:
+            time.sleep(self.late)
+            self.late = 0.0
+        return result
+
+
+def test_an_arm_whose_next_motion_cannot_start_in_time_stops_the_arm_that_planned_on_it(cell):
+    # The left arm, at L_FRONT, turns its wrist, then leaves for home; the right arm is planned to where the left arm
+    # was, after it has left. The wrist turn's result comes 2 s late, so the motion home cannot reach the controller
+    # before its start, and starting it later meets the right arm: it is not sent, and the right arm must not go on.
+    clock = time.monotonic
+    events = []
+    groups = {a: FirstResultLateGroup(cell, a, clock, 2.0 if a == "left_arm" else 0.0) for a in cell.arms}
+    groups["left_arm"].q = L_FRONT.copy()
+    turned = L_FRONT + [0, 0, 0, 0, 0, 0.4]
+    cmd = Commander(cell, [groups[a] for a in cell.arms], "birrt", GoalQueue(retries=3), clock,
+                    on_event=events.append)
+    cmd.make_way = False
+    turn = cmd.submit(cell.fk("left_arm", turned), "left_arm", 2)
+    home = cmd.submit(cell.fk("left_arm", arm_home(cell, "left_arm")), "left_arm", 1)
+    cmd.start()
+    try:
+        assert wait_until(lambda: any(e.event == "committed" and e.goal_id == home.id for e in events), 10.0)
+        right = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
+        assert wait_until(lambda: any(e.event == "stopped" for e in events), 15.0), \
+            " | ".join(f"{e.event} {e.goal_id} {e.arm} {e.reason}" for e in events)
+    finally:
+        cmd.stop()
+    assert any(e.event == "reached" and e.goal_id == turn.id for e in events)
+    committed = next(e for e in events if e.event == "committed" and e.goal_id == right.id).trajectory
+    # The oracle: the right arm's committed motion, sampled densely, meets the left arm held where it turned to.
+    full = cell.home.copy()
+    full[cell.arm_slice("left_arm")] = turned
+    hits = []
+    for t in np.arange(committed.start_time, committed.end_time + 1e-9, 0.01):
+        full[cell.arm_slice("right_arm")] = committed.sample(t)
+        hits.append(not cell.check(full))
+    assert any(hits)
+    stopped = next(e for e in events if e.event == "stopped")
+    assert stopped.arm == "right_arm" and stopped.reason_code == "halted_arm" and stopped.goal_id == right.id
+    assert groups["right_arm"].stops and "left_arm's motion was not sent" in groups["right_arm"].stops[0]
+    failed = next(e for e in events if e.event == "failed" and e.goal_id == home.id)
+    assert failed.reason_code == "commit_conflict"
+    assert all(not np.allclose(t.positions[0], turned) for t in groups["left_arm"].executed)  # home never sent
     reached_at = committed.start_time + hits.index(True) * 0.01
     assert stopped.stamp < reached_at, (stopped.stamp, reached_at)
 
