@@ -257,6 +257,12 @@ class ArmTracker:
         with self._lock:
             return bool(self._queue) and self._queue[0][2]
 
+    def next_motion(self):
+        """The motion committed after the head while the head's goal is with the controller (it can be sent only
+        once the controller has reported the head's end), else None."""
+        with self._lock:
+            return self._queue[1][0] if len(self._queue) >= 2 and self._queue[0][2] else None
+
     def horizon(self):
         """Where and when the arm is free for a new motion: (joints, time) at the end of its last committed motion,
         or (where it is, None) when nothing is committed."""

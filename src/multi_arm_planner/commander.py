@@ -82,6 +82,7 @@ class Commander:
             lag_tolerance = cell.time_margin if cell.time_margin > 0 else LAG_TOLERANCE
         self.monitor = ExecutionMonitor(lag_tolerance)
         self._scaling_assumed = {}  # arm -> (executing trajectory, the speed scaling its timing assumes)
+        self._unsendable = {}       # arm -> its next motion, once that could no longer be sent in time
         self.reworks = 0
         # SelectGroup's kinematics run while the workers plan in `cell` (a Cell is not thread safe): its own copy.
         # Kinematics do not depend on the environment, so it never needs the environment's edits.
@@ -572,6 +573,7 @@ class Commander:
                     if group.start_due():
                         self._started(arm, group)
                     self._check_progress(arm)
+                    self._check_next_in_time(arm)
             except Exception as e:  # keep watching: a bug here must not silently end the protection
                 self.log("error", f"progress check raised {e!r}")
 
@@ -581,6 +583,25 @@ class Commander:
             trajectory, goal = head
             self.emit(ev.STARTED, goal, stamp=trajectory.start_time, arm=arm, start_time=trajectory.start_time,
                       end_time=trajectory.end_time)
+
+    def _check_next_in_time(self, arm):
+        """An arm's next motion is sent once its controller reports the end of the current one. When that report is
+        so late that the next goal can no longer reach the controller before its start, the arm stands where the
+        current motion ended beyond its plan: the others that could meet it there are stopped now, not when the
+        report comes (seen in a test: 0.5 s too late). Its executor then re-times or fails that motion, as for any
+        late result."""
+        group = self.groups[arm]
+        following = group.next_motion()
+        if following is None or following is self._unsendable.get(arm) or \
+                following.start_time >= self.clock() + self.delivery.bound():
+            return
+        with self._commit_lock:
+            if group.next_motion() is not following:
+                return
+            self._unsendable[arm] = following
+            why = f"{arm}'s controller has not reported the end of its motion, its next one cannot start in time"
+            halted = self._protect_from_halted(arm, why)
+        self._report_stops(halted, f"{why} and could reach it", "halted_arm")
 
     def _check_progress(self, arm):
         """When `arm` falls behind its committed trajectory, or its controller reports a speed scaling that moves the

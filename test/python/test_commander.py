@@ -482,7 +482,8 @@ class FirstResultLateGroup(RejectingGroup):
 def test_an_arm_whose_next_motion_cannot_start_in_time_stops_the_arm_that_planned_on_it(cell):
     # The left arm, at L_FRONT, turns its wrist, then leaves for home; the right arm is planned to where the left arm
     # was, after it has left. The wrist turn's result comes 2 s late, so the motion home cannot reach the controller
-    # before its start, and starting it later meets the right arm: it is not sent, and the right arm must not go on.
+    # before its start: the left arm stays where it is, and the right arm must not go on — stopped before it reaches
+    # the left arm, not once the late result has come.
     clock = time.monotonic
     events = []
     groups = {a: FirstResultLateGroup(cell, a, clock, 2.0 if a == "left_arm" else 0.0) for a in cell.arms}
@@ -499,9 +500,9 @@ def test_an_arm_whose_next_motion_cannot_start_in_time_stops_the_arm_that_planne
         right = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
         assert wait_until(lambda: any(e.event == "stopped" for e in events), 15.0), \
             " | ".join(f"{e.event} {e.goal_id} {e.arm} {e.reason}" for e in events)
+        assert wait_until(lambda: any(e.event == "reached" and e.goal_id == turn.id for e in events), 5.0)
     finally:
         cmd.stop()
-    assert any(e.event == "reached" and e.goal_id == turn.id for e in events)
     committed = next(e for e in events if e.event == "committed" and e.goal_id == right.id).trajectory
     # The oracle: the right arm's committed motion, sampled densely, meets the left arm held where it turned to.
     full = cell.home.copy()
@@ -513,10 +514,11 @@ def test_an_arm_whose_next_motion_cannot_start_in_time_stops_the_arm_that_planne
     assert any(hits)
     stopped = next(e for e in events if e.event == "stopped")
     assert stopped.arm == "right_arm" and stopped.reason_code == "halted_arm" and stopped.goal_id == right.id
-    assert groups["right_arm"].stops and "left_arm's motion was not sent" in groups["right_arm"].stops[0]
-    failed = next(e for e in events if e.event == "failed" and e.goal_id == home.id)
-    assert failed.reason_code == "commit_conflict"
-    assert all(not np.allclose(t.positions[0], turned) for t in groups["left_arm"].executed)  # home never sent
+    assert groups["right_arm"].stops and "left_arm's controller has not reported" in groups["right_arm"].stops[0]
+    # The motion home was not sent on time: once the result came it started later (checked again) or failed.
+    assert any(e.goal_id == home.id and (e.event == "failed" or e.reason_code == "start_postponed") for e in events)
+    sent_home = [t for t in groups["left_arm"].executed if np.allclose(t.positions[0], turned)]
+    assert all(t.start_time > committed.start_time for t in sent_home)
     reached_at = committed.start_time + hits.index(True) * 0.01
     assert stopped.stamp < reached_at, (stopped.stamp, reached_at)
 
