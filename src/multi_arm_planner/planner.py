@@ -28,6 +28,8 @@ PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its 
 
 
 REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
+WAIT_RESOLUTION = 0.05  # s: how close the search for the shortest certified wait comes to it
+WAIT_STEPS = 16  # the steps in which that search first scans the waits (each a check of the motion)
 
 
 class MovingAverage:
@@ -162,7 +164,7 @@ class Planner:
             # A stretch must be reworked and the estimate leaves too little time for it: start later, as late as
             # a Rework's time needs, and check that timing (the collisions move with it).
             est_time = max(est_time, self.clock() - timer + self.estimator.rework_time() + REWORK_MARGIN)
-        result, reworked, reworks, checks, check_time, rework_time, failure = done
+        result, reworked, reworks, resolved, checks, check_time, rework_time, failure = done
         elapsed = self.clock() - timer
         if failure:
             return PlanResult(None, 0.0, failure, reworks, est_time, elapsed, error="rework_failed",
@@ -172,18 +174,19 @@ class Planner:
                               est_time, elapsed, error="rest_blocked", naive=naive.trajectory)
         result = self._without_stops(cc, arm, result, committed)
         elapsed = self.clock() - timer
-        self.estimator.update(checks, check_time, reworks, rework_time, elapsed)        # UpdateEstimate
+        self.estimator.update(checks, check_time, resolved, rework_time, elapsed)       # UpdateEstimate
         return PlanResult(result, start_at - lead - now - elapsed, "", reworks, est_time, elapsed, tuple(reworked),
                           naive=naive.trajectory)
 
     def _rework_collisions(self, cc, arm, naive, committed, deadline, need=0.0, settle=-np.inf):
         """FindCollisions, FirstValidPoint and Rework over the naive trajectory's waypoint segments, each
         colliding run reworked by `deadline` (clock time) — or, when that arrives sooner, the simple alternative:
-        the arm waits where the run starts until the others' motions have ended (`settle`) and then goes on as the
-        naive trajectory does. (trajectory, reworked stretches, reworks, checks, check time, rework time, failure
-        reason or ''); None when a run must be reworked and less than `need` seconds are left for it."""
+        the arm waits where the run starts (as briefly as certified, at most until the others' motions have ended:
+        `settle`) and then goes on as the naive trajectory does. (trajectory, reworked stretches, reworks, colliding
+        runs resolved (by a rework or a wait), checks, check time, time spent resolving them, failure reason or '');
+        None when a run must be resolved and less than `need` seconds are left for it."""
         rest = naive.rest_points()
-        pieces, reworked, reworks, checks, check_time, rework_time = [], [], 0, 0, 0.0, 0.0
+        pieces, reworked, reworks, resolved, checks, check_time, rework_time = [], [], 0, 0, 0, 0.0, 0.0
         segments = [_piece(naive, a, b) for a, b in zip(rest, rest[1:])]
         k, clock_at = 0, naive.start_time
         while k < len(segments):
@@ -203,36 +206,39 @@ class Planner:
                                  clock_at - naive.times[rest[k]], naive.velocities, naive.accelerations)
             last = rest.index(cc.first_valid_point(arm, shifted, rest[k + 1])) - 1
             goal = segments[last].positions[-1]
-            waited = self._wait_then_go(cc, arm, segments[k:], clock_at, settle)
             t = self.clock()
-            left = deadline - t
+            waited = self._wait_then_go(cc, arm, segments[k:], clock_at, settle, deadline)
+            resolved += 1
+            left = deadline - self.clock()
             if (need and left < need) or left <= 0.002:
+                rework_time += self.clock() - t
+                if need:  # a later start gives the wait's search and a rework their time (a wait absorbs it)
+                    return None
                 if waited is not None:
                     pieces.append(waited)  # no time for a rework, but waiting for the others works
                     break
-                if need:
-                    return None
-                return (None, reworked, reworks, checks, check_time, rework_time,
+                return (None, reworked, reworks, resolved, checks, check_time, rework_time,
                         "no time left for a rework before the start")
             r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed,  # Rework
                               self.sampler)
             rework_time += self.clock() - t
-            reworks += 1
             rest = sum(p.duration for p in segments[last + 1:])
             if waited is not None and (not r.success or waited.end_time <= r.trajectory.end_time + rest):
                 pieces.append(waited)  # waiting, then the naive rest, arrives no later than the rework
-                reworks -= 1
                 break
+            reworks += 1
             if not r.success:
                 return None if need and not reworked else \
-                    (None, reworked, reworks, checks, check_time, rework_time, f"rework failed: {r.reason}")
+                    (None, reworked, reworks, resolved, checks, check_time, rework_time,
+                     f"rework failed: {r.reason}")
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits
             # (checked whole by the rework); nothing to adapt.
             pieces.append(r.trajectory)                                               # Extend
             reworked.append((r.trajectory.start_time - naive.start_time, r.trajectory.end_time - naive.start_time))
             clock_at = r.trajectory.end_time
             k = last + 1
-        return (concatenate(pieces) if pieces else naive, reworked, reworks, checks, check_time, rework_time, "")
+        return (concatenate(pieces) if pieces else naive, reworked, reworks, resolved, checks, check_time, rework_time,
+                "")
 
     def _without_stops(self, cc, arm, trajectory, committed):
         """The same path without stopping at its intermediate waypoints (its moves overlapping at the corners,
@@ -248,21 +254,49 @@ class Planner:
             return smooth
         return trajectory
 
-    @staticmethod
-    def _wait_then_go(cc, arm, segments, clock_at, settle):
-        """The naive rest of the path (`segments`, from clock time `clock_at` on) after waiting where it starts
-        until `settle`, when every other motion has ended: one trajectory (the wait included) when it is certified
-        free, else None."""
+    def _wait_then_go(self, cc, arm, segments, clock_at, settle, deadline):
+        """The naive rest of the path (`segments`, from clock time `clock_at` on) after waiting where it starts:
+        one trajectory (the wait included), certified free, or None. Waiting until `settle`, when every other
+        motion has ended, is certified first; then the first shorter wait that is certified is searched for (while
+        the clock is before `deadline`) — the arm goes once the arm in its way
+        has passed, not once every motion has ended (5 s later in the test, behind the other arm's motions far
+        away)."""
         if not settle > clock_at:
             return None
         q = segments[0].positions[0]
-        pieces = [Trajectory(segments[0].joint_names, [0.0, settle - clock_at], [q, q], clock_at)]
-        for seg in segments:
-            seg = Trajectory(seg.joint_names, seg.times, seg.positions, pieces[-1].end_time, seg.velocities,
-                             seg.accelerations)
-            pieces.append(seg)
-        waited = concatenate(pieces)
-        return waited if cc.is_trajectory_valid(arm, waited) else None
+
+        def moving(wait):
+            pieces = []
+            for seg in segments:
+                pieces.append(Trajectory(seg.joint_names, seg.times, seg.positions,
+                                         pieces[-1].end_time if pieces else clock_at + wait, seg.velocities,
+                                         seg.accelerations))
+            return concatenate(pieces)
+
+        def waiting(wait):
+            return concatenate([Trajectory(segments[0].joint_names, [0.0, wait], [q, q], clock_at), moving(wait)])
+
+        span = settle - clock_at
+        if not cc.is_trajectory_valid(arm, waiting(span)):
+            return None
+        # A shorter wait rests within the rest already certified: only the moving part is checked again. Free
+        # waits need not be one interval (the other arm may come back), so the first free one is looked for in
+        # WAIT_STEPS steps from none, then bisected to WAIT_RESOLUTION: wait `low` is not free, `high` is.
+        low, high, step = 0.0, span, max(span / WAIT_STEPS, WAIT_RESOLUTION)
+        for wait in np.arange(step, span, step):
+            if self.clock() >= deadline:
+                break
+            if cc.is_trajectory_valid(arm, moving(wait)):
+                high = wait
+                break
+            low = wait
+        while high - low > WAIT_RESOLUTION and self.clock() < deadline:
+            wait = 0.5 * (low + high)
+            if cc.is_trajectory_valid(arm, moving(wait)):
+                high = wait
+            else:
+                low = wait
+        return waiting(high)
 
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,

@@ -227,8 +227,41 @@ def test_a_reworked_plan_arrives_no_later_than_waiting_for_the_other_arm(cell):
     if dense_free(cell, waiting, committed) and res.trajectory.start_time <= left.end_time:
         assert res.trajectory.end_time <= waiting.end_time + 1e-6
     assert dense_free(cell, res.trajectory, committed)
-    if res.reworks == 0:  # it waited: it stays at H until the left arm is done, then moves as the naive plan
-        np.testing.assert_allclose(res.trajectory.sample(left.end_time - 0.01), H, atol=1e-9)
+    if res.reworks == 0:  # it waited: it stays at H, then moves as the naive plan
+        np.testing.assert_allclose(res.trajectory.sample(res.trajectory.end_time - waiting.duration), H, atol=1e-9)
+
+
+class FailingReworker:
+    """Rework that never finds a path (so the plan must wait); counts its calls."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, *args):
+        self.calls += 1
+        return type("ReworkResult", (), {"success": False, "reason": "no path (test)", "trajectory": None})()
+
+
+def test_a_waiting_plan_goes_once_the_arm_in_its_way_has_passed(cell):
+    # The left arm passes through the right arm's way to C, then goes on moving far from it for 5 more seconds.
+    # With no rework, the right arm waits at H and then goes as the naive plan does: once the left arm has
+    # passed, not once all its motions have ended.
+    far = np.array([2.8, -1.2, 1.0, -0.8, 1.2, 0.0])
+    left = cell.time_parameterize("left_arm", [H, L, H, far, H, far], start_time=0.0)
+    committed = {"left_arm": left}
+    reworker = FailingReworker()
+    planner = Planner(cell, budget=2.0, estimator=ReworkTimeEstimator(t_rework=0.5), reworker=reworker)
+    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=0.0)
+    assert res.reason == "" and res.reworks == 0 and reworker.calls >= 1, res.reason
+    naive = cell.naive_plan("right_arm", H, cell.fk("right_arm", C)).trajectory
+    moves_at = res.trajectory.end_time - naive.duration
+    assert dense_free(cell, res.trajectory, committed)
+    np.testing.assert_allclose(res.trajectory.sample(moves_at), H, atol=1e-9)
+    np.testing.assert_allclose(res.trajectory.positions[-1], naive.positions[-1], atol=1e-9)
+    # The oracle: going straight at once meets the left arm; it went seconds before the left arm stopped.
+    naive.start_time = res.trajectory.start_time
+    assert not dense_free(cell, naive, committed)
+    assert moves_at < left.end_time - 3.0, (moves_at, left.end_time)
 
 
 def test_a_plan_does_not_stop_at_waypoints_unless_it_must(cell):
