@@ -77,11 +77,19 @@ def read_rss_mb(pid):
     return None
 
 
-def event_record(e):
-    """A GoalEvent message as a JSON-able record (the trajectory left out)."""
-    return {"id": e.goal_id, "event": e.event, "arm": e.arm, "attempt": e.attempt, "code": e.reason_code,
-            "reason": e.reason, "planning_time": e.planning_time, "estimate": e.estimate, "reworks": e.reworks,
-            "stamp": e.header.stamp.to_sec()}
+def event_record(e, cell):
+    """A GoalEvent message as a JSON-able record (of a committed trajectory only its times and end points, in the
+    arm's joint order of `cell`)."""
+    record = {"id": e.goal_id, "event": e.event, "arm": e.arm, "attempt": e.attempt, "code": e.reason_code,
+              "reason": e.reason, "planning_time": e.planning_time, "estimate": e.estimate, "reworks": e.reworks,
+              "stamp": e.header.stamp.to_sec()}
+    if e.event == "committed" and e.trajectory.points:
+        column = {name: i for i, name in enumerate(e.trajectory.joint_names)}
+        order = [column[name] for name in cell.arm_joint_names(e.arm)]
+        record.update(start_time=e.start_time.to_sec(), end_time=e.end_time.to_sec(),
+                      q_start=[e.trajectory.points[0].positions[i] for i in order],
+                      q_end=[e.trajectory.points[-1].positions[i] for i in order])
+    return record
 
 
 def worker(job_in, job_out):
@@ -105,7 +113,8 @@ def worker(job_in, job_out):
     with PrivateRos() as ros:
         ros.launch("two_arms.launch", *job["launch_args"])
         rospy.init_node("cell_run_client", anonymous=True, disable_signals=True)
-        client = CellClient.for_cell(Cell.load())
+        cell = Cell.load()
+        client = CellClient.for_cell(cell)
         missing = client.wait_ready(timeout=90.0)
         if missing:
             raise RuntimeError(f"the cell did not come up within 90 s ({missing})")
@@ -166,7 +175,7 @@ def worker(job_in, job_out):
             collisions=safety.collisions, last_collision=safety.last_collision,
             min_arm_arm_distance_ever=safety.min_arm_arm_distance_ever,
             min_time_margin_ever=safety.min_time_margin_ever, commander_pid=pid, rss=rss,
-            events=[event_record(e) for e in client.events() if e.goal_id in mine],
+            events=[event_record(e, cell) for e in client.events() if e.goal_id in mine],
             controller_params=job["controller_params"],
         )
         if job["record_joints"]:
@@ -263,6 +272,45 @@ def analyse(r):
         "reached_per_min": r["counters"]["reached"] / r["wall_s"] * 60.0 if r["wall_s"] > 0 else math.nan,
         "outcomes_per_min": sum(r["counters"][k] for k in OUTCOMES) / r["wall_s"] * 60.0 if r["wall_s"] > 0 else 0,
     }
+
+
+def wait_then_go(cell, committed, joints, step=0.05, dt=0.01):
+    """The simple alternative to a reworked motion (`committed`: its event record): the arm holds its start from
+    the motion's start time, `step` by `step` longer, then moves straight to its end (the cell's time
+    parameterization); the first such motion free of the other arms as they really moved (`joints`: the run's
+    joint states {arm: [stamps, positions]}), checked every `dt` up to the later of the two arrivals (the arm rests
+    at its end meanwhile). Its arrival time, or None when no wait up to the others' last joint state is free."""
+    arm = committed["arm"]
+    q0, q1 = np.array(committed["q_start"]), np.array(committed["q_end"])
+    start, arrival = committed["start_time"], committed["end_time"]
+    straight = cell.time_parameterize(arm, np.array([q0, q1]))
+    others = {o: (np.array(joints[o][0]), np.array(joints[o][1])) for o in ARMS if o != arm}
+    last = min(stamps[-1] for stamps, _ in others.values())
+    sl = cell.arm_slice(arm)
+    for wait in np.arange(0.0, max(last - start, 0.0) + step, step):
+        moves_at = start + wait
+        times = np.arange(start, max(arrival, moves_at + straight.duration) + dt, dt)
+        states = np.tile(cell.home, (len(times), 1))
+        for o, (stamps, positions) in others.items():
+            states[:, cell.arm_slice(o)] = np.column_stack([np.interp(times, stamps, positions[:, j])
+                                                           for j in range(positions.shape[1])])
+        straight.start_time = moves_at
+        states[:, sl] = [straight.sample(t) for t in times]  # q0 before it moves, q1 after
+        if all(cell.check_many(states)):
+            return moves_at + straight.duration
+    return None
+
+
+def reworked_against_waiting(cell, r):
+    """[(goal id, reworked duration / wait-then-go duration, both from the motion's start)] of the run's committed
+    plans with a reworked stretch whose simple alternative (wait_then_go) is free."""
+    out = []
+    for e in of_kind(r["events"], "committed"):
+        if e["reworks"] > 0 and "q_start" in e:
+            alternative = wait_then_go(cell, e, r["joints"])
+            if alternative is not None:
+                out.append((e["id"], (e["end_time"] - e["start_time"]) / (alternative - e["start_time"])))
+    return out
 
 
 # ---- checks on a run (pure) ---------------------------------------------------------------------------------------

@@ -4,10 +4,12 @@ outcome, growth over a run, what a run's goal events say. (Running a cell is the
 import os
 import sys
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "bench"))
 import cell_run  # noqa: E402  (bench/ is not a package)
+from cell_poses import L_FRONT, R_INTO_L_FRONT  # noqa: E402
 
 
 def counters(received, **outcomes):
@@ -134,3 +136,43 @@ def test_analyse_reads_latency_reworks_misses_and_failures_from_the_events():
 def test_rss_of_this_process_and_of_none():
     assert cell_run.read_rss_mb(os.getpid()) > 1.0
     assert cell_run.read_rss_mb(2 ** 30) is None
+
+
+
+H = np.array([0.0, -np.pi / 2, 0.0, 0.0, 0.0, 0.0])
+
+
+def recorded(trajectory, until):
+    """Joint states of a trajectory every 10 ms, up to `until`, as the run's result holds them."""
+    stamps = np.arange(0.0, until, 0.01)
+    return [stamps.tolist(), [trajectory.sample(t).tolist() for t in stamps]]
+
+
+@pytest.fixture(scope="module")
+def cell():
+    from multi_arm_planner import Cell
+    return Cell.load()
+
+
+def test_wait_then_go_waits_until_the_other_arm_has_passed(cell):
+    straight = cell.time_parameterize("right_arm", np.array([H, R_INTO_L_FRONT]))
+    committed = {"arm": "right_arm", "q_start": H.tolist(), "q_end": R_INTO_L_FRONT.tolist(), "start_time": 0.0,
+                 "end_time": 10.0}
+    # The left arm at home: nothing to wait for.
+    home = cell.time_parameterize("left_arm", np.array([H, H + 1e-9]))
+    assert cell_run.wait_then_go(cell, committed, {"left_arm": recorded(home, 12.0)}) == \
+        pytest.approx(straight.duration)
+    # The left arm to L_FRONT and back: going at once meets it, the alternative goes later and is free (checked
+    # here every 5 ms against the left arm's trajectory itself, not its recorded states).
+    there_and_back = cell.time_parameterize("left_arm", np.array([H, L_FRONT, H]))
+    arrival = cell_run.wait_then_go(cell, committed, {"left_arm": recorded(there_and_back, 12.0)})
+    assert straight.duration + 0.05 <= arrival <= there_and_back.duration + straight.duration + 0.05
+
+    def free(moves_at):
+        straight.start_time = moves_at
+        times = np.arange(0.0, 10.0, 0.005)
+        return all(cell.check_many([np.r_[there_and_back.sample(t), straight.sample(t)] for t in times]))
+    assert not free(0.0) and free(arrival - straight.duration)
+    # The left arm parked at L_FRONT for good: no wait helps.
+    parked = cell.time_parameterize("left_arm", np.array([L_FRONT, L_FRONT + 1e-9]))
+    assert cell_run.wait_then_go(cell, committed, {"left_arm": recorded(parked, 12.0)}) is None
