@@ -30,6 +30,7 @@ PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its 
 REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
 WAIT_RESOLUTION = 0.05  # s: how close the search for the shortest certified wait comes to it
 WAIT_STEPS = 16  # the steps in which that search first scans the waits (each a check of the motion)
+WAIT_SEARCH_SHARE = 0.25  # of the time left before a colliding run's deadline, what that search may take
 
 
 class MovingAverage:
@@ -207,7 +208,9 @@ class Planner:
             last = rest.index(cc.first_valid_point(arm, shifted, rest[k + 1])) - 1
             goal = segments[last].positions[-1]
             t = self.clock()
-            waited = self._wait_then_go(cc, arm, segments[k:], clock_at, settle, deadline)
+            # The search for a wait gets a share of the time left: the rest is the Rework's.
+            waited = self._wait_then_go(cc, arm, segments[k:], clock_at, settle,
+                                        t + WAIT_SEARCH_SHARE * (deadline - t))
             resolved += 1
             left = deadline - self.clock()
             if (need and left < need) or left <= 0.002:
@@ -228,9 +231,10 @@ class Planner:
                 break
             reworks += 1
             if not r.success:
-                return None if need and not reworked else \
-                    (None, reworked, reworks, resolved, checks, check_time, rework_time,
-                     f"rework failed: {r.reason}")
+                if need and not reworked and left < 0.5 * self.budget:
+                    return None  # a later start gives the Rework more time (up to the budget)
+                return (None, reworked, reworks, resolved, checks, check_time, rework_time,
+                        f"rework failed: {r.reason}")
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits
             # (checked whole by the rework); nothing to adapt.
             pieces.append(r.trajectory)                                               # Extend
@@ -255,15 +259,19 @@ class Planner:
         return trajectory
 
     def _wait_then_go(self, cc, arm, segments, clock_at, settle, deadline):
-        """The naive rest of the path (`segments`, from clock time `clock_at` on) after waiting where it starts:
-        one trajectory (the wait included), certified free, or None. Waiting until `settle`, when every other
-        motion has ended, is certified first; then the first shorter wait that is certified is searched for (while
-        the clock is before `deadline`) — the arm goes once the arm in its way
-        has passed, not once every motion has ended (5 s later in the test, behind the other arm's motions far
-        away)."""
+        """The naive rest of the path (`segments`, from clock time `clock_at` on) after waiting where it starts, as
+        briefly as found certified: one trajectory (the wait included), or None. Waits up to `settle` (when every
+        other motion has ended: waiting longer changes nothing) are tried in WAIT_STEPS steps while the clock is
+        before `deadline`, the first free one bisected down to WAIT_RESOLUTION — the arm goes once the arm in its
+        way has passed, not once every motion has ended (5 s later in the test, behind the other arm's motions far
+        away). Free waits need not be one interval (the other arm may come back); the wait itself must stay free
+        (once the other arm comes to where this one waits, no longer wait is)."""
         if not settle > clock_at:
             return None
         q = segments[0].positions[0]
+
+        def held(since, until):
+            return Trajectory(segments[0].joint_names, [0.0, until - since], [q, q], clock_at + since)
 
         def moving(wait):
             pieces = []
@@ -273,30 +281,25 @@ class Planner:
                                          seg.accelerations))
             return concatenate(pieces)
 
-        def waiting(wait):
-            return concatenate([Trajectory(segments[0].joint_names, [0.0, wait], [q, q], clock_at), moving(wait)])
-
         span = settle - clock_at
-        if not cc.is_trajectory_valid(arm, waiting(span)):
-            return None
-        # A shorter wait rests within the rest already certified: only the moving part is checked again. Free
-        # waits need not be one interval (the other arm may come back), so the first free one is looked for in
-        # WAIT_STEPS steps from none, then bisected to WAIT_RESOLUTION: wait `low` is not free, `high` is.
-        low, high, step = 0.0, span, max(span / WAIT_STEPS, WAIT_RESOLUTION)
-        for wait in np.arange(step, span, step):
-            if self.clock() >= deadline:
-                break
+        step = max(span / WAIT_STEPS, WAIT_RESOLUTION)
+        low = 0.0  # going after waiting `low` is not free (the run collides without a wait)
+        for wait in [*np.arange(step, span - 1e-9, step), span]:
+            if self.clock() >= deadline or not cc.is_trajectory_valid(arm, held(low, wait)):
+                return None
             if cc.is_trajectory_valid(arm, moving(wait)):
-                high = wait
                 break
             low = wait
+        else:
+            return None
+        high = wait  # free; any wait between low and high is spent where the arm is free to wait
         while high - low > WAIT_RESOLUTION and self.clock() < deadline:
             wait = 0.5 * (low + high)
             if cc.is_trajectory_valid(arm, moving(wait)):
                 high = wait
             else:
                 low = wait
-        return waiting(high)
+        return concatenate([held(0.0, high), moving(high)])
 
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,

@@ -282,3 +282,26 @@ def test_a_plan_does_not_stop_at_waypoints_unless_it_must(cell):
         def is_trajectory_valid(self, arm, trajectory):
             return len(trajectory.rest_points()) == 3
     assert planner._without_stops(Refusing(), "right_arm", stops, committed) is stops
+
+
+def test_a_rework_given_the_budget_that_fails_says_so(cell):
+    # The left arm rests across the right arm's straight way to a free goal (seen in the e2e benchmark), so no wait
+    # helps; the right arm is busy for 2 s, so its Rework has about the whole budget. When that fails, the plan says
+    # so at once (it used to try again with no time left, and report that instead).
+    start = np.array([-0.5330457064522319, -2.3093903457287457, 0.02163872577815481, -0.955842290981348,
+                      -2.40511454397565, 2.79727593321473])
+    goal = np.array([1.1737586722703528, -2.453103334656188, 1.7057411655881018, 0.5595228654992443,
+                     0.004855897498316651, 2.295788149395778])
+    parked = np.array([-0.6752551763136321, -0.9700562205008337, 0.4732193523875235, -0.8119669837831431,
+                       -1.6722009257107266, 0.19994034776612674])
+    full = cell.home.copy()
+    full[cell.arm_slice("left_arm")] = parked
+    a, b = full.copy(), full.copy()
+    a[cell.arm_slice("right_arm")], b[cell.arm_slice("right_arm")] = start, goal
+    assert cell.check(a) and cell.check(b) and not cell.check_segment(a, b)
+    reworker = FailingReworker()
+    planner = Planner(cell, budget=1.0, reworker=reworker)
+    res = planner.plan("right_arm", start, cell.fk("right_arm", goal), {"left_arm": parked}, now=0.0,
+                       earliest_start=2.0)
+    assert res.trajectory is None and res.error == "rework_failed" and res.reason == "rework failed: no path (test)"
+    assert reworker.calls == 1 and res.reworks == 1
