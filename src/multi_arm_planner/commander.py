@@ -374,8 +374,9 @@ class Commander:
         pause = error in BLOCKED_ERRORS
         if error == "overrun":  # the next attempt is promised at least the time this one took
             goal.min_estimate = min(max(goal.min_estimate, 1.5 * result.planning_time), self.planner.budget)
-        if error == "rework_failed" and goal.min_estimate < self.planner.budget:
-            # Its deadline was the estimate: the next attempt gets twice the time, at once.
+        if error == "rework_failed" and max(result.estimate, goal.min_estimate) < self.planner.budget:
+            # Its deadline was the estimate: the next attempt gets twice the time, at once. (A Rework given the
+            # whole budget waits for a change instead: seen retried at once until discarded, against a parked arm.)
             goal.min_estimate = min(2.0 * max(result.estimate, goal.min_estimate), self.planner.budget)
             pause = False
         if error in BLOCKED_ERRORS:

@@ -14,6 +14,7 @@ from multi_arm_planner import Cell
 from multi_arm_planner.arm_tracker import ArmTracker
 from multi_arm_planner.commander import Commander
 from multi_arm_planner.goal_queue import GoalQueue
+from multi_arm_planner.planner import PlanResult
 
 from cell_poses import L_FRONT, R_INTO_L_FRONT, arm_home
 
@@ -135,6 +136,31 @@ def test_a_plan_that_overran_its_estimate_starts_later_instead_of_being_made_aga
     # The executed trajectory is the planned one, started no sooner than it could be sent once committed.
     assert committed.start_time >= committed.stamp and overran[0].start_time < committed.stamp
     np.testing.assert_allclose(committed.trajectory.positions, overran[0].positions)
+
+
+def test_a_rework_that_ran_out_of_its_estimate_is_tried_again_at_once_one_given_the_budget_waits(setup):
+    cell, cmd, outcomes = setup
+    cmd.make_way = False
+    estimates = []
+
+    def failing_plan(arm, start, target, committed, now=None, min_estimate=0.0, earliest_start=None):
+        estimates.append(min_estimate)
+        return PlanResult(None, 0.0, "rework failed: no path (test)", 1, estimate, 0.01, error="rework_failed")
+    cmd.planner.plan = failing_plan
+    goal = cmd.submit(cell.fk("right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0]), "right_arm", 3)
+    # Its Rework's deadline was an estimate short of the budget: the next attempt gets twice that, at once.
+    estimate = 0.1
+    assert cmd.queue.remove(goal)
+    cmd.dispatch(goal, "right_arm")
+    assert goal.min_estimate == pytest.approx(0.2) and cmd._ready(goal, "right_arm")
+    # Given the whole budget, it waits until something changes (here: the left arm commits a motion).
+    estimate = cmd.planner.budget
+    assert cmd.queue.remove(goal)
+    cmd.dispatch(goal, "right_arm")
+    assert goal.min_estimate == pytest.approx(0.2) and not cmd._ready(goal, "right_arm")
+    cmd._arm_version["left_arm"] += 1
+    assert cmd._ready(goal, "right_arm")
+    assert estimates == [0.0, 0.2] and not outcomes and goal in cmd.queue.snapshot()
 
 
 def test_clear_empties_the_queue(setup):
