@@ -83,6 +83,8 @@ def event_record(e, cell):
     record = {"id": e.goal_id, "event": e.event, "arm": e.arm, "attempt": e.attempt, "code": e.reason_code,
               "reason": e.reason, "planning_time": e.planning_time, "estimate": e.estimate, "reworks": e.reworks,
               "stamp": e.header.stamp.to_sec()}
+    if e.event == "late":
+        record["end_time"] = e.end_time.to_sec()
     if e.event == "committed" and e.trajectory.points:
         column = {name: i for i, name in enumerate(e.trajectory.joint_names)}
         order = [column[name] for name in cell.arm_joint_names(e.arm)]
@@ -176,6 +178,8 @@ def worker(job_in, job_out):
             min_arm_arm_distance_ever=safety.min_arm_arm_distance_ever,
             min_time_margin_ever=safety.min_time_margin_ever, commander_pid=pid, rss=rss,
             events=[event_record(e, cell) for e in client.events() if e.goal_id in mine],
+            # Every arm's committed and re-timed motions, make-way moves (goal 0) included.
+            motions=[event_record(e, cell) for e in client.events() if e.event in ("committed", "late")],
             controller_params=job["controller_params"],
         )
         if job["record_joints"]:
@@ -274,25 +278,28 @@ def analyse(r):
     }
 
 
-def wait_then_go(cell, committed, joints, step=0.05, dt=0.01):
+def wait_then_go(cell, committed, joints, known_until, step=0.05, dt=0.01):
     """The simple alternative to a reworked motion (`committed`: its event record): the arm holds its start from
     the motion's start time, `step` by `step` longer, then moves straight to its end (the cell's time
     parameterization); the first such motion free of the other arms as they really moved (`joints`: the run's
-    joint states {arm: [stamps, positions]}), checked every `dt` up to the later of the two arrivals (the arm rests
-    at its end meanwhile). Its arrival time, or None when no wait up to the others' last joint state is free."""
+    joint states {arm: [stamps, positions]}) up to `known_until` {arm: time} — the end of what they had committed
+    when the plan was made — and resting where they were then after it (what came later was not known to the
+    plan), checked every `dt` up to the later of the two arrivals (the arm rests at its end meanwhile). Its
+    arrival time, or None when no wait until the others are at rest is free."""
     arm = committed["arm"]
     q0, q1 = np.array(committed["q_start"]), np.array(committed["q_end"])
     start, arrival = committed["start_time"], committed["end_time"]
     straight = cell.time_parameterize(arm, np.array([q0, q1]))
-    others = {o: (np.array(joints[o][0]), np.array(joints[o][1])) for o in ARMS if o != arm}
-    last = min(stamps[-1] for stamps, _ in others.values())
+    others = {o: (np.array(joints[o][0]), np.array(joints[o][1]), known_until[o]) for o in ARMS if o != arm}
+    at_rest = max(until for _, _, until in others.values())
     sl = cell.arm_slice(arm)
-    for wait in np.arange(0.0, max(last - start, 0.0) + step, step):
+    for wait in np.arange(0.0, max(at_rest - start, 0.0) + step, step):
         moves_at = start + wait
         times = np.arange(start, max(arrival, moves_at + straight.duration) + dt, dt)
         states = np.tile(cell.home, (len(times), 1))
-        for o, (stamps, positions) in others.items():
-            states[:, cell.arm_slice(o)] = np.column_stack([np.interp(times, stamps, positions[:, j])
+        for o, (stamps, positions, until) in others.items():
+            seen = np.minimum(times, until)
+            states[:, cell.arm_slice(o)] = np.column_stack([np.interp(seen, stamps, positions[:, j])
                                                            for j in range(positions.shape[1])])
         straight.start_time = moves_at
         states[:, sl] = [straight.sample(t) for t in times]  # q0 before it moves, q1 after
@@ -303,11 +310,15 @@ def wait_then_go(cell, committed, joints, step=0.05, dt=0.01):
 
 def reworked_against_waiting(cell, r):
     """[(goal id, reworked duration / wait-then-go duration, both from the motion's start)] of the run's committed
-    plans with a reworked stretch whose simple alternative (wait_then_go) is free."""
+    plans with a reworked stretch whose simple alternative (wait_then_go, the others known as far as their motions
+    committed or re-timed by the time of the commit reach: the run's "motions") is free."""
     out = []
     for e in of_kind(r["events"], "committed"):
         if e["reworks"] > 0 and "q_start" in e:
-            alternative = wait_then_go(cell, e, r["joints"])
+            known = {o: max([x["end_time"] for x in r["motions"] if x["arm"] == o and x["stamp"] <= e["stamp"]],
+                            default=e["start_time"])
+                     for o in ARMS if o != e["arm"]}
+            alternative = wait_then_go(cell, e, r["joints"], known)
             if alternative is not None:
                 out.append((e["id"], (e["end_time"] - e["start_time"]) / (alternative - e["start_time"])))
     return out

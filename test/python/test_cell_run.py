@@ -160,12 +160,13 @@ def test_wait_then_go_waits_until_the_other_arm_has_passed(cell):
                  "end_time": 10.0}
     # The left arm at home: nothing to wait for.
     home = cell.time_parameterize("left_arm", np.array([H, H + 1e-9]))
-    assert cell_run.wait_then_go(cell, committed, {"left_arm": recorded(home, 12.0)}) == \
+    assert cell_run.wait_then_go(cell, committed, {"left_arm": recorded(home, 12.0)}, {"left_arm": 12.0}) == \
         pytest.approx(straight.duration)
     # The left arm to L_FRONT and back: going at once meets it, the alternative goes later and is free (checked
     # here every 5 ms against the left arm's trajectory itself, not its recorded states).
     there_and_back = cell.time_parameterize("left_arm", np.array([H, L_FRONT, H]))
-    arrival = cell_run.wait_then_go(cell, committed, {"left_arm": recorded(there_and_back, 12.0)})
+    joints = {"left_arm": recorded(there_and_back, 12.0)}
+    arrival = cell_run.wait_then_go(cell, committed, joints, {"left_arm": there_and_back.end_time})
     assert straight.duration + 0.05 <= arrival <= there_and_back.duration + straight.duration + 0.05
 
     def free(moves_at):
@@ -173,6 +174,6 @@ def test_wait_then_go_waits_until_the_other_arm_has_passed(cell):
         times = np.arange(0.0, 10.0, 0.005)
         return all(cell.check_many([np.r_[there_and_back.sample(t), straight.sample(t)] for t in times]))
     assert not free(0.0) and free(arrival - straight.duration)
-    # The left arm parked at L_FRONT for good: no wait helps.
-    parked = cell.time_parameterize("left_arm", np.array([L_FRONT, L_FRONT + 1e-9]))
-    assert cell_run.wait_then_go(cell, committed, {"left_arm": recorded(parked, 12.0)}) is None
+    # Known only as far as L_FRONT when the plan was made (its way back came later): no wait helps.
+    at_l_front = there_and_back.times[there_and_back.rest_points()[1]]
+    assert cell_run.wait_then_go(cell, committed, joints, {"left_arm": at_l_front}) is None
