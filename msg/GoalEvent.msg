@@ -17,8 +17,9 @@ string EXPIRED=expired      # final: it waited longer than ~goal_timeout
 string CLEARED=cleared      # final: removed from the queue by clear_queue
 string MAKE_WAY=make_way    # `arm` goes home so that the goal can be served (goal_id: that goal; the move itself
                             # then shows as committed/started/reached events with goal_id 0)
-string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan, or its motion failed, and
-                            # could reach it (reason)
+string STOPPED=stopped      # `arm` was stopped: another arm fell behind its plan, or its motion failed (or
+                            # could not be sent in time: its controller's result came late), and could reach it
+                            # (reason)
 string LATE=late            # `arm` fell behind its plan (reason: by how much); its trajectory is re-timed to its
                             # real progress and no plan is committed against it until it has ended
                             # (reason_code late; ahead when it ran ahead of it), or to its controller's new
