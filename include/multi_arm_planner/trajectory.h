@@ -193,8 +193,8 @@ Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const
 /// stays within every limit: each overlap is the largest (at most half of either segment, so no three segments
 /// ever overlap) for which the two segments' sum keeps the velocity, acceleration, jerk and position limits, found
 /// on a grid from the largest down (feasibility is not monotonic in the overlap) and checked on the exact spline.
-/// The segments may be stretched in time (all by one factor up to 1.5) to leave room for larger overlaps: the
-/// stretch that arrives first is taken. Like every trajectory it must be certified before use: the corners
+/// The segments may be stretched in time to leave room for larger overlaps — all by one factor up to 1.5, then the
+/// two of each corner that still stops by up to 2 — whenever that arrives sooner. Like every trajectory it must be certified before use: the corners
 /// are cut.
 Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
                                    const std::vector<JointLimits>& limits, double start_time,

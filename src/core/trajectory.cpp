@@ -582,16 +582,16 @@ double aligned(const SCurve& a, const SCurve& b, double overlap) {
 
 constexpr double kNoSpacing = std::numeric_limits<double>::infinity();
 
-// The path's segments, each the SCurve stretched `stretch` times in time, overlapping at each corner as far as
-// the (two-segment) sum keeps `kept`.
+// The path's segments, segment i the SCurve stretched `stretches[i]` times in time, overlapping at each corner as
+// far as the (two-segment) sum keeps `kept`.
 Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::vector<JointLimits>& limits,
-                         const std::vector<JointLimits>& kept, double stretch) {
+                         const std::vector<JointLimits>& kept, const std::vector<double>& stretches) {
   Superposition sum;
   sum.origin = path.front();
   for (std::size_t i = 1; i < path.size(); ++i) {
     const Eigen::VectorXd dq = path[i] - path[i - 1];
     sum.legs.emplace_back(path[i - 1].data(), path[i].data(), limits,
-                          stretch * SCurve::minimumDuration(dq.data(), limits));
+                          stretches[i - 1] * SCurve::minimumDuration(dq.data(), limits));
   }
   sum.starts.push_back(0.0);
   for (std::size_t i = 1; i < sum.legs.size(); ++i) {
@@ -636,13 +636,31 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
   // Half the margin for the sums: a single segment (at the full margin) always fits.
   const std::vector<JointLimits> kept = withMargin(limits, kLimitMargin / 2);
   // Time-optimal segments leave no headroom for the sum at a corner; slower ones leave some (speeds fall with the
-  // stretch k, accelerations with k^2, jerks with k^3) and may overlap far more: the stretch that arrives first.
-  Superposition sum;
-  double total = std::numeric_limits<double>::infinity();
-  for (double stretch : {1.0, 1.1, 1.2, 1.35, 1.5}) {
-    Superposition candidate = overlapped(path, limits, kept, stretch);
-    const double t = candidate.starts.back() + candidate.legs.back().duration();
-    if (t < total) total = t, sum = std::move(candidate);
+  // stretch k, accelerations with k^2, jerks with k^3) and may overlap far more: the stretch that arrives first,
+  // first one for all segments, then for the two segments of each corner that still stops (a joint reversing
+  // there needs slower segments; the others need not be slowed for it).
+  const std::size_t legs = path.size() - 1;
+  auto arrival = [](const Superposition& x) { return x.starts.back() + x.legs.back().duration(); };
+  std::vector<double> stretches(legs, 1.0);
+  Superposition sum = overlapped(path, limits, kept, stretches);
+  double total = arrival(sum);
+  for (double stretch : {1.1, 1.2, 1.35, 1.5}) {
+    const std::vector<double> all(legs, stretch);
+    Superposition candidate = overlapped(path, limits, kept, all);
+    if (arrival(candidate) < total) total = arrival(candidate), sum = std::move(candidate), stretches = all;
+  }
+  for (std::size_t i = 1; i < legs; ++i) {
+    if (sum.starts[i] < sum.starts[i - 1] + sum.legs[i - 1].duration()) continue;  // it overlaps: no stop here
+    for (double stretch : {1.1, 1.2, 1.35, 1.5, 1.75, 2.0}) {
+      std::vector<double> local = stretches;
+      local[i - 1] = std::max(local[i - 1], stretch);
+      local[i] = std::max(local[i], stretch);
+      Superposition candidate = overlapped(path, limits, kept, local);
+      if (arrival(candidate) < total) {
+        total = arrival(candidate), sum = std::move(candidate), stretches = local;
+        break;
+      }
+    }
   }
   Trajectory out = sum.between(0.0, total, start_time, max_spacing);
   // Each corner was checked alone; the whole is checked again (rounding), and stops at its waypoints otherwise.

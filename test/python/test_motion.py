@@ -401,6 +401,31 @@ def test_collinear_waypoints_blend_into_one_move_along_the_line(cell):
     assert smooth.duration >= cell.time_parameterize("left_arm", [a, b]).duration - 1e-9
 
 
+def test_a_corner_that_needs_slower_segments_gets_them_alone(cell):
+    """A path of 4 waypoints (random, seed 7 of a search) with a corner that fits no overlap at the speed that suits
+    the other (it stopped there when all three segments were slowed by one factor): its two segments alone are
+    slowed, so it stops at neither corner and arrives sooner; within every limit (by finite differences too)."""
+    waypoints = np.array([
+        [-0.45423101591323034, 0.05999966487048636, 0.8332992306917228, 1.2854747268336237, -1.0962201837542345,
+         1.36162717879637],
+        [-0.2445653448699551, 0.25400633142773427, 0.5136738499709337, 1.1013248362662322, -0.7805490314155652,
+         0.9088434535079907],
+        [0.6193909317945262, 0.1826333359502027, 0.8887102522303998, -0.06691288066865386, -1.241877429973746,
+         0.1761342317528226],
+        [0.3184052019131596, 0.682123872002306, 0.8075273789535587, -0.2448484435477025, -1.2786182981141196,
+         0.6815246210783029]])
+    smooth = cell.time_parameterize("right_arm", waypoints, stop_at_waypoints=False)
+    stops = cell.time_parameterize("right_arm", waypoints)
+    assert len(smooth.rest_points()) == 2 and smooth.duration < stops.duration
+    assert cell.check_limits("right_arm", smooth) == ""
+    lim = np.asarray(cell.joint_limits("right_arm"))
+    dt = 1e-3
+    Q = np.array([smooth.sample(t) for t in np.arange(smooth.start_time, smooth.end_time, dt)])
+    for order, k in ((1, 2), (2, 3), (3, 4)):
+        d = np.abs(np.diff(Q, n=order, axis=0)).max(axis=0) / dt ** order
+        assert np.all(d <= lim[:, k] * 1.01 + 1e-6), (order, d, lim[:, k])
+
+
 def test_states_at_many_times_are_the_states_one_by_one(cell):
     t = cell.time_parameterize("right_arm", [H, G, H + 0.3], start_time=4.0)
     times = np.concatenate([[3.0, 4.0], np.random.default_rng(5).uniform(3.5, t.end_time + 0.5, 200), [t.end_time]])
