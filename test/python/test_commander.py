@@ -447,6 +447,25 @@ class RejectingGroup(RealTimeGroup):
         return True, ""
 
 
+def stop_before_reaching(cell, events, right, left_at):
+    """The oracle of the two tests below: the right arm's committed motion (goal `right`), sampled densely, meets
+    the left arm held at `left_at`, and the right arm was stopped (halted_arm) before it got there. The `stopped`
+    event."""
+    committed = next(e for e in events if e.event == "committed" and e.goal_id == right.id).trajectory
+    full = cell.home.copy()
+    full[cell.arm_slice("left_arm")] = left_at
+    hits = []
+    for t in np.arange(committed.start_time, committed.end_time + 1e-9, 0.01):
+        full[cell.arm_slice("right_arm")] = committed.sample(t)
+        hits.append(not cell.check(full))
+    assert any(hits)
+    stopped = next(e for e in events if e.event == "stopped")
+    assert stopped.arm == "right_arm" and stopped.reason_code == "halted_arm" and stopped.goal_id == right.id
+    reached_at = committed.start_time + hits.index(True) * 0.01
+    assert stopped.stamp < reached_at, (stopped.stamp, reached_at)
+    return stopped
+
+
 def test_an_arm_whose_motion_failed_stops_the_arm_that_planned_on_it(cell):
     # The left arm leaves L_FRONT for home; the right arm is planned to where the left arm was, after it has left.
     # The left arm's controller rejects its goal, so it stays at L_FRONT: the right arm must not go on.
@@ -463,30 +482,17 @@ def test_an_arm_whose_motion_failed_stops_the_arm_that_planned_on_it(cell):
     cmd.start()
     try:
         # The right goal comes once the left motion is with its controller: before that, on a slow machine, the left
-        # motion could start late and conflict with the right one — another failure (commit_conflict), tested apart.
+        # motion could start late and conflict with the right one (not sent: commit_conflict), another stop.
         assert wait_until(groups["left_arm"].sent.is_set, 10.0)
         right = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
         assert wait_until(lambda: any(e.event == "stopped" for e in events), 15.0), \
             " | ".join(f"{e.event} {e.goal_id} {e.arm} {e.reason}" for e in events)
     finally:
         cmd.stop()
-    committed = next(e for e in events if e.event == "committed" and e.goal_id == right.id).trajectory
-    # The oracle: the right arm's committed motion, sampled densely, meets the left arm held at L_FRONT.
-    full = cell.home.copy()
-    full[cell.arm_slice("left_arm")] = L_FRONT
-    hits = []
-    for t in np.arange(committed.start_time, committed.end_time + 1e-9, 0.01):
-        full[cell.arm_slice("right_arm")] = committed.sample(t)
-        hits.append(not cell.check(full))
-    assert any(hits)
-    stopped = next(e for e in events if e.event == "stopped")
-    assert stopped.arm == "right_arm" and stopped.reason_code == "halted_arm" and stopped.goal_id == right.id
+    stop_before_reaching(cell, events, right, L_FRONT)
     assert groups["right_arm"].stops and "left_arm's motion failed" in groups["right_arm"].stops[0]
     failed = next(e for e in events if e.event == "failed" and e.goal_id == left.id)
     assert failed.reason_code == "execution_failed"
-    # Stopped before it reached the left arm.
-    reached_at = committed.start_time + hits.index(True) * 0.01
-    assert stopped.stamp < reached_at, (stopped.stamp, reached_at)
 
 
 class FirstResultLateGroup(RejectingGroup):
@@ -529,24 +535,12 @@ def test_an_arm_whose_next_motion_cannot_start_in_time_stops_the_arm_that_planne
         assert wait_until(lambda: any(e.event == "reached" and e.goal_id == turn.id for e in events), 5.0)
     finally:
         cmd.stop()
-    committed = next(e for e in events if e.event == "committed" and e.goal_id == right.id).trajectory
-    # The oracle: the right arm's committed motion, sampled densely, meets the left arm held where it turned to.
-    full = cell.home.copy()
-    full[cell.arm_slice("left_arm")] = turned
-    hits = []
-    for t in np.arange(committed.start_time, committed.end_time + 1e-9, 0.01):
-        full[cell.arm_slice("right_arm")] = committed.sample(t)
-        hits.append(not cell.check(full))
-    assert any(hits)
-    stopped = next(e for e in events if e.event == "stopped")
-    assert stopped.arm == "right_arm" and stopped.reason_code == "halted_arm" and stopped.goal_id == right.id
+    stop_before_reaching(cell, events, right, turned)
     assert groups["right_arm"].stops and "left_arm's controller has not reported" in groups["right_arm"].stops[0]
     # The motion home was not sent on time: once the result came it started later (checked again) or failed.
     assert any(e.goal_id == home.id and (e.event == "failed" or e.reason_code == "start_postponed") for e in events)
-    sent_home = [t for t in groups["left_arm"].executed if np.allclose(t.positions[0], turned)]
-    assert all(t.start_time > committed.start_time for t in sent_home)
-    reached_at = committed.start_time + hits.index(True) * 0.01
-    assert stopped.stamp < reached_at, (stopped.stamp, reached_at)
+    planned = next(e for e in events if e.event == "committed" and e.goal_id == home.id).start_time
+    assert all(t.start_time > planned for t in groups["left_arm"].executed if np.allclose(t.positions[0], turned))
 
 
 def test_a_shared_goal_refused_for_where_an_arm_rests_goes_to_that_arm(setup):

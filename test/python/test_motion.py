@@ -80,6 +80,16 @@ def dense_recheck(cell, traj, left_at, dt=2e-3):
 
 
 # --- Trajectory ---------------------------------------------------------------------------------
+def within_limits_by_differences(cell, arm, trajectory, dt=1e-3):
+    """Independent of check_limits: velocity, acceleration and jerk by finite differences of samples every `dt`
+    within the arm's limits (1% for the differences' error)."""
+    lim = np.asarray(cell.joint_limits(arm))
+    Q = np.array([trajectory.sample(t) for t in np.arange(trajectory.start_time, trajectory.end_time, dt)])
+    for order, k in ((1, 2), (2, 3), (3, 4)):
+        d = np.abs(np.diff(Q, n=order, axis=0)).max(axis=0) / dt ** order
+        assert np.all(d <= lim[:, k] * 1.01 + 1e-6), (order, d, lim[:, k])
+
+
 def test_trajectory_construction_per_contract():
     q = [[0.0, 1.0], [1.0, 2.0], [3.0, -1.0]]
     t = Trajectory(NAMES2, [0.0, 1.0, 2.5], q, start_time=10.0)
@@ -376,13 +386,7 @@ def test_a_path_without_stops_rests_only_at_its_ends_and_keeps_every_limit(cell,
     np.testing.assert_array_equal(smooth.velocities[[0, -1]], 0.0)
     # Fewer rests than waypoints (a corner where no overlap fits keeps its rest).
     assert len(smooth.rest_points()) < len(waypoints), smooth.rest_points()
-    # Independent check by finite differences at 1 ms: velocity, acceleration and jerk within the limits.
-    lim = np.asarray(cell.joint_limits("right_arm"))
-    dt = 1e-3
-    Q = np.array([smooth.sample(t) for t in np.arange(smooth.start_time, smooth.end_time, dt)])
-    for order, k in ((1, 2), (2, 3), (3, 4)):
-        d = np.abs(np.diff(Q, n=order, axis=0)).max(axis=0) / dt ** order
-        assert np.all(d <= lim[:, k] * 1.01 + 1e-6), (order, d, lim[:, k])
+    within_limits_by_differences(cell, "right_arm", smooth)
 
 
 def test_collinear_waypoints_blend_into_one_move_along_the_line(cell):
@@ -418,12 +422,7 @@ def test_a_corner_that_needs_slower_segments_gets_them_alone(cell):
     stops = cell.time_parameterize("right_arm", waypoints)
     assert len(smooth.rest_points()) == 2 and smooth.duration < stops.duration
     assert cell.check_limits("right_arm", smooth) == ""
-    lim = np.asarray(cell.joint_limits("right_arm"))
-    dt = 1e-3
-    Q = np.array([smooth.sample(t) for t in np.arange(smooth.start_time, smooth.end_time, dt)])
-    for order, k in ((1, 2), (2, 3), (3, 4)):
-        d = np.abs(np.diff(Q, n=order, axis=0)).max(axis=0) / dt ** order
-        assert np.all(d <= lim[:, k] * 1.01 + 1e-6), (order, d, lim[:, k])
+    within_limits_by_differences(cell, "right_arm", smooth)
 
 
 def test_states_at_many_times_are_the_states_one_by_one(cell):
