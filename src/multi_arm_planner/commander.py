@@ -587,14 +587,14 @@ class Commander:
 
     def _check_next_in_time(self, arm):
         """An arm's next motion is sent once its controller reports the end of the current one. When that report is
-        so late that the next goal can no longer reach the controller before its start, the arm stands where the
-        current motion ended beyond its plan: the others that could meet it there are stopped now, not when the
-        report comes (seen in a test: 0.5 s too late). Its executor then re-times or fails that motion, as for any
-        late result."""
+        so late that the next goal can no longer reach the controller by its start and the lag tolerance (what the
+        plans' time margin covers, as for a motion that falls behind), the arm stands where the current motion ended
+        beyond its plan: the others that could meet it there are stopped now, not when the report comes (seen in a
+        test: 0.5 s too late). Its executor then re-times or fails that motion, as for any late result."""
         group = self.groups[arm]
         following = group.next_motion()
         if following is None or following is self._unsendable.get(arm) or \
-                following.start_time >= self.clock() + self.delivery.bound():
+                following.start_time + self.monitor.lag_tolerance >= self.clock() + self.delivery.bound():
             return
         with self._commit_lock:
             if group.next_motion() is not following:
