@@ -30,7 +30,8 @@ from multi_arm_planner.cell_client import CellClient
 from multi_arm_planner.planner import Planner
 from multi_arm_planner.test_suite import (CROSS_LEFT, CROSS_RIGHT, HOME, MIDDLE, RANDOM_Z_MIN, SINGLE_RIGHT,
                                           SYNC_LEFT, SYNC_RIGHT, home_route, naive_goal, parse_choice,
-                                          random_goal_pairs, same_joints, waits_until)
+                                          random_goal_pairs, same_joints, waited_for)
+from multi_arm_planner.trajectory import Trajectory
 
 CELL = Cell.load()  # main thread only (a Cell is not thread safe)
 SEED = 2021  # the complete suite's random poses, fixed so that a failure can be replayed with --seed
@@ -200,11 +201,11 @@ class TestTestSuite(unittest.TestCase):
         # The last try's pair (a try whose Rework failed within its budget is repeated from home).
         left, right = [g for g in by_name["collision_during_execution"] if not g["what"].startswith("home")][-2:]
         self.assertEqual([left["outcome"], right["outcome"]], ["reached", "reached"])
-        sweep_end = max(e.end_time.to_sec() for e in self.witness.committed(left["id"]))
+        sweep = {"left_arm": Trajectory.from_msg(self.witness.committed(left["id"])[-1].trajectory)}
         right_plans = self.witness.committed(right["id"])
         reworked = any(p.reworks > 0 for p in right_plans)
-        # Reworked around the sweep, or (when that arrives sooner) waiting at its start until the sweep has ended.
-        self.assertTrue(reworked or any(waits_until(p, sweep_end) for p in right_plans),
+        # Reworked around the sweep, or (when that arrives sooner) waiting at its start until the left arm has passed.
+        self.assertTrue(reworked or any(waited_for(CELL, p, sweep) > 0 for p in right_plans),
                         "the collision test's right-arm plan neither reworked nor waited for the left arm")
         if reworked:
             self.assertGreater(self.witness.status().reworks, reworks_before)
