@@ -436,6 +436,15 @@ def test_an_animation_needs_joint_states(cell, synthetic, tmp_path):
 
 
 # ---- end to end ----------------------------------------------------------------------------------------------------
+def demo_failure(proc, out):
+    """What a failed demo run said: the start and the end of its output, and the end of the commander's log (kept
+    in the output directory), for the reader of a failure on a machine whose temporary files are gone."""
+    text = proc.stdout if len(proc.stdout) <= 6000 else proc.stdout[:3000] + "\n[...]\n" + proc.stdout[-3000:]
+    log = out / "commander.log"
+    tail = log.read_text(errors="replace")[-4000:] if log.exists() else "(no commander log)"
+    return f"{text}{proc.stderr[-3000:]}\n--- the end of commander.log ---\n{tail}"
+
+
 def test_scripts_demo_harvests_the_small_scenario(tmp_path):
     """The whole cell (private master) on config/scenarios/test_small.yaml: the three reachable fruit reached, the
     fourth rejected at once, no collision, the report and both pictures written, nothing left running."""
@@ -443,7 +452,7 @@ def test_scripts_demo_harvests_the_small_scenario(tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "demo"), "--scenario",
                            str(SCENARIOS / "test_small.yaml"), "--output", str(out)],
                           capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert proc.returncode == 0, demo_failure(proc, out)
     port = re.search(r"private ROS master on port (\d+)", proc.stdout).group(1)
     running = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout.splitlines()
     assert not [p for p in running if f"rosmaster --core -p {port}" in p]
@@ -472,7 +481,7 @@ def test_the_small_scenario_is_harvested_with_the_real_arm_margins(tmp_path):
                            str(SCENARIOS / "test_small.yaml"), "--output", str(out),
                            "--config", str(ROOT / "config" / "two_arms_real.yaml")],
                           capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert proc.returncode == 0, demo_failure(proc, out)
     report = json.loads((out / "report.json").read_text())
     outcomes = {g["fruit"]: g["outcome"] for g in report["goals"]}
     assert outcomes == {"left_side": "reached", "right_side": "reached", "middle": "reached", "too_far": "rejected"}
