@@ -126,11 +126,31 @@ class CellClient:
             what.append("the safety monitor")
         if self._goal_pub.get_num_connections() == 0 or any(s.get_num_connections() == 0 for s in self._subs):
             what.append("topic connections")
+        elif not self._commander_sends_events():
+            what.append("the commander's connection to this client's events")
         return what
+
+    def _commander_sends_events(self):
+        """Whether the commander itself holds its end of the events connection to this node (its XML-RPC
+        getBusInfo): this side counts the connection before that side may (an event published in between is lost
+        to this client; seen once: a demo missed its first second of events)."""
+        import xmlrpc.client
+
+        import rosgraph
+
+        me = self._rospy.get_name()
+        try:
+            uri = rosgraph.Master(me).lookupNode(self.ns + "dual_commander")
+            code, _, connections = xmlrpc.client.ServerProxy(uri).getBusInfo(me)
+        except (OSError, xmlrpc.client.Error, rosgraph.MasterException):
+            return False
+        return code == 1 and any(c[1] == me and c[2] == "o" and c[4] == self.ns + "dual_commander/events"
+                                 for c in connections)
 
     def wait_ready(self, timeout=60.0):
         """Until the commander reports every arm idle, every arm's joints and the safety monitor have been heard, the
-        submit service answers and the topic connections stand. Returns '' or what is missing."""
+        submit service answers and the topic connections stand (the events one on the commander's side too).
+        Returns '' or what is missing."""
         if not self.wait_until(lambda: not self.missing(), timeout):
             return "waited for " + ", ".join(self.missing())
         try:
