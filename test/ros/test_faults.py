@@ -15,6 +15,8 @@
 * The left controller's speed scaling drops mid-motion (UR's slider): the controller reports it on
   speed_scaling_factor and the commander re-times the motion at once (a `late` event, reason code speed_scaling).
 """
+import os
+import signal
 import subprocess
 import time
 
@@ -41,6 +43,30 @@ def set_lateness(speed_scaling, start_latency):
     rospy.set_param(LEFT_SIM + "/start_latency", float(start_latency))
 
 
+def rosrun(*args):
+    """`rosrun multi_arm_planner *args` in a process group of its own (rosrun runs the node as its child: ending
+    rosrun alone left the node running after the test, seen with a simulated controller)."""
+    return subprocess.Popen(["rosrun", "multi_arm_planner", *args], start_new_session=True)
+
+
+def stop(process, timeout=10.0):
+    """Ends a `rosrun` process group: SIGINT, as roslaunch does, and SIGKILL what is left after `timeout`."""
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        try:
+            os.killpg(process.pid, sig)
+        except ProcessLookupError:
+            return
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(process.pid, 0)
+            except ProcessLookupError:
+                process.wait()
+                return
+            time.sleep(0.1)
+    process.wait()
+
+
 class TestFaults(CellTestCase):
     client_name = "test_faults_client"
     processes = []  # controllers and commanders this test started: they outlive their scenario
@@ -48,7 +74,7 @@ class TestFaults(CellTestCase):
     @classmethod
     def tearDownClass(cls):
         for p in cls.processes:
-            p.terminate()
+            stop(p)
 
     def tearDown(self):
         set_lateness(1.0, 0.0)
@@ -97,9 +123,8 @@ class TestFaults(CellTestCase):
         self.assertIsNone(self.client.outcome(goal), "the dead arm's goal was given up, not kept for the arm")
         # A controller comes back where the arm stopped: the arm is taken back and its goal reached.
         set_lateness(1.0, 0.0)
-        revived = subprocess.Popen(["rosrun", "multi_arm_planner", "sim_controller", "__name:=left_arm_controller_sim",
-                                    "__ns:=/two_arms", "_arm:=left_arm",
-                                    f"_initial_positions:={[float(v) for v in stopped_at]}"])
+        revived = rosrun("sim_controller", "__name:=left_arm_controller_sim", "__ns:=/two_arms", "_arm:=left_arm",
+                         f"_initial_positions:={[float(v) for v in stopped_at]}")
         self.processes.append(revived)
         self.wait_reached(goal, 40.0, "(the dead arm's goal, once its controller is back)")
         self.assert_no_collisions()
@@ -114,7 +139,7 @@ class TestFaults(CellTestCase):
         rosnode.kill_nodes([NS + "dual_commander"])
         time.sleep(0.5)
         self.client.forget()  # the new commander numbers its goals from 1 again
-        commander = subprocess.Popen(["rosrun", "multi_arm_planner", "dual_commander", "__ns:=/two_arms"])
+        commander = rosrun("dual_commander", "__ns:=/two_arms")
         self.processes.append(commander)
         self.wait_for(lambda: self.client.status() is not None, 60.0, "the restarted commander")
         rospy.wait_for_service(NS + "dual_commander/submit_goal", timeout=30.0)
@@ -147,8 +172,7 @@ class TestFaults(CellTestCase):
         # While the servers are down the commander goes on checking in-process: nothing goes unchecked.
         self.wait_reached(self.send_q("right_arm", A_R), 20.0, "(with the servers down)")
         for node in ("state_validity_server", "rework_server"):
-            self.processes.append(subprocess.Popen(["rosrun", "multi_arm_planner", node, f"__name:={node}",
-                                                    "__ns:=/two_arms"]))
+            self.processes.append(rosrun(node, f"__name:={node}", "__ns:=/two_arms"))
         rospy.wait_for_service(NS + "check_state_validity", timeout=30.0)
         rospy.wait_for_service(NS + "rework", timeout=30.0)
         # The restarted server took up the edited environment, and says so on its latched topic.
