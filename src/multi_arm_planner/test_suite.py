@@ -328,13 +328,13 @@ def collision_during_execution_test(run):
         if any(p.reworks > 0 for p in right_plans) or not failed:
             break
     stretches = [f"{a:.2f}-{b:.2f} s" for p in right_plans for a, b in zip(p.reworked_start, p.reworked_end)]
-    # The plan may also avoid the sweep the simple way, when that arrives sooner: stay where it starts until the
-    # left arm has passed, then go straight.
+    # The plan may also avoid the sweep the simple way, when that arrives sooner: stay where it starts (or start
+    # later) until the left arm has passed, then go straight.
     sweeps = {"left_arm": Trajectory.from_msg(e.trajectory) for e in run.client.committed(left)[-1:]}
     reworked = any(p.reworks > 0 for p in right_plans)
     waited = max([waited_for(run.cell, p, sweeps) for p in right_plans], default=0.0) if sweeps else 0.0
     run.check(reworked or waited > 0, "the right arm's plan avoided the moving left arm: "
-              + (f"reworked {stretches}" if reworked else f"waited {waited:.2f} s at its start for the sweep to pass"
+              + (f"reworked {stretches}" if reworked else f"waited {waited:.2f} s for the sweep to pass"
                  if waited else "neither reworked nor waited"))
     if reworked:
         run.client.wait_until(lambda: run.client.counters()["reworks"] > before, 2.0)  # the status comes at 10 Hz
@@ -343,19 +343,21 @@ def collision_during_execution_test(run):
 
 
 def waited_for(cell, committed, others):
-    """Seconds the committed plan (a `committed` GoalEvent) holds the arm at its start before it moves, when moving
-    at once instead — the same motion, the wait left out — meets `others` ({arm: its committed Trajectory}, checked
-    every 10 ms): the simple way round another arm's motion. Else 0."""
+    """Seconds from the plan's commit (a `committed` GoalEvent) until the arm first moves — its start, and any hold
+    at it — when moving at the commit instead, the same motion, meets `others` ({arm: its committed Trajectory},
+    checked every 10 ms): the simple way round another arm's motion, by a hold or by a later start. Else 0."""
     trajectory = Trajectory.from_msg(committed.trajectory).reordered(cell.arm_joint_names(committed.arm))
     start = trajectory.positions[0]
     held = 0  # the last point of the hold at the start
     while held + 1 < len(trajectory) and np.abs(trajectory.positions[held + 1] - start).max() < 1e-9:
         held += 1
-    wait = trajectory.times[held]
+    since = committed.header.stamp.to_sec()
+    wait = trajectory.start_time + trajectory.times[held] - since
     if wait <= 0.0 or np.abs(trajectory.positions[-1] - start).max() < 1e-3:
         return 0.0
-    at_once = Trajectory(trajectory.joint_names, trajectory.times[held:] - wait, trajectory.positions[held:],
-                         trajectory.start_time, trajectory.velocities[held:], trajectory.accelerations[held:])
+    at_once = Trajectory(trajectory.joint_names, trajectory.times[held:] - trajectory.times[held],
+                         trajectory.positions[held:], since, trajectory.velocities[held:],
+                         trajectory.accelerations[held:])
     others = {arm: motion.reordered(cell.arm_joint_names(arm)) for arm, motion in others.items()}
     full = cell.home.copy()
     for t in np.arange(at_once.start_time, at_once.end_time + 1e-9, 0.01):

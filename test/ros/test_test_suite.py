@@ -204,7 +204,8 @@ class TestTestSuite(unittest.TestCase):
         sweep = {"left_arm": Trajectory.from_msg(self.witness.committed(left["id"])[-1].trajectory)}
         right_plans = self.witness.committed(right["id"])
         reworked = any(p.reworks > 0 for p in right_plans)
-        # Reworked around the sweep, or (when that arrives sooner) waiting at its start until the left arm has passed.
+        # Reworked around the sweep, or (when that arrives sooner) waiting at its start, or starting later, until the
+        # left arm has passed.
         self.assertTrue(reworked or any(waited_for(CELL, p, sweep) > 0 for p in right_plans),
                         "the collision test's right-arm plan neither reworked nor waited for the left arm")
         if reworked:
