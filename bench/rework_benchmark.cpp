@@ -61,18 +61,23 @@ int main(int argc, char** argv) {
         for (int run = 0; run < runs; ++run) {
           const auto t0 = std::chrono::steady_clock::now();
           bool ok = false;
+          ReworkSearch search = ReworkSearch::None;
           if (!parallel) {
-            ok = rework(checker, req).success;
+            const ReworkResult r = rework(checker, req);
+            ok = r.success;
+            search = r.search;
           } else {
             // The paper's open question: two trees' worth of search on two cores. Two independent planners race,
             // each with its own checker; the first solution stops the other.
             std::atomic<bool> done{false};
             std::atomic<int> solved{0};
+            std::atomic<ReworkSearch> winner{ReworkSearch::None};
             auto race = [&](const StateChecker& c) {
               ReworkRequest r = req;
               r.stop = &done;
-              if (rework(c, r).success) {
-                solved.fetch_add(1);
+              const ReworkResult res = rework(c, r);
+              if (res.success) {
+                if (solved.fetch_add(1) == 0) winner.store(res.search);
                 done.store(true);
               }
             };
@@ -81,10 +86,12 @@ int main(int argc, char** argv) {
             race(checker);
             worker.join();
             ok = solved.load() > 0;
+            search = winner.load();
           }
           const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
           std::printf("{\"variant\": \"%s\", \"sampler\": \"%s\", \"planner\": \"%s\", \"run\": %d, \"success\": %s, "
-                      "\"ms\": %.4f}\n", variant, sampler, name, run, ok ? "true" : "false", ms);
+                      "\"ms\": %.4f, \"search\": \"%s\"}\n", variant, sampler, name, run, ok ? "true" : "false", ms,
+                      reworkSearchName(search));
           std::fflush(stdout);
         }
       }

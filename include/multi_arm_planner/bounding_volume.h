@@ -1,7 +1,7 @@
 #pragma once
 /// \file Cheap conservative bounds used before the narrow phase: bounding capsules (exact for capsules and
-/// spheres, enclosing for cylinders) and point-to-box distance. A bound may only say "farther than", never
-/// "touching": every reported contact still comes from a collision backend.
+/// spheres, enclosing for cylinders), point-to-box and point-to-cylinder distance. A bound may only say "farther
+/// than", never "touching": every reported contact still comes from a collision backend.
 
 #include <Eigen/Geometry>
 
@@ -15,6 +15,7 @@ struct BoundingCapsule {
   bool has_capsule = false;
   double half_length = 0.0;
   double radius = 0.0;
+  bool is_cylinder = false;  ///< the shape is the cylinder of this radius and half length, not the capsule
   static BoundingCapsule of(const Shape& shape);
 };
 
@@ -32,5 +33,13 @@ double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& half_ex
 
 /// \brief Lower bound (within 1e-9 m of exact) on the distance from segment [p0, p1] to the same box.
 double segmentBoxDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& half_extents);
+
+/// \brief Distance from a point to the solid cylinder of `radius` around the z axis, z within +-half_length (0
+/// inside).
+double pointCylinderDistance(const Eigen::Vector3d& p, double radius, double half_length);
+
+/// \brief Lower bound (within 1e-9 m of exact) on the distance from segment [p0, p1] to the same cylinder.
+double segmentCylinderDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, double radius,
+                               double half_length);
 
 }  // namespace multi_arm_planner::core

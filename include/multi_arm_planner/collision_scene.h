@@ -146,6 +146,10 @@ class CollisionScene {
     PairKind kind;
     double reach;        // sum of bounding radii
     std::vector<JointMotion> relative;  // joints that move a and b relative to each other
+    // A capsule or sphere on one side: lowerBound is the distance (within 1e-9 m), or, against a cylinder,
+    // roundCylinderDistance is.
+    bool exact_bound = false;
+    bool cylinder = false;  // one side is a cylinder
   };
 
   void buildRobotPairs();
@@ -156,6 +160,9 @@ class CollisionScene {
   void placeCapsule(std::size_t id) const;
   /// True when the pair, at the placed poses, is closer than its padding (touching counts when the padding is 0).
   bool tooClose(const Pair& p) const;
+  /// The distance of a capsule or sphere from a cylinder at the placed poses, within 1e-9 m (less, never more): its
+  /// segment against the cylinder itself (lowerBound takes the capsule around the cylinder).
+  double roundCylinderDistance(const Pair& p) const;
   /// Conservative lower bound on the distance of a pair at the placed poses (bounding capsules or boxes); the
   /// costlier refinements are skipped once the bound reaches `enough`.
   double lowerBound(const Pair& p, double enough) const;
@@ -195,6 +202,10 @@ class CollisionScene {
   mutable std::vector<Eigen::Isometry3d> pose_;
   mutable std::vector<Eigen::Vector3d> seg0_, seg1_;  // world end points of the bounding capsules
   mutable std::vector<std::vector<Eigen::Isometry3d>> link_pose_;
+  // Per arm, the joints its bodies were last placed at: an arm that has not moved (parked, or held while another
+  // moves) keeps its bodies' poses, and its kinematics is not computed again.
+  mutable std::vector<std::vector<double>> placed_q_;
+  mutable std::vector<bool> moved_;
   mutable std::vector<double> sample_;
   mutable std::vector<double> pair_rate_;    // per pair, for the motion being certified: closing speed bound
   mutable std::vector<double> pair_due_;     // and where along the motion it must be looked at again

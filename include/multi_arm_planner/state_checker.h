@@ -89,6 +89,13 @@ class StateChecker {
   /// lasts to the goal. Throws std::invalid_argument when `from` is not a rest point (or the trajectory does not
   /// start and end at rest).
   std::size_t firstValidPoint(int arm, const Trajectory& trajectory, std::size_t from) const;
+  /// \brief `motion` (which starts at rest) after the shortest wait found certified where it starts: one
+  /// trajectory, the wait a rest at the first point, or nothing. Waits from none up to `max_wait` s are tried in
+  /// `steps` equal steps (no finer than `resolution`), the first free one bisected down to `resolution`, as long as
+  /// `budget` s of wall clock last. Free waits need not be one interval (another arm may come back), but the wait
+  /// itself must stay free: once an arm comes to where this one waits, no longer wait is tried.
+  std::optional<Trajectory> waitThenGo(int arm, const Trajectory& motion, double max_wait, double budget,
+                                       int steps = 16, double resolution = 0.05) const;
 
  private:
   // The first contact of a motion of `arm` over [ta, tb] (absolute time, NaN when none) with the others at any

@@ -162,6 +162,17 @@ void defineMotion(py::module_& m) {
         py::gil_scoped_release release;
         return c.firstValidPoint(armIndex(s, arm), t, from);
       }, py::arg("scene"), py::arg("arm"), py::arg("trajectory"), py::arg("from_index"))
+      .def("wait_then_go", [](const StateChecker& c, PyScene& s, const std::string& arm, const Trajectory& t,
+                              double max_wait, double budget, int steps, double resolution) -> py::object {
+        const int a = armIndex(s, arm);
+        std::optional<Trajectory> waited;
+        {
+          py::gil_scoped_release release;
+          waited = c.waitThenGo(a, t, max_wait, budget, steps, resolution);
+        }
+        return waited ? py::cast(std::move(*waited)) : py::none();
+      }, py::arg("scene"), py::arg("arm"), py::arg("trajectory"), py::arg("max_wait"), py::arg("budget"),
+         py::arg("steps") = 16, py::arg("resolution") = 0.05)
       .def("rework", [](const StateChecker& c, PyScene& s, const std::string& arm, const Array& from, double t_from,
                         const Array& to, const std::string& planner, const std::string& sampler, double budget,
                         double horizon) {

@@ -1,6 +1,7 @@
 #include "multi_arm_planner/bounding_volume.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace multi_arm_planner::core {
 
@@ -11,8 +12,10 @@ BoundingCapsule BoundingCapsule::of(const Shape& shape) {
       c = {true, 0.0, shape.radius};
       break;
     case Shape::Type::Capsule:
-    case Shape::Type::Cylinder:  // the capsule of the same radius and straight length contains the cylinder
       c = {true, 0.5 * shape.length, shape.radius};
+      break;
+    case Shape::Type::Cylinder:  // the capsule of the same radius and straight length contains the cylinder
+      c = {true, 0.5 * shape.length, shape.radius, true};
       break;
     case Shape::Type::Box:
       break;
@@ -64,13 +67,22 @@ double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& h) {
   return (p.cwiseAbs() - h).cwiseMax(0.0).norm();
 }
 
+double pointCylinderDistance(const Eigen::Vector3d& p, double radius, double half_length) {
+  const double radial = std::max(std::hypot(p.x(), p.y()) - radius, 0.0);
+  const double axial = std::max(std::abs(p.z()) - half_length, 0.0);
+  return std::hypot(radial, axial);
+}
+
+namespace {
+
 // The distance from a point moving along a segment to a convex set is convex in the segment parameter: golden
 // section search finds its minimum. The result is exact to ~1e-9 of the segment's length; the returned value is
 // lowered by that much so it stays a lower bound.
-double segmentBoxDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& h) {
+template <typename PointDistance>
+double segmentConvexDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const PointDistance& distance) {
   const Eigen::Vector3d d = p1 - p0;
   const double len = d.norm();
-  auto f = [&](double t) { return pointBoxDistance(p0 + t * d, h); };
+  auto f = [&](double t) { return distance(Eigen::Vector3d(p0 + t * d)); };
   if (len < 1e-12) return f(0.0);
   constexpr double kInvPhi = 0.6180339887498949;
   double a = 0.0, b = 1.0, c = b - kInvPhi * (b - a), e = a + kInvPhi * (b - a);
@@ -91,6 +103,18 @@ double segmentBoxDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, 
     }
   }
   return std::max(0.0, std::min({f(0.0), f(1.0), fc, fe}) - 1e-9);
+}
+
+}  // namespace
+
+double segmentBoxDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& h) {
+  return segmentConvexDistance(p0, p1, [&](const Eigen::Vector3d& p) { return pointBoxDistance(p, h); });
+}
+
+double segmentCylinderDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, double radius,
+                               double half_length) {
+  return segmentConvexDistance(
+      p0, p1, [&](const Eigen::Vector3d& p) { return pointCylinderDistance(p, radius, half_length); });
 }
 
 }  // namespace multi_arm_planner::core

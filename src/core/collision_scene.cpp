@@ -107,6 +107,7 @@ CollisionScene::CollisionScene(const CollisionScene& o)
       seg0_(o.seg0_),
       seg1_(o.seg1_),
       link_pose_(o.link_pose_),
+      placed_q_(o.placed_q_),
       sample_(o.sample_) {}
 
 const std::string& CollisionScene::bodyName(std::uint32_t id) const {
@@ -115,9 +116,19 @@ const std::string& CollisionScene::bodyName(std::uint32_t id) const {
 
 void CollisionScene::placeBodies(const double* q) const {
   const auto& arms = model_->arms();
-  for (std::size_t a = 0; a < arms.size(); ++a) arms[a].linkPoses(q + model_->jointOffset(a), link_pose_[a].data());
+  placed_q_.resize(arms.size());
+  moved_.assign(arms.size(), false);
+  for (std::size_t a = 0; a < arms.size(); ++a) {
+    const double* qa = q + model_->jointOffset(a);
+    std::vector<double>& placed = placed_q_[a];
+    if (placed.size() == arms[a].numJoints() && std::equal(placed.begin(), placed.end(), qa)) continue;
+    placed.assign(qa, qa + arms[a].numJoints());
+    arms[a].linkPoses(qa, link_pose_[a].data());
+    moved_[a] = true;
+  }
   const auto& bodies = model_->bodies();
   for (std::size_t i = 0; i < robot_count_; ++i) {
+    if (!moved_[bodies[i].arm]) continue;
     const Eigen::Isometry3d& link = link_pose_[bodies[i].arm][bodies[i].link_index];
     pose_[i].linear() = link.linear() * bodies[i].local.linear();
     pose_[i].translation() = link.translation() + link.linear() * bodies[i].local.translation();
@@ -158,6 +169,15 @@ double CollisionScene::lowerBound(const Pair& p, double enough) const {
   return segmentBoxDistance(to_box * seg0_[other], to_box * seg1_[other], box_half_[box]) - capsule_[other].radius;
 }
 
+double CollisionScene::roundCylinderDistance(const Pair& p) const {
+  const BoundingCapsule& ca = capsule_[p.a];
+  const std::uint32_t cylinder = ca.is_cylinder ? p.a : p.b, round = ca.is_cylinder ? p.b : p.a;
+  const Eigen::Isometry3d to_cylinder = pose_[cylinder].inverse();
+  return segmentCylinderDistance(to_cylinder * seg0_[round], to_cylinder * seg1_[round], capsule_[cylinder].radius,
+                                 capsule_[cylinder].half_length) -
+         capsule_[round].radius;
+}
+
 // Two bodies whose relative pose no joint changes either always touch or never do: decide once.
 bool CollisionScene::fixedTouching(std::size_t a, std::size_t b) const {
   placeBodies(model_->home().data());
@@ -169,6 +189,10 @@ bool CollisionScene::fixedTouching(std::size_t a, std::size_t b) const {
 // that moves either body in the world.
 CollisionScene::Pair CollisionScene::makePair(std::size_t a, std::size_t b, PairKind kind) const {
   Pair p{static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), kind, body_radius_[a] + body_radius_[b], {}};
+  // A capsule or sphere (a segment swept by a radius) against any shape: lowerBound measures that shape itself.
+  auto round = [&](std::size_t id) { return capsule_[id].has_capsule && !capsule_[id].is_cylinder; };
+  p.exact_bound = round(a) || round(b);
+  p.cylinder = capsule_[a].is_cylinder || capsule_[b].is_cylinder;
   if (kind == PairKind::Self) {
     const auto& bodies = model_->bodies();
     const ArmModel& arm = model_->arms()[bodies[a].arm];
@@ -423,9 +447,10 @@ void CollisionScene::checkMany(const double* states, std::size_t count, std::uin
   for (std::size_t i = 0; i < count; ++i) out[i] = isValid(states + i * n) ? 1 : 0;
 }
 
-
-// Near contact the bounds give way to the backend's exact distance, so steps stay as long as they can be.
+// Near contact the bounds give way to the backend's exact distance, so steps stay as long as they can be. A bound
+// that is exact itself (Pair::exact_bound) is trusted down to this slack above the clearance.
 constexpr double kExactBelow = 0.02;
+constexpr double kExactBoundSlack = 1e-6;
 // A motion that needs more steps than this is crawling along a contact: treated as touching.
 constexpr std::size_t kMaxMotionSteps = 200000;
 
@@ -457,7 +482,13 @@ double CollisionScene::firstContact(const Motion& at, const double* rate, double
       const double pad = padFor(p), r = pair_rate_[i];
       double d = std::max((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach,
                           lowerBound(p, std::numeric_limits<double>::infinity()));  // tight bounds, long steps
-      if (d - pad < motion_clearance_ + kExactBelow) d = backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]);
+      if (d - pad < motion_clearance_ + kExactBelow) {
+        // A pair with a capsule or sphere is measured here as exactly as the backend would and steps as far; the
+        // backend still confirms a contact.
+        if (p.exact_bound && p.cylinder) d = std::max(d, roundCylinderDistance(p));
+        if (!p.exact_bound || d - pad < motion_clearance_ + kExactBoundSlack)
+          d = backend_->distance(p.a, pose_[p.a], p.b, pose_[p.b]);
+      }
       // Within the clearance of a contact the steps would shrink without end: rejected, not certified.
       if (d - pad <= motion_clearance_) return s;
       if (r == 0.0) {

@@ -1,6 +1,7 @@
 #include "multi_arm_planner/state_checker.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -293,6 +294,49 @@ std::size_t StateChecker::firstValidPoint(int arm, const Trajectory& traj, std::
     if (isValid(arm, traj.position(next), traj.time(next)) && stretchFree(arm, traj, *r, next)) return *r;
   }
   return rest.back();
+}
+
+std::optional<Trajectory> StateChecker::waitThenGo(int arm, const Trajectory& motion, double max_wait, double budget,
+                                                   int steps, double resolution) const {
+  if (motion.empty()) throw std::invalid_argument("waitThenGo: empty motion");
+  if (!(resolution > 0.0) || steps < 1) throw std::invalid_argument("waitThenGo: steps and resolution must be > 0");
+  const auto started = std::chrono::steady_clock::now();
+  auto in_time = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count() < budget;
+  };
+  const double t0 = motion.time(0);
+  const double* q = motion.position(0);
+  auto held = [&](double since, double until) {
+    Trajectory hold(motion.dof(), t0 + since);
+    hold.addPoint(0.0, q);
+    hold.addPoint(until - since, q);
+    return hold;
+  };
+  auto moving = [&](double wait) {
+    Trajectory later = motion;
+    later.setStartTime(motion.startTime() + wait);
+    return later;
+  };
+  const double step = std::max(max_wait / steps, resolution);
+  double low = 0.0, high = -1.0;  // going after `low` collides (unless nothing was tried), after `high` is free
+  for (int k = 0; high < 0.0; ++k) {
+    const double wait = std::min(k * step, max_wait);
+    if (!in_time() || (wait > low && !isTrajectoryValid(arm, held(low, wait)))) return std::nullopt;
+    if (isTrajectoryValid(arm, moving(wait))) {
+      high = wait;
+    } else {
+      if (wait >= max_wait) return std::nullopt;
+      low = wait;
+    }
+  }
+  if (high == 0.0) return motion;
+  while (high - low > resolution && in_time()) {  // any wait in (low, high) is spent where the arm is free to wait
+    const double wait = 0.5 * (low + high);
+    (isTrajectoryValid(arm, moving(wait)) ? high : low) = wait;
+  }
+  Trajectory waited = held(0.0, high);
+  waited.append(moving(high));
+  return waited;
 }
 
 }  // namespace multi_arm_planner::core

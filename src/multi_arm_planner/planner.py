@@ -260,46 +260,19 @@ class Planner:
 
     def _wait_then_go(self, cc, arm, segments, clock_at, settle, deadline):
         """The naive rest of the path (`segments`, from clock time `clock_at` on) after waiting where it starts, as
-        briefly as found certified: one trajectory (the wait included), or None. Waits up to `settle` (when every
-        other motion has ended: waiting longer changes nothing) are tried in WAIT_STEPS steps while the clock is
-        before `deadline`, the first free one bisected down to WAIT_RESOLUTION — the arm goes once the arm in its
-        way has passed, not once every motion has ended (5 s later in the test, behind the other arm's motions far
-        away). Free waits need not be one interval (the other arm may come back); the wait itself must stay free
-        (once the other arm comes to where this one waits, no longer wait is)."""
+        briefly as found certified (StateChecker.wait_then_go: waits up to `settle`, when every other motion has
+        ended and waiting longer changes nothing, in WAIT_STEPS steps until `deadline`, the first free one bisected
+        down to WAIT_RESOLUTION): one trajectory (the wait included), or None. The arm goes once the arm in its way
+        has passed, not once every motion has ended (5 s later in the test, behind the other arm's motions far
+        away)."""
         if not settle > clock_at:
             return None
-        q = segments[0].positions[0]
-
-        def held(since, until):
-            return Trajectory(segments[0].joint_names, [0.0, until - since], [q, q], clock_at + since)
-
-        def moving(wait):
-            pieces = []
-            for seg in segments:
-                pieces.append(Trajectory(seg.joint_names, seg.times, seg.positions,
-                                         pieces[-1].end_time if pieces else clock_at + wait, seg.velocities,
-                                         seg.accelerations))
-            return concatenate(pieces)
-
-        span = settle - clock_at
-        step = max(span / WAIT_STEPS, WAIT_RESOLUTION)
-        low = 0.0  # going after waiting `low` is not free (the run collides without a wait)
-        for wait in [*np.arange(step, span - 1e-9, step), span]:
-            if self.clock() >= deadline or not cc.is_trajectory_valid(arm, held(low, wait)):
-                return None
-            if cc.is_trajectory_valid(arm, moving(wait)):
-                break
-            low = wait
-        else:
-            return None
-        high = wait  # free; any wait between low and high is spent where the arm is free to wait
-        while high - low > WAIT_RESOLUTION and self.clock() < deadline:
-            wait = 0.5 * (low + high)
-            if cc.is_trajectory_valid(arm, moving(wait)):
-                high = wait
-            else:
-                low = wait
-        return concatenate([held(0.0, high), moving(high)])
+        pieces = []
+        for seg in segments:
+            pieces.append(Trajectory(seg.joint_names, seg.times, seg.positions,
+                                     pieces[-1].end_time if pieces else clock_at, seg.velocities, seg.accelerations))
+        return cc.wait_then_go(arm, concatenate(pieces), settle - clock_at, max(0.0, deadline - self.clock()),
+                               WAIT_STEPS, WAIT_RESOLUTION)
 
     def rest_is_free(self, cc, arm, trajectory, committed):
         """After arriving the arm rests at its goal while the others may still move: that rest must be free too,

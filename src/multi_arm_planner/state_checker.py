@@ -65,6 +65,15 @@ class StateChecker:
         the goal. ValueError when `from_index` is not a rest point."""
         return self._checker.first_valid_point(self._scene, arm, self._arm_trajectory(arm, trajectory), int(from_index))
 
+    def wait_then_go(self, arm, trajectory, max_wait, budget, steps=16, resolution=0.05):
+        """`trajectory` (starting at rest) after the shortest wait found certified where it starts — waits from none
+        up to `max_wait` s in `steps` steps, the first free one bisected down to `resolution`, within `budget` s of
+        wall clock — as one Trajectory (the wait a rest at its first point), or None. The wait itself stays free:
+        once another arm comes to where this one waits, no longer wait is tried."""
+        core = self._checker.wait_then_go(self._scene, arm, self._arm_trajectory(arm, trajectory), float(max_wait),
+                                          float(budget), int(steps), float(resolution))
+        return None if core is None else Trajectory.wrap(self._cell.arm_joint_names(arm), core)
+
     def rework(self, arm, start, start_time, goal, planner="birrt", budget=1.0, sampler="uniform", horizon=0.0):
         """The paper's Rework: a ReworkResult whose trajectory goes from `start` at `start_time` to `goal`."""
         from .cell import ReworkResult

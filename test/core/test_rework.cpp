@@ -67,6 +67,30 @@ TEST_P(ReworkTest, SolvesAroundAMovingArm) {
   EXPECT_TRUE(denseRecheck(checker, r.trajectory));
   EXPECT_TRUE(r.reason.empty());
   EXPECT_LE(r.planning_time, req.budget + 0.05);
+  EXPECT_EQ(r.search, ReworkSearch::PathThenTiming) << "a path around the left arm's rest, after it has passed";
+}
+
+// The left arm is on its way to where the right arm starts: a path around where it will rest cannot start there,
+// so the right arm must leave first, which only the space-time search can find.
+TEST_P(ReworkTest, LeavesBeforeTheOtherArmArrives) {
+  const auto limits = test::defaultCell()->arms()[0].limits();
+  Eigen::VectorXd block(6);
+  block << 0.809, -1.543, 1.529, 0.014, 0.809, -1.57;
+  Trajectory left(6, 0.0);
+  left.addPoint(0.0, test::armHome().data());
+  appendRestToRest(left, test::armHome().data(), test::armHome().data(), 1.5, 1.0);
+  appendRestToRest(left, test::armHome().data(), block.data(),
+                   minimumDuration((block - test::armHome()).eval().data(), limits));
+  checker.setTrajectory(kLeft, left);
+  ReworkRequest req = request(0.0, test::armHome());
+  req.from = test::rightNearLeft();
+  ASSERT_TRUE(checker.isValid(kRight, req.from.data(), 0.0));
+  ASSERT_FALSE(checker.isValid(kRight, req.from.data(), left.endTime() + 1.0)) << "the left arm rests where it starts";
+  const ReworkResult r = rework(checker, req);
+  ASSERT_TRUE(r.success) << r.reason;
+  EXPECT_EQ(r.search, ReworkSearch::SpaceTime);
+  EXPECT_TRUE(r.trajectory.checkLimits(limits, 1e-6).empty()) << r.trajectory.checkLimits(limits, 1e-6);
+  EXPECT_TRUE(denseRecheck(checker, r.trajectory));
 }
 
 // The left arm stands where the right arm's goal is until t = 3, then goes home: the goal can only be reached
@@ -90,6 +114,7 @@ TEST_P(ReworkTest, SolvesByWaiting) {
   ASSERT_TRUE(r.success) << r.reason;
   EXPECT_GT(r.trajectory.endTime(), 3.0);
   EXPECT_TRUE(denseRecheck(checker, r.trajectory));
+  EXPECT_EQ(r.search, ReworkSearch::PathThenTiming);
 }
 
 // A goal inside an obstacle can never be reached: the rework gives up within its budget and says why.
@@ -107,11 +132,10 @@ TEST_P(ReworkTest, ImpossibleProblemFailsWithinItsBudget) {
   EXPECT_LT(r.planning_time, 0.6);
 }
 
-// The paper's influential-joints sampler, in the branch that uses it: the left arm is still moving, so the rework
-// plans in space-time (among parked arms it would plan in joint space and ignore the sampler). Every waypoint of
-// the result after the start is a sampled configuration (the planners extend all the way to each sample and
-// simplification only drops waypoints), so with the influential sampler each has exactly the goal's wrists; with
-// the uniform sampler some do not, which shows the observation can tell the two apart.
+// The paper's influential-joints sampler: only the first three joints are drawn, the wrists are the goal's. Every
+// search honours it (the path around the others' rest and the space-time search alike); the observation is the
+// result's waypoints, whose wrists then only move along the straight line to the goal's, and do not with the
+// uniform sampler, which shows the observation can tell the two apart.
 TEST_P(ReworkTest, InfluentialSamplerAroundAMovingArm) {
   const auto limits = test::defaultCell()->arms()[0].limits();
   checker.setTrajectory(kLeft, timeParameterize({test::armHome(), test::leftInFront()}, limits, 0.0));
@@ -136,17 +160,24 @@ TEST_P(ReworkTest, InfluentialSamplerAroundAMovingArm) {
     EXPECT_TRUE(denseRecheck(checker, r.trajectory)) << name;
     const std::vector<std::size_t> rest = r.trajectory.restPoints();
     ASSERT_GE(rest.size(), 3u) << name << ": a detour has a waypoint between the start and the goal";
-    std::size_t with_goal_wrists = 0;
+    // Samples with the goal's wrists, and straight edges between them (shortcuts included), keep the wrists on
+    // the straight line from the start's to the goal's, moving one way along it.
+    const Eigen::Vector3d from_wrists = req.from.tail<3>(), along = req.to.tail<3>() - from_wrists;
+    ASSERT_GT(along.norm(), 0.1);
+    std::size_t on_line = 0;
+    double progress = 0.0;
     for (std::size_t k = 1; k < rest.size(); ++k) {
-      const double* q = r.trajectory.position(rest[k]);
-      bool same = true;
-      for (int j = kFirstWrist; j < 6; ++j) same = same && q[j] == req.to[j];
-      with_goal_wrists += same;
+      const Eigen::Vector3d wrists = Eigen::Map<const Eigen::VectorXd>(r.trajectory.position(rest[k]), 6).tail<3>();
+      const double lambda = (wrists - from_wrists).dot(along) / along.squaredNorm();
+      const bool on = (wrists - from_wrists - lambda * along).norm() < 1e-9 && lambda >= progress - 1e-9 &&
+                      lambda <= 1.0 + 1e-9;
+      on_line += on;
+      if (on) progress = lambda;
     }
     if (sampler == ReworkSampler::InfluentialJoints) {
-      EXPECT_EQ(with_goal_wrists, rest.size() - 1) << "every sampled waypoint keeps the goal's wrists";
+      EXPECT_EQ(on_line, rest.size() - 1) << "every waypoint keeps the wrists on their way to the goal's";
     } else {
-      EXPECT_LT(with_goal_wrists, rest.size() - 1) << "uniform samples draw the wrists too";
+      EXPECT_LT(on_line, rest.size() - 1) << "uniform samples draw the wrists too";
     }
   }
 }

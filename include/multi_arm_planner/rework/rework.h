@@ -48,13 +48,23 @@ struct ReworkRequest {
   const std::atomic<bool>* stop = nullptr;  ///< optional: planning gives up as soon as this becomes true
 };
 
+/// \brief Which search found a Rework's answer.
+enum class ReworkSearch {
+  None,             ///< nothing found
+  AmongParkedArms,  ///< no other arm moves after t_from: a joint-space path, timed afterwards
+  PathThenTiming,   ///< a path around where the others will rest, followed after the shortest certified wait
+  SpaceTime,        ///< the space-time search, with the others moving
+};
+const char* reworkSearchName(ReworkSearch search);
+
 /// \brief The answer: a time-parameterised segment starting at t_from, or a reason.
 struct ReworkResult {
   bool success = false;
   Trajectory trajectory;      ///< starts at `from` at t_from (startTime() == t_from), ends at rest at `to`
   double planning_time = 0.0; ///< seconds of wall clock spent
   std::string reason;         ///< why it failed (empty on success)
-  std::size_t attempts = 0;   ///< planner runs: restarted with a doubling time slice, or when a result fails the re-check
+  std::size_t attempts = 0;   ///< planner runs: restarted with a growing time slice, or when a result fails the re-check
+  ReworkSearch search = ReworkSearch::None;  ///< which search found it
 };
 
 /// \brief Reworks the stretch. The checker holds the other arms' committed trajectories; the result is re-checked

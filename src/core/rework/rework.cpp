@@ -19,9 +19,11 @@
 #include <ompl/util/RandomNumbers.h>
 
 #include <chrono>
-#include <functional>
 #include <cmath>
+#include <functional>
+#include <optional>
 #include <stdexcept>
+#include <utility>
 
 #include "multi_arm_planner/rework/birrt_star.h"
 #include "multi_arm_planner/whole_motion_validator.h"
@@ -36,6 +38,11 @@ namespace {
 // tree rarely recovers, and a fresh one solves about half the time within the first slice.
 constexpr double kFirstSlice = 0.025;
 constexpr double kSliceGrowth = 1.1;
+// Of the budget, what the path around the others' final rest may take (among parked arms it takes milliseconds,
+// or fails at once when the start or goal is where another arm will rest), and of what is left then, what the
+// search for the wait before that path may take; the rest is the space-time search's.
+constexpr double kRestingPathShare = 0.25;
+constexpr double kWaitShare = 0.5;
 
 // Joints first, time last; one second weighs as much as one radian in the metric.
 class SpaceTimeSpace : public ob::CompoundStateSpace {
@@ -173,24 +180,60 @@ class ConfigurationGoal : public ob::GoalSampleableRegion {
   mutable ompl::RNG rng_;
 };
 
-// Configurations uniform (or the influential joints only, the rest from the goal); the time uniform between the
-// earliest moment the arm could be there and the horizon, so no sample lies where it cannot be reached in time.
+// Configurations uniform within the limits, or the influential joints only and the rest from the goal (the
+// paper's sampler).
+struct ConfigurationSampling {
+  std::vector<JointLimits> limits;
+  Eigen::VectorXd to;
+  int influential;
+
+  void uniform(double* q, ompl::RNG& rng) const {
+    for (std::size_t j = 0; j < limits.size(); ++j)
+      q[j] = static_cast<int>(j) < influential ? rng.uniformReal(limits[j].lower, limits[j].upper) : to[j];
+  }
+  void near(double* q, const double* c, double distance, ompl::RNG& rng) const {
+    for (std::size_t j = 0; j < limits.size(); ++j)
+      q[j] = std::clamp(rng.uniformReal(c[j] - distance, c[j] + distance), limits[j].lower, limits[j].upper);
+  }
+};
+
+// How many joints a request's sampler draws (from the first on); the others are the goal's.
+int influentialJoints(const ReworkRequest& req, std::size_t dof) {
+  return req.sampler == ReworkSampler::Uniform ? static_cast<int>(dof) : req.influential_joints;
+}
+
+// Joint space alone, among parked arms.
+class JointSampler : public ob::StateSampler {
+ public:
+  JointSampler(const ob::StateSpace* space, ConfigurationSampling configurations)
+      : ob::StateSampler(space), configurations_(std::move(configurations)) {}
+  void sampleUniform(ob::State* s) override { configurations_.uniform(values(s), rng_); }
+  void sampleUniformNear(ob::State* s, const ob::State* near, double distance) override {
+    configurations_.near(values(s), near->as<ob::RealVectorStateSpace::StateType>()->values, distance, rng_);
+  }
+  void sampleGaussian(ob::State* s, const ob::State* mean, double stddev) override {
+    sampleUniformNear(s, mean, stddev);
+  }
+
+ private:
+  static double* values(ob::State* s) { return s->as<ob::RealVectorStateSpace::StateType>()->values; }
+  ConfigurationSampling configurations_;
+};
+
+// The configuration as ConfigurationSampling draws it; the time uniform between the earliest moment the arm could
+// be there and the horizon, so no sample lies where it cannot be reached in time.
 class SpaceTimeSampler : public ob::StateSampler {
  public:
-  SpaceTimeSampler(const ob::StateSpace* space, const Problem& p, int influential)
-      : ob::StateSampler(space), p_(p), influential_(influential) {}
+  SpaceTimeSampler(const ob::StateSpace* space, const Problem& p, ConfigurationSampling configurations)
+      : ob::StateSampler(space), p_(p), configurations_(std::move(configurations)) {}
 
   void sampleUniform(ob::State* s) override {
     double* q = SpaceTimeSpace::joints(s);
-    for (std::size_t j = 0; j < p_.limits.size(); ++j)
-      q[j] = static_cast<int>(j) < influential_ ? rng_.uniformReal(p_.limits[j].lower, p_.limits[j].upper) : p_.to[j];
+    configurations_.uniform(q, rng_);
     SpaceTimeSpace::time(s) = p_.sampleTime(q, rng_);
   }
   void sampleUniformNear(ob::State* s, const ob::State* near, double distance) override {
-    double* q = SpaceTimeSpace::joints(s);
-    const double* c = SpaceTimeSpace::joints(near);
-    for (std::size_t j = 0; j < p_.limits.size(); ++j)
-      q[j] = std::clamp(rng_.uniformReal(c[j] - distance, c[j] + distance), p_.limits[j].lower, p_.limits[j].upper);
+    configurations_.near(SpaceTimeSpace::joints(s), SpaceTimeSpace::joints(near), distance, rng_);
     SpaceTimeSpace::time(s) = std::clamp(rng_.uniformReal(SpaceTimeSpace::time(near) - distance,
                                                           SpaceTimeSpace::time(near) + distance),
                                          0.0, p_.horizon);
@@ -201,7 +244,7 @@ class SpaceTimeSampler : public ob::StateSampler {
 
  private:
   const Problem& p_;
-  int influential_;
+  ConfigurationSampling configurations_;
 };
 
 // A straight joint-space move among parked arms: its timing does not matter, any duration certifies it.
@@ -278,6 +321,10 @@ ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequ
     bounds.setHigh(j, arm.limits()[j].upper);
   }
   space->setBounds(bounds);
+  ConfigurationSampling configurations{arm.limits(), req.to, influentialJoints(req, dof)};
+  space->setStateSamplerAllocator([configurations](const ob::StateSpace* s) {
+    return std::make_shared<JointSampler>(s, configurations);
+  });
   auto si = std::make_shared<ob::SpaceInformation>(space);
   const double t = req.t_from;
   si->setStateValidityChecker([&checker, &req, t](const ob::State* s) {
@@ -332,6 +379,20 @@ const char* reworkPlannerName(ReworkPlanner planner) {
       return "birrt";
     case ReworkPlanner::BiRrtStar:
       return "birrt_star";
+  }
+  return "?";
+}
+
+const char* reworkSearchName(ReworkSearch search) {
+  switch (search) {
+    case ReworkSearch::None:
+      return "none";
+    case ReworkSearch::AmongParkedArms:
+      return "among_parked_arms";
+    case ReworkSearch::PathThenTiming:
+      return "path_then_timing";
+    case ReworkSearch::SpaceTime:
+      return "space_time";
   }
   return "?";
 }
@@ -420,12 +481,44 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
                 std::to_string(result.attempts) + " planner runs, horizon " + std::to_string(horizon) + " s)");
   };
 
-  if (checker.latestEndTime() <= req.t_from) return reworkAmongParkedArms(checker, req, solve);
+  if (checker.latestEndTime() <= req.t_from) {
+    ReworkResult parked = reworkAmongParkedArms(checker, req, solve);
+    if (parked.success) parked.search = ReworkSearch::AmongParkedArms;
+    return parked;
+  }
+
+  // Path first, timing second (path-velocity decomposition): a path around where the others will rest, planned
+  // among them parked there, then followed at full speed after the shortest certified wait where it starts. Most
+  // often the other arm only has to pass, and this takes milliseconds; the space-time search is for the rest.
+  {
+    StateChecker resting(checker);
+    for (int a = 0; a < static_cast<int>(model.arms().size()); ++a)
+      if (const Trajectory* motion = checker.trajectory(a); motion && a != req.arm)
+        resting.setParked(a, motion->position(motion->size() - 1));
+    ReworkRequest path_request = req;
+    path_request.budget = kRestingPathShare * req.budget;
+    path_request.horizon = 0.0;
+    const ReworkResult path = rework(resting, path_request);
+    result.attempts += path.attempts;
+    if (path.success && elapsed() < req.budget) {
+      // After the others' last motion, and the time margin, the world is the one the path was planned in.
+      const double settle = checker.latestEndTime() + checker.scene().timeMargin() - req.t_from;
+      std::optional<Trajectory> waited =
+          checker.waitThenGo(req.arm, path.trajectory, settle, kWaitShare * (req.budget - elapsed()));
+      if (waited && waited->duration() <= horizon) {
+        result.success = true;
+        result.trajectory = std::move(*waited);
+        result.search = ReworkSearch::PathThenTiming;
+        result.planning_time = elapsed();
+        return result;
+      }
+    }
+  }
 
   auto space = std::make_shared<SpaceTimeSpace>(arm.limits(), 0.0, problem.horizon);
-  const int influential = req.sampler == ReworkSampler::Uniform ? static_cast<int>(dof) : req.influential_joints;
-  space->setStateSamplerAllocator([&problem, influential](const ob::StateSpace* s) {
-    return std::make_shared<SpaceTimeSampler>(s, problem, influential);
+  ConfigurationSampling configurations{arm.limits(), req.to, influentialJoints(req, dof)};
+  space->setStateSamplerAllocator([&problem, configurations](const ob::StateSpace* s) {
+    return std::make_shared<SpaceTimeSampler>(s, problem, configurations);
   });
   auto si = std::make_shared<ob::SpaceInformation>(space);
   si->setStateValidityChecker(std::make_shared<SpaceTimeValidity>(si, problem));
@@ -434,7 +527,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   ob::ScopedState<> start(space);
   for (std::size_t j = 0; j < dof; ++j) SpaceTimeSpace::joints(start.get())[j] = req.from[j];
   SpaceTimeSpace::time(start.get()) = 0.0;
-  return solve(
+  ReworkResult spacetime = solve(
       si,
       [&] {
         auto pdef = std::make_shared<ob::ProblemDefinition>(si);
@@ -462,6 +555,8 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
         if (fast.duration() < timed.duration() && checker.isTrajectoryValid(req.arm, fast)) return fast;
         return timed;
       });
+  if (spacetime.success) spacetime.search = ReworkSearch::SpaceTime;
+  return spacetime;
 }
 
 Trajectory spliceRework(const Trajectory& naive, std::size_t from_index, std::size_t to_index, const Trajectory& segment) {
