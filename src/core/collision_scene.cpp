@@ -145,6 +145,7 @@ void CollisionScene::placeCapsule(std::size_t id) const {
 
 void CollisionScene::setBodyGeometry(std::size_t id, const Shape& shape) {
   backend_->setShape(id, shape);
+  placed_q_.clear();  // the bounding capsules are placed again with the bodies
   if (id >= body_radius_.size()) {
     body_radius_.resize(id + 1);
     capsule_.resize(id + 1);

@@ -300,21 +300,30 @@ std::optional<Trajectory> StateChecker::waitThenGo(int arm, const Trajectory& mo
                                                    int steps, double resolution) const {
   if (motion.empty()) throw std::invalid_argument("waitThenGo: empty motion");
   if (!(resolution > 0.0) || steps < 1) throw std::invalid_argument("waitThenGo: steps and resolution must be > 0");
+  max_wait = std::max(0.0, max_wait);
   const auto started = std::chrono::steady_clock::now();
   auto in_time = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count() < budget;
   };
-  const double t0 = motion.time(0);
+  for (std::size_t j = 0; j < motion.dof(); ++j)
+    if (motion.velocity(0)[j] != 0.0 || motion.acceleration(0)[j] != 0.0)
+      throw std::invalid_argument("waitThenGo: the motion must start at rest");
+  // Times relative to the motion's start: absolute (ROS) times of ~1.8e9 s would leave the shifted points ~2e-7 s
+  // of precision, too little to join the wait and the motion exactly.
+  const double first = motion.timeFromStart(0);
   const double* q = motion.position(0);
   auto held = [&](double since, double until) {
-    Trajectory hold(motion.dof(), t0 + since);
-    hold.addPoint(0.0, q);
-    hold.addPoint(until - since, q);
+    Trajectory hold(motion.dof(), motion.startTime());
+    hold.addPoint(first + since, q);
+    hold.addPoint(first + until, q);
     return hold;
   };
-  auto moving = [&](double wait) {
-    Trajectory later = motion;
-    later.setStartTime(motion.startTime() + wait);
+  // The motion `wait` s later, after a rest where it starts when `rest` (the points the checks and the answer share).
+  auto moving = [&](double wait, bool rest) {
+    Trajectory later(motion.dof(), motion.startTime());
+    if (rest) later.addPoint(first, q);
+    for (std::size_t i = 0; i < motion.size(); ++i)
+      later.addPoint(motion.timeFromStart(i) + wait, motion.position(i), motion.velocity(i), motion.acceleration(i));
     return later;
   };
   const double step = std::max(max_wait / steps, resolution);
@@ -322,7 +331,7 @@ std::optional<Trajectory> StateChecker::waitThenGo(int arm, const Trajectory& mo
   for (int k = 0; high < 0.0; ++k) {
     const double wait = std::min(k * step, max_wait);
     if (!in_time() || (wait > low && !isTrajectoryValid(arm, held(low, wait)))) return std::nullopt;
-    if (isTrajectoryValid(arm, moving(wait))) {
+    if (isTrajectoryValid(arm, moving(wait, false))) {
       high = wait;
     } else {
       if (wait >= max_wait) return std::nullopt;
@@ -332,11 +341,9 @@ std::optional<Trajectory> StateChecker::waitThenGo(int arm, const Trajectory& mo
   if (high == 0.0) return motion;
   while (high - low > resolution && in_time()) {  // any wait in (low, high) is spent where the arm is free to wait
     const double wait = 0.5 * (low + high);
-    (isTrajectoryValid(arm, moving(wait)) ? high : low) = wait;
+    (isTrajectoryValid(arm, moving(wait, false)) ? high : low) = wait;
   }
-  Trajectory waited = held(0.0, high);
-  waited.append(moving(high));
-  return waited;
+  return moving(high, true);
 }
 
 }  // namespace multi_arm_planner::core

@@ -56,6 +56,7 @@ class PrivateRos:
                     p.wait(timeout=ROSLAUNCH_STOP + 3.0)
                 except subprocess.TimeoutExpired:
                     os.killpg(p.pid, signal.SIGKILL)
+                    p.wait()  # reaped: gone once this returns
                 for pid, started in nodes.items():  # whatever outlived roslaunch (the same process, not a new one)
                     if started is not None and _started(pid) == started:
                         try:

@@ -233,50 +233,55 @@ TEST_F(StateCheckerTest, ParkedArmsAndBadInput) {
   EXPECT_THROW(checker.setParked(kLeft, bad.data()), std::invalid_argument);
 }
 
-// The left arm stands on the right arm's goal until t = 3 and then goes home. The right arm's straight move there
-// must wait; the oracle is every millisecond of the answer, state by state, and the shortest wait tried.
+// The left arm stands on the right arm's goal for 3 s and then goes home. The right arm's straight move there
+// must wait; the oracle is every millisecond of the answer, state by state, and the shortest wait tried. At t = 0
+// and at ROS times (~1.8e9 s, where absolute times keep only ~2e-7 s of precision).
 TEST(WaitThenGo, WaitsUntilTheWayIsFreeAndNoLonger) {
   CollisionScene scene(test::defaultCell(), makeFclBackend());
-  StateChecker checker(scene);
   const auto limits = test::defaultCell()->arms()[0].limits();
   Eigen::VectorXd block(6);
   block << 0.809, -1.543, 1.529, 0.014, 0.809, -1.57;
-  Trajectory left(6, 0.0);
-  left.addPoint(0.0, block.data());
-  appendRestToRest(left, block.data(), block.data(), 3.0, 1.0);
-  appendRestToRest(left, block.data(), test::armHome().data(),
-                   minimumDuration((test::armHome() - block).eval().data(), limits));
-  checker.setTrajectory(kLeft, left);
-  const Trajectory straight = timeParameterize({test::armHome(), test::rightNearLeft()}, limits, 0.0);
-  ASSERT_FALSE(checker.isTrajectoryValid(kRight, straight));
-  const double settle = left.endTime() + scene.timeMargin();
+  for (const double t0 : {0.0, 1797566140.4204278}) {
+    SCOPED_TRACE("t0 = " + std::to_string(t0));
+    StateChecker checker(scene);
+    Trajectory left(6, t0);
+    left.addPoint(0.0, block.data());
+    appendRestToRest(left, block.data(), block.data(), 3.0, 1.0);
+    appendRestToRest(left, block.data(), test::armHome().data(),
+                     minimumDuration((test::armHome() - block).eval().data(), limits));
+    checker.setTrajectory(kLeft, left);
+    const Trajectory straight = timeParameterize({test::armHome(), test::rightNearLeft()}, limits, t0);
+    ASSERT_FALSE(checker.isTrajectoryValid(kRight, straight));
+    const double settle = left.duration() + scene.timeMargin();
 
-  const std::optional<Trajectory> waited = checker.waitThenGo(kRight, straight, settle, 10.0, 16, 0.05);
-  ASSERT_TRUE(waited.has_value());
-  const double wait = waited->duration() - straight.duration();
-  EXPECT_GT(wait, 0.0);
-  EXPECT_LE(wait, settle + 1e-9);
-  EXPECT_TRUE(waited->checkLimits(limits, 1e-6).empty());
-  const CellModel& m = *test::defaultCell();
-  Eigen::VectorXd full(m.numJoints());
-  for (double t = 0.0; t <= waited->endTime(); t += 1e-3) {
-    checker.armState(kLeft, t, full.data());
-    waited->sample(t, full.data() + 6);
-    ASSERT_TRUE(scene.isValid(full.data())) << "collision at t = " << t;
-    if (t < wait) EXPECT_TRUE(full.tail(6).isApprox(test::armHome(), 1e-12)) << "waiting at the start, t = " << t;
+    const std::optional<Trajectory> waited = checker.waitThenGo(kRight, straight, settle, 10.0, 16, 0.05);
+    ASSERT_TRUE(waited.has_value());
+    EXPECT_EQ(waited->startTime(), t0);
+    const double wait = waited->duration() - straight.duration();
+    EXPECT_GT(wait, 0.0);
+    EXPECT_LE(wait, settle + 1e-9);
+    EXPECT_TRUE(waited->checkLimits(limits, 1e-6).empty());
+    const CellModel& m = *test::defaultCell();
+    Eigen::VectorXd full(m.numJoints());
+    for (double dt = 0.0; dt <= waited->duration(); dt += 1e-3) {
+      checker.armState(kLeft, t0 + dt, full.data());
+      waited->sample(t0 + dt, full.data() + 6);
+      ASSERT_TRUE(scene.isValid(full.data())) << "collision at t0 + " << dt;
+      if (dt < wait) EXPECT_TRUE(full.tail(6).isApprox(test::armHome(), 1e-12)) << "waiting at the start, t0 + " << dt;
+    }
+    // Going a step of the search earlier is not certified free.
+    Trajectory earlier = straight;
+    earlier.setStartTime(t0 + wait - 0.05 - 1e-6);
+    EXPECT_FALSE(checker.isTrajectoryValid(kRight, earlier));
+    // No wait when none is needed; nothing when the longest wait allowed is too short or there is no time.
+    Trajectory later = straight;
+    later.setStartTime(t0 + settle);
+    const std::optional<Trajectory> at_once = checker.waitThenGo(kRight, later, 1.0, 10.0);
+    ASSERT_TRUE(at_once.has_value());
+    EXPECT_EQ(at_once->size(), later.size());
+    EXPECT_FALSE(checker.waitThenGo(kRight, straight, 1.0, 10.0).has_value());
+    EXPECT_FALSE(checker.waitThenGo(kRight, straight, settle, 0.0).has_value());
   }
-  // Going a step of the search earlier is not certified free.
-  Trajectory earlier = straight;
-  earlier.setStartTime(wait - 0.05 - 1e-6);
-  EXPECT_FALSE(checker.isTrajectoryValid(kRight, earlier));
-  // No wait when none is needed; nothing when the longest wait allowed is too short or there is no time.
-  Trajectory later = straight;
-  later.setStartTime(settle);
-  const std::optional<Trajectory> at_once = checker.waitThenGo(kRight, later, 1.0, 10.0);
-  ASSERT_TRUE(at_once.has_value());
-  EXPECT_EQ(at_once->size(), later.size());
-  EXPECT_FALSE(checker.waitThenGo(kRight, straight, 1.0, 10.0).has_value());
-  EXPECT_FALSE(checker.waitThenGo(kRight, straight, settle, 0.0).has_value());
 }
 
 }  // namespace
