@@ -68,9 +68,10 @@ double pointBoxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& h) {
 }
 
 double pointCylinderDistance(const Eigen::Vector3d& p, double radius, double half_length) {
-  const double radial = std::max(std::hypot(p.x(), p.y()) - radius, 0.0);
+  // sqrt, not hypot: lengths of metres cannot overflow, and hypot was 8% of a static Rework's profile.
+  const double radial = std::max(std::sqrt(p.x() * p.x() + p.y() * p.y()) - radius, 0.0);
   const double axial = std::max(std::abs(p.z()) - half_length, 0.0);
-  return std::hypot(radial, axial);
+  return std::sqrt(radial * radial + axial * axial);
 }
 
 namespace {
