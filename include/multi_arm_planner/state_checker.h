@@ -6,7 +6,8 @@
 /// advancement (CollisionScene::firstContact) over bounds on how fast each arm's joints can move. Every check keeps
 /// the scene's time margin m: a state of the planned arm at t is free of the other arms at every instant of
 /// [t - m, t + m], so arms whose timing errors differ by up to m still keep the clearance. A configuration at t is
-/// certified by advancing the others over [t - m, t + m]; a motion by advancing it with the others shifted in time
+/// certified by advancing the others over [t - m, t + m], and so is a hold over [ta, tb] (over [ta - m, tb + m]);
+/// a motion by advancing it with the others shifted in time
 /// by an offset o, each of their bodies allowed to be anywhere it reaches within a band of offsets around o at its
 /// trajectory's exact speed bound (CollisionScene::setOthersTravel): one band [-m, m] when that is free, else
 /// halves, down to m/16 wide, near a contact.
@@ -136,7 +137,7 @@ class StateChecker {
   std::unique_ptr<CollisionScene> scene_;
   std::vector<std::optional<Trajectory>> trajectories_;
   std::vector<Eigen::VectorXd> parked_;
-  mutable std::vector<double> full_, rate_, arm_q_, arm_end_, travel_;
+  mutable std::vector<double> full_, rate_, arm_q_, arm_end_, travel_, held_q_;
 };
 
 }  // namespace multi_arm_planner::core

@@ -193,6 +193,18 @@ double StateChecker::firstContact(int arm, const At& at, const double* speed, do
                                   bool any) const {
   const double m = scene_->timeMargin();
   if (!(m > 0.0)) return contactShifted(arm, at, speed, ta, tb, forward, 0.0);
+  const std::size_t n = model().arms().at(arm).numJoints();
+  if (std::all_of(speed, speed + n, [](double v) { return v == 0.0; })) {
+    // Holding still: a shift of the others within the margin only slides their window, so the hold is certified
+    // exactly by advancing them over [ta - m, tb + m], without inflating their bodies by how fast they move (which
+    // failed holds the other arm passes within a centimetre of).
+    held_q_.resize(n);
+    at(ta, held_q_.data());
+    auto still = [&](double, double* q) { std::copy(held_q_.begin(), held_q_.end(), q); };
+    const double t = contactShifted(arm, still, speed, ta - m, tb + m, forward, 0.0);
+    // The others there at t make the held state invalid from t - m to t + m.
+    return std::isnan(t) ? t : std::clamp(forward ? t - m : t + m, ta, tb);
+  }
   return contactOverOffsets(arm, at, speed, ta, tb, forward, any, -m, m);
 }
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from multi_arm_planner.state_checker import StateChecker
+from multi_arm_planner.trajectory import Trajectory
 
 from cell_poses import L_FRONT, R_INTO_L_FRONT, arm_home as home
 
@@ -84,3 +85,32 @@ def test_trajectories_certified_with_a_margin_are_free_of_the_other_arm_shifted_
         for t in np.arange(right.start_time, right.end_time, 0.01):
             assert free_around(cell, right.sample(t), left, t, 0.05, step=0.005), (goal, start, t)
     assert accepted >= 10 and refused_only_with_margin >= 1, (accepted, refused_only_with_margin)
+
+
+# Seen in the e2e benchmark: the right arm's stretch starts where the left arm's next motion passes 7 mm from it.
+PASSING = np.array([[-1.483475, -1.970506, 0.632726, -2.037498, 0.406534, 0.813166],
+                    [0.917958, -1.001674, -2.659314, -0.460952, 1.356856, 2.299056],
+                    [1.000115, -0.309623, -0.885732, 1.132268, 1.764259, 2.69903]])
+PASSED_BY = np.array([1.173759, -0.540985, -2.257901, -0.530546, -0.004856, -0.845805])
+
+
+def test_a_hold_is_certified_over_its_window_widened_by_the_margin(cell):
+    # Holding still, a shift of the other arm within the margin only slides its window: the hold is free exactly
+    # when the held state is free of the other arm over [start - m, end + m]. A hold the left arm passes 7 mm from
+    # at 3 rad/s is certified (inflating the left arm by how far it moves within the margin refused it), and one
+    # it passes through is not, with the first contact about where the oracle puts it.
+    left = cell.time_parameterize("left_arm", PASSING, start_time=0.0)
+    checker = StateChecker.of_world(cell, {"left_arm": left}, planned_arm="right_arm")
+    m = cell.time_margin
+    names = cell.arm_joint_names("right_arm")
+    for q, free in ((PASSED_BY, True), (PASSED_BY + [0.0, -0.1, 0.0, 0.0, 0.0, 0.0], False)):
+        hold = Trajectory(names, [0.0, left.duration + 0.5], [q, q], -0.25)
+        middle = 0.5 * (hold.start_time + hold.end_time)
+        assert free_around(cell, q, left, middle, 0.5 * hold.duration + m) == free
+        assert checker.is_trajectory_valid("right_arm", hold) == free
+        if not free:
+            span = checker.find_collisions("right_arm", hold)
+            times = np.arange(hold.start_time, hold.end_time, 0.001)
+            first = next(t for t in times if not free_around(cell, q, left, t, m))
+            # Certified motions keep the 1 mm clearance: the contact is reported a little early, never late.
+            assert first - 0.02 < span["first_time"] <= first
