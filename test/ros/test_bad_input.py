@@ -221,9 +221,13 @@ class TestBadInput(CellTestCase):
         for goal in moves + waiting:
             self.wait_reached(goal, 15.0, "(a long move)")
         self.wait_idle()
+        # The status comes at 10 Hz and on a topic of its own: the one showing the arm idle may predate the last
+        # outcome's count (seen once in a fresh clone: 41 reached, then 42).
+        reached = before["reached"] + len(moves) + len(waiting)
+        self.client.wait_until(lambda: self.counters()["reached"] >= reached, 2.0)
         after = self.counters()
         self.assertEqual(after["expired"], before["expired"] + 1)
-        self.assertEqual(after["reached"], before["reached"] + len(moves) + len(waiting))
+        self.assertEqual(after["reached"], reached)
         self.wait_reached(self.send_q("left_arm", A_L), 15.0, "(valid goal after the expired one)")
         self.assert_no_collisions()
 
