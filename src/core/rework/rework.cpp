@@ -197,9 +197,10 @@ struct ConfigurationSampling {
   }
 };
 
-// How many joints a request's sampler draws (from the first on); the others are the goal's.
-int influentialJoints(const ReworkRequest& req, std::size_t dof) {
-  return req.sampler == ReworkSampler::Uniform ? static_cast<int>(dof) : req.influential_joints;
+// The request's sampler for `arm`: how many joints it draws (from the first on); the others are the goal's.
+ConfigurationSampling samplingFor(const ReworkRequest& req, const ArmModel& arm) {
+  const int drawn = req.sampler == ReworkSampler::Uniform ? static_cast<int>(arm.numJoints()) : req.influential_joints;
+  return {arm.limits(), req.to, drawn};
 }
 
 // Joint space alone, among parked arms.
@@ -321,7 +322,7 @@ ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequ
     bounds.setHigh(j, arm.limits()[j].upper);
   }
   space->setBounds(bounds);
-  ConfigurationSampling configurations{arm.limits(), req.to, influentialJoints(req, dof)};
+  const ConfigurationSampling configurations = samplingFor(req, arm);
   space->setStateSamplerAllocator([configurations](const ob::StateSpace* s) {
     return std::make_shared<JointSampler>(s, configurations);
   });
@@ -516,7 +517,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   }
 
   auto space = std::make_shared<SpaceTimeSpace>(arm.limits(), 0.0, problem.horizon);
-  ConfigurationSampling configurations{arm.limits(), req.to, influentialJoints(req, dof)};
+  const ConfigurationSampling configurations = samplingFor(req, arm);
   space->setStateSamplerAllocator([&problem, configurations](const ob::StateSpace* s) {
     return std::make_shared<SpaceTimeSampler>(s, problem, configurations);
   });
