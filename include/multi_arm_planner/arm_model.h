@@ -73,6 +73,13 @@ class ArmModel {
   /// \brief The axis of the last joint before link `link` (which turns the link rigidly), as a point and a unit
   /// direction in the link's own frame. Points of the link move about it by |dq| times their distance from it.
   std::pair<Eigen::Vector3d, Eigen::Vector3d> ownAxis(int link) const;
+  /// \brief The arm's workspace centre: the world point where its first movable joint's axis meets that joint's
+  /// origin. No joint moves it, and the first joint turns everything about it.
+  const Eigen::Vector3d& workspaceCentre() const { return workspace_centre_; }
+  /// \brief Upper bound on how far any point of link `link` (within `extent` of the link frame's origin) can be
+  /// from workspaceCentre(), whatever the joints (even beyond their limits): two arms whose bounds around their
+  /// centres are farther apart than a clearance can never come that close.
+  double workspaceBound(int link, double extent) const;
 
  private:
   struct Segment {             // pose(q) = pre * Rot(axis, q) * post, or pre * post for fixed joints
@@ -85,6 +92,7 @@ class ArmModel {
   /// f <- f * segment(q): the hot loop of every state check, written out to avoid generic transform products.
   void advance(Eigen::Isometry3d& f, const Segment& s, const double* q) const;
   void detectUrKinematics();
+  void computeWorkspaceBounds();
   std::vector<Eigen::VectorXd> numericIk(const Eigen::Isometry3d& pose, const double* seed) const;
 
   std::string name_;
@@ -95,6 +103,8 @@ class ArmModel {
   std::vector<Segment> segments_;
   std::vector<int> last_joint_before_;
   std::vector<double> joint_reach_;   // per (link, joint): distance bound from joint axis origin to link origin
+  Eigen::Vector3d workspace_centre_ = Eigen::Vector3d::Zero();
+  std::vector<double> origin_bound_;  // per link: how far its origin can be from workspace_centre_
   // Closed-form IK: world_T_tool = base_offset * T_dh(sign .* q) * tool_offset
   std::unique_ptr<UrKinematics> ur_;
   Eigen::Isometry3d ur_base_offset_ = Eigen::Isometry3d::Identity();

@@ -44,7 +44,8 @@ struct Clearance {
 /// \brief A pair the allowed-collision matrix exempts from checks, and why.
 struct AllowedPair {
   std::string body_a, body_b;
-  std::string reason;  ///< "adjacent", "same link", "fixed, touching", "fixed, apart", "never touch (certified)"
+  /// "adjacent", "same link", "fixed, touching", "fixed, apart", "never touch (certified)", "workspaces apart"
+  std::string reason;
 };
 
 /// \brief State validity for the whole cell. Not thread safe (scratch buffers): use clone() per thread.
@@ -129,11 +130,18 @@ class CollisionScene {
   /// planner uses: other arms are the Planner's business.
   void setFocusArm(int arm);
   int focusArm() const { return focus_arm_; }
+  /// \brief Restricts every check to the pairs that involve `arm` (its self pairs, its environment pairs and its
+  /// pairs with the other arms; -1: every pair again), and places only the arms those pairs need. What the
+  /// StateChecker uses: the other arms follow motions certified when they were planned, so their pairs among
+  /// themselves are not the planned arm's to check, and a cell's cost per check grows with the arms that can meet
+  /// the planned one, not with all pairs of arms.
+  void setPlannedArm(int arm);
+  int plannedArm() const { return planned_arm_; }
 
   /// \brief The robot-robot and robot-environment pairs never checked, with the reason.
   const std::vector<AllowedPair>& allowedPairs() const { return allowed_; }
-  /// \brief Number of body pairs every state check considers.
-  std::size_t checkedPairs() const { return pairs_.size(); }
+  /// \brief Number of body pairs every state check considers (with setPlannedArm, the ones it keeps).
+  std::size_t checkedPairs() const { return activePairs().size(); }
 
  private:
   enum class PairKind : std::uint8_t { Self, ArmArm, Environment };
@@ -150,10 +158,14 @@ class CollisionScene {
     // roundCylinderDistance is.
     bool exact_bound = false;
     bool cylinder = false;  // one side is a cylinder
+    // Arm-arm pairs: a lower bound on the bodies' distance in every configuration (their bounds around the two
+    // workspace centres); -inf for the other kinds.
+    double workspace_gap = -std::numeric_limits<double>::infinity();
   };
 
   void buildRobotPairs();
   void rebuildEnvironmentPairs();
+  const std::vector<Pair>& activePairs() const { return planned_arm_ < 0 ? pairs_ : arm_pairs_[planned_arm_]; }
   void placeBodies(const double* q) const;
   bool fixedTouching(std::size_t a, std::size_t b) const;
   void setBodyGeometry(std::size_t id, const Shape& shape);
@@ -196,6 +208,9 @@ class CollisionScene {
   int travel_arm_ = -1;                      // setOthersTravel's arm, -1 when unset
   std::vector<double> others_reach_;         // per robot body: setOthersTravel's allowance (0 for travel_arm_'s)
   int focus_arm_ = -1;
+  int planned_arm_ = -1;
+  std::vector<std::vector<Pair>> arm_pairs_;  // per arm: the pairs of pairs_ that involve it
+  std::vector<std::vector<bool>> arm_needs_;  // per arm: the arms its pairs place
   std::uint64_t version_ = 0;
 
   // Scratch: world poses of every body for the last placed state, per-arm link poses, the full state.

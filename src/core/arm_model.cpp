@@ -90,6 +90,7 @@ ArmModel::ArmModel(std::string name, const KDL::Chain& chain, std::vector<JointL
       along += segments_[s].pre.translation().norm();
     }
   }
+  computeWorkspaceBounds();
   detectUrKinematics();
 }
 
@@ -159,6 +160,69 @@ bool ArmModel::withinLimits(const double* q) const {
 double ArmModel::motionBound(int link, int joint, double extent) const {
   if (joint > last_joint_before_[link]) return 0.0;
   return joint_reach_[link * joint_names_.size() + joint] + extent;
+}
+
+double ArmModel::workspaceBound(int link, double extent) const { return origin_bound_[link] + extent; }
+
+// How far each link origin can be from the workspace centre c, by walking the chain at q = 0 (world frame). No joint
+// changes that distance by turning the first joint (c is on its axis). Then, while the joints' axes stay parallel
+// to one direction u (a UR's shoulder, elbow and first wrist joint), each joint turns everything after it about u:
+// the offsets between two such joints turn together, their components along u never change and the rest keeps its
+// length, so the origin lies within sqrt(A^2 + P^2) of c (A: the sum of those components along u, P: the sum of
+// the lengths of the rest, one per stretch between two joints). After the first joint not parallel to u, each
+// further offset adds its length (the triangle inequality). Tighter than adding every offset's length (for a UR5's
+// tool, 1.13 m instead of 1.24 m), and certified for every configuration, within the limits or not.
+void ArmModel::computeWorkspaceBounds() {
+  origin_bound_.assign(link_names_.size(), 0.0);
+  Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
+  std::size_t s = 0;
+  for (; s < segments_.size() && segments_[s].joint < 0; ++s) {  // fixed links before the first joint
+    advance(f, segments_[s], nullptr);
+  }
+  workspace_centre_ = s < segments_.size() ? Eigen::Vector3d(f * segments_[s].pre.translation()) : f.translation();
+  for (std::size_t link = 0; link < s; ++link) {
+    Eigen::Isometry3d g = Eigen::Isometry3d::Identity();
+    for (std::size_t i = 0; i <= link; ++i) advance(g, segments_[i], nullptr);
+    origin_bound_[link] = (g.translation() - workspace_centre_).norm();
+  }
+  const std::vector<double> zero(joint_names_.size(), 0.0);
+  Eigen::Vector3d u = Eigen::Vector3d::Zero();  // the parallel axes' direction, once the second joint sets it
+  Eigen::Vector3d stretch = Eigen::Vector3d::Zero();  // offsets since the last joint (they turn together)
+  double along = 0.0, across = 0.0;  // A and P over the closed stretches
+  double run_end = -1.0, beyond = 0.0;  // once the parallel joints end: the bound there, and the lengths added since
+  auto bound = [&]() {
+    if (run_end >= 0.0) return run_end + beyond;
+    const double a = along + u.dot(stretch);
+    return std::sqrt(a * a + std::pow(across + (stretch - u.dot(stretch) * u).norm(), 2));
+  };
+  auto offset = [&](const Eigen::Vector3d& v) {
+    if (run_end >= 0.0) {
+      beyond += v.norm();
+    } else {
+      stretch += v;
+    }
+  };
+  for (std::size_t i = s; i < segments_.size(); ++i) {
+    const Segment& seg = segments_[i];
+    if (i != s) offset(f.linear() * seg.pre.translation());  // the first joint's origin is c itself
+    f.translation() += f.linear() * seg.pre.translation();
+    if (seg.joint >= 0 && i != s && run_end < 0.0) {
+      const Eigen::Vector3d w = f.linear() * seg.axis;  // this joint's axis at q = 0 (turns with the ones before)
+      if (u.isZero()) u = w.normalized();
+      if (w.normalized().cross(u).norm() > 1e-12) {
+        run_end = bound();
+      } else {
+        along += u.dot(stretch);
+        across += (stretch - u.dot(stretch) * u).norm();
+        stretch.setZero();
+      }
+    }
+    offset(f.linear() * seg.post.translation());
+    f.translation() += f.linear() * seg.post.translation();
+    f.linear() = f.linear() * seg.post.linear();
+    // Before the second joint nothing but the first turns: the offsets add up exactly (u is still zero).
+    origin_bound_[i] = u.isZero() && run_end < 0.0 ? stretch.norm() : bound();
+  }
 }
 
 std::pair<Eigen::Vector3d, Eigen::Vector3d> ArmModel::ownAxis(int link) const {

@@ -102,6 +102,9 @@ CollisionScene::CollisionScene(const CollisionScene& o)
       travel_arm_(o.travel_arm_),
       others_reach_(o.others_reach_),
       focus_arm_(o.focus_arm_),
+      planned_arm_(o.planned_arm_),
+      arm_pairs_(o.arm_pairs_),
+      arm_needs_(o.arm_needs_),
       version_(o.version_),
       pose_(o.pose_),
       seg0_(o.seg0_),
@@ -119,6 +122,7 @@ void CollisionScene::placeBodies(const double* q) const {
   placed_q_.resize(arms.size());
   moved_.assign(arms.size(), false);
   for (std::size_t a = 0; a < arms.size(); ++a) {
+    if (planned_arm_ >= 0 && !arm_needs_[planned_arm_][a]) continue;  // no pair checked reads its bodies
     const double* qa = q + model_->jointOffset(a);
     std::vector<double>& placed = placed_q_[a];
     if (placed.size() == arms[a].numJoints() && std::equal(placed.begin(), placed.end(), qa)) continue;
@@ -239,6 +243,13 @@ void CollisionScene::buildRobotPairs() {
         continue;
       }
       robot_pairs_.push_back(makePair(a, b, same_arm ? PairKind::Self : PairKind::ArmArm));
+      if (!same_arm) {
+        const auto bound = [&](const ArmModel& arm, std::size_t id) {
+          return arm.workspaceBound(bodies[id].link_index, bodies[id].extent);
+        };
+        robot_pairs_.back().workspace_gap = (arm_a.workspaceCentre() - arm_b.workspaceCentre()).norm() -
+                                            bound(arm_a, a) - bound(arm_b, b);
+      }
     }
   }
   std::stable_partition(robot_pairs_.begin(), robot_pairs_.end(),
@@ -266,14 +277,39 @@ void CollisionScene::rebuildEnvironmentPairs() {
       pairs_.push_back(makePair(a, e, PairKind::Environment));
     }
   }
-  pairs_.insert(pairs_.end(), robot_pairs_.begin(), robot_pairs_.end());
+  for (const Pair& p : robot_pairs_) {
+    // Bodies that cannot come within the clearance in any configuration (e.g. arms along a row beyond their
+    // neighbours) are never checked, nor placed for each other.
+    if (p.workspace_gap > padding_ + motion_clearance_) {
+      allowed_.push_back({bodies[p.a].link, bodies[p.b].link, "workspaces apart"});
+      continue;
+    }
+    pairs_.push_back(p);
+  }
   if (focus_arm_ >= 0) {
-    const auto& bodies = model_->bodies();
     auto outside = [&](const Pair& p) {
       return p.kind == PairKind::ArmArm || bodies[p.a].arm != focus_arm_;
     };
     pairs_.erase(std::remove_if(pairs_.begin(), pairs_.end(), outside), pairs_.end());
   }
+  const std::size_t arms = model_->arms().size();
+  arm_pairs_.assign(arms, {});
+  arm_needs_.assign(arms, std::vector<bool>(arms, false));
+  for (const Pair& p : pairs_) {
+    const int a = bodies[p.a].arm, b = p.kind == PairKind::ArmArm ? bodies[p.b].arm : a;
+    arm_pairs_[a].push_back(p);
+    arm_needs_[a][a] = arm_needs_[a][b] = true;
+    if (b != a) {
+      arm_pairs_[b].push_back(p);
+      arm_needs_[b][a] = arm_needs_[b][b] = true;
+    }
+  }
+}
+
+void CollisionScene::setPlannedArm(int arm) {
+  if (arm < -1 || arm >= static_cast<int>(model_->arms().size()))
+    throw std::invalid_argument("planned arm index out of range");
+  planned_arm_ = arm;
 }
 
 void CollisionScene::setFocusArm(int arm) {
@@ -365,12 +401,16 @@ std::string CollisionScene::placementError(const Eigen::Vector3d& p) const {
 
 void CollisionScene::setPadding(double padding) {
   if (!std::isfinite(padding) || padding < 0.0) throw std::invalid_argument("padding must be finite and >= 0");
+  if (padding == padding_) return;
   padding_ = padding;
+  rebuildEnvironmentPairs();  // which arm-arm pairs are out of reach depends on it
 }
 
 void CollisionScene::setMotionClearance(double clearance) {
   if (!std::isfinite(clearance) || clearance <= 0.0) throw std::invalid_argument("motion clearance must be finite and > 0");
+  if (clearance == motion_clearance_) return;
   motion_clearance_ = clearance;
+  rebuildEnvironmentPairs();
 }
 
 void CollisionScene::setTimeMargin(double seconds) {
@@ -399,7 +439,7 @@ void CollisionScene::clearOthersTravel() {
 bool CollisionScene::isValid(const double* q) const {
   if (!model_->withinLimits(q)) return false;
   placeBodies(q);
-  for (const Pair& p : pairs_)
+  for (const Pair& p : activePairs())
     if (tooClose(p)) return false;
   return true;
 }
@@ -419,7 +459,7 @@ StateCheck CollisionScene::check(const double* q, std::size_t max_contacts) cons
   out.within_limits = model_->withinLimits(q);
   out.valid = out.within_limits;
   placeBodies(q);
-  for (const Pair& p : pairs_) {
+  for (const Pair& p : activePairs()) {
     if (!tooClose(p)) continue;  // the cheap test first: contact data only for pairs that really are too close
     out.valid = false;
     if (out.contacts.size() >= max_contacts) continue;
@@ -432,7 +472,7 @@ StateCheck CollisionScene::check(const double* q, std::size_t max_contacts) cons
 Clearance CollisionScene::clearance(const double* q) const {
   Clearance out;
   placeBodies(q);
-  for (const Pair& p : pairs_) {
+  for (const Pair& p : activePairs()) {
     double& best = p.kind == PairKind::ArmArm ? out.arm_arm : p.kind == PairKind::Environment ? out.arm_environment
                                                                                               : out.self;
     // The spheres, then the capsules, may already prove this pair farther than the best so far.
@@ -459,13 +499,14 @@ constexpr std::size_t kMaxMotionSteps = 200000;
 // is looked at again only then. Far pairs are evaluated a few times per motion, near ones often, and each step
 // costs the kinematics plus the pairs that are due.
 double CollisionScene::firstContact(const Motion& at, const double* rate, double from, double to) const {
-  const std::size_t n = pairs_.size();
+  const std::vector<Pair>& pairs = activePairs();
+  const std::size_t n = pairs.size();
   const double dir = to >= from ? 1.0 : -1.0;
   pair_rate_.resize(n);
   pair_due_.assign(n, from);
   for (std::size_t i = 0; i < n; ++i) {
     double r = 0.0;
-    for (const JointMotion& m : pairs_[i].relative) r += rate[m.joint] * m.bound;
+    for (const JointMotion& m : pairs[i].relative) r += rate[m.joint] * m.bound;
     pair_rate_[i] = r;
   }
   double s = from, horizon = from;
@@ -479,7 +520,7 @@ double CollisionScene::firstContact(const Motion& at, const double* rate, double
         next = std::min(next, (pair_due_[i] - from) * dir);
         continue;
       }
-      const Pair& p = pairs_[i];
+      const Pair& p = pairs[i];
       const double pad = padFor(p), r = pair_rate_[i];
       double d = std::max((pose_[p.a].translation() - pose_[p.b].translation()).norm() - p.reach,
                           lowerBound(p, std::numeric_limits<double>::infinity()));  // tight bounds, long steps

@@ -17,6 +17,21 @@ std::vector<std::size_t> waypointEnds(const Trajectory& traj) {
   return rest;
 }
 
+// While it lives, the scene checks only the pairs of the planned arm (CollisionScene::setPlannedArm).
+class PlannedArmScope {
+ public:
+  PlannedArmScope(CollisionScene& scene, int arm) : scene_(scene), before_(scene.plannedArm()) {
+    scene_.setPlannedArm(arm);
+  }
+  ~PlannedArmScope() { scene_.setPlannedArm(before_); }
+  PlannedArmScope(const PlannedArmScope&) = delete;
+  PlannedArmScope& operator=(const PlannedArmScope&) = delete;
+
+ private:
+  CollisionScene& scene_;
+  const int before_;
+};
+
 }  // namespace
 
 StateChecker::StateChecker(const CollisionScene& scene) : scene_(scene.clone()) {
@@ -140,6 +155,7 @@ bool StateChecker::allowOthersTravel(int arm, double ta, double tb, double secon
 }
 
 bool StateChecker::isValid(int arm, const double* q_arm, double t) const {
+  const PlannedArmScope scope(*scene_, arm);
   fullState(arm, q_arm, t, full_.data());
   if (!scene_->isValid(full_.data())) return false;
   const double m = scene_->timeMargin();
@@ -161,6 +177,7 @@ template <typename At>
 double StateChecker::contactShifted(int arm, const At& at, const double* speed, double ta, double tb, bool forward,
                                     double offset) const {
   const CellModel& m = model();
+  const PlannedArmScope scope(*scene_, arm);
   const double T = tb - ta;
   for (std::size_t a = 0; a < m.arms().size(); ++a) {
     const std::size_t off = m.jointOffset(a), n = m.arms()[a].numJoints();

@@ -2,6 +2,9 @@
 #include <gtest/gtest.h>
 #include <kdl/chainfksolverpos_recursive.hpp>
 
+#include <algorithm>
+#include <map>
+
 #include "test_helpers.h"
 
 namespace multi_arm_planner::core {
@@ -169,6 +172,36 @@ TEST(CellModel, MotionBoundHoldsForRandomMotions) {
       }
     }
   }
+}
+
+// The bound holds wherever the joints are (within their limits or not), and for a UR5 it is close to the farthest
+// point seen: no more than 10% beyond it for the tool's body.
+TEST(CellModel, WorkspaceBoundHoldsInEveryConfiguration) {
+  auto cell = defaultCell();
+  const ArmModel& arm = cell->arms()[0];
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> angle(-2 * M_PI, 2 * M_PI);
+  std::vector<Eigen::Isometry3d> poses(arm.numLinks());
+  std::map<std::string, double> farthest;
+  for (int trial = 0; trial < 20000; ++trial) {
+    Eigen::VectorXd q(6);
+    for (int j = 0; j < 6; ++j) q[j] = angle(rng);
+    arm.linkPoses(q.data(), poses.data());
+    for (const auto& body : cell->bodies()) {
+      if (body.arm != 0) continue;
+      // The body's bounding sphere: every point of it lies within its radius of the body's centre.
+      const Eigen::Vector3d centre = poses[body.link_index] * body.local.translation();
+      const double far = (centre - arm.workspaceCentre()).norm() + body.shape.boundingRadius();
+      EXPECT_LE(far, arm.workspaceBound(body.link_index, body.extent) + 1e-12) << body.link;
+      farthest[body.link] = std::max(farthest[body.link], far);
+    }
+  }
+  const auto& tool = *std::find_if(cell->bodies().begin(), cell->bodies().end(),
+                                   [](const RobotBody& b) { return b.arm == 0 && b.link == "left_tool0"; });
+  EXPECT_LE(arm.workspaceBound(tool.link_index, tool.extent), 1.1 * farthest["left_tool0"]);
+  // The centre is on the first joint's axis: that joint alone moves no point's distance from it.
+  EXPECT_NEAR(arm.workspaceCentre().x(), -0.25, 1e-12);
+  EXPECT_NEAR(arm.workspaceCentre().y(), 0.0, 1e-12);
 }
 
 TEST(CellConfig, RejectsMalformedConfigurations) {

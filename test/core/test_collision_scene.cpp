@@ -2,7 +2,10 @@
 // environment at run time, the allowed-collision matrix, certified segments; and FCL-Bullet agreement.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <map>
+#include <random>
+#include <set>
 
 #include "multi_arm_planner/collision_scene.h"
 #include "test_helpers.h"
@@ -174,13 +177,137 @@ TEST_P(SceneTest, AllowedCollisionMatrixIsDerivedFromTheModel) {
   EXPECT_EQ(reason("left_base_link", "base_box"), "fixed, touching");
   EXPECT_EQ(reason("left_base_link", "right_base_link"), "fixed, apart");
   EXPECT_EQ(reason("left_upper_arm_link", "left_upper_arm_link"), "same link");
-  // Never checked across arms except the two fixed bases; the folded-arm pairs stay checked.
+  // Never checked across arms: the two fixed bases, and bodies near the bases that cannot reach each other (the
+  // next test checks those); the folded-arm pairs stay checked.
   for (const auto& p : scene.allowedPairs()) {
     const bool cross = p.body_a.substr(0, 4) != p.body_b.substr(0, 4) && p.body_b.find("_link") != std::string::npos;
-    if (cross) EXPECT_EQ(p.reason, "fixed, apart") << p.body_a << " " << p.body_b;
+    if (cross && p.reason != "workspaces apart") EXPECT_EQ(p.reason, "fixed, apart") << p.body_a << " " << p.body_b;
   }
+  EXPECT_EQ(reason("left_shoulder_link", "right_shoulder_link"), "workspaces apart");
+  EXPECT_EQ(allowed.count(std::make_pair(std::string("left_tool0"), std::string("right_tool0"))), 0u);
   EXPECT_EQ(allowed.count(std::make_pair(std::string("right_wrist_1_link"), std::string("right_shoulder_link"))), 0u);
   EXPECT_EQ(allowed.count(std::make_pair(std::string("left_tool0"), std::string("left_upper_arm_link"))), 0u);
+}
+
+// Pairs left out as "workspaces apart" never come within the clearance: over random states of the whole cell (joints
+// anywhere, limits or not), each such pair's bounding spheres stay farther apart than padding plus clearance. In the
+// eight-arm row every pair of arms beyond neighbours is left out, and no pair of neighbours entirely.
+TEST(SceneCulling, PairsOutOfReachNeverComeClose) {
+  for (const std::string name : {"two_arms", "eight_arms"}) {
+    auto cell = test::shippedCell(name);
+    CollisionScene scene(cell, makeBackend("fcl"));
+    const auto& bodies = cell->bodies();
+    // Allowed pairs name links, and a link may have several bodies: per pair of links, how many were left out.
+    using Links = std::pair<std::string, std::string>;
+    auto links = [](const std::string& a, const std::string& b) { return a < b ? Links{a, b} : Links{b, a}; };
+    std::map<Links, int> apart;
+    for (const auto& p : scene.allowedPairs())
+      if (p.reason == "workspaces apart") ++apart[links(p.body_a, p.body_b)];
+    ASSERT_FALSE(apart.empty()) << name;
+    // The closest each cross-arm pair of bounding spheres comes over random states of the whole cell.
+    std::map<std::pair<std::size_t, std::size_t>, double> closest;
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> angle(-2 * M_PI, 2 * M_PI);
+    std::vector<std::vector<Eigen::Isometry3d>> poses(cell->arms().size());
+    std::vector<Eigen::Vector3d> centre(bodies.size());
+    for (int trial = 0; trial < 1000; ++trial) {
+      for (std::size_t a = 0; a < cell->arms().size(); ++a) {
+        Eigen::VectorXd q(6);
+        for (int j = 0; j < 6; ++j) q[j] = angle(rng);
+        poses[a].resize(cell->arms()[a].numLinks());
+        cell->arms()[a].linkPoses(q.data(), poses[a].data());
+      }
+      for (std::size_t i = 0; i < bodies.size(); ++i)
+        centre[i] = poses[bodies[i].arm][bodies[i].link_index] * bodies[i].local.translation();
+      for (std::size_t i = 0; i < bodies.size(); ++i)
+        for (std::size_t k = i + 1; k < bodies.size(); ++k) {
+          if (bodies[i].arm == bodies[k].arm || !apart.count(links(bodies[i].link, bodies[k].link))) continue;
+          const double gap = (centre[i] - centre[k]).norm() - bodies[i].shape.boundingRadius() -
+                             bodies[k].shape.boundingRadius();
+          auto [it, fresh] = closest.emplace(std::make_pair(i, k), gap);
+          if (!fresh) it->second = std::min(it->second, gap);
+        }
+    }
+    // Per pair of links, the body pairs that stayed farthest apart must be as many as were left out, and each must
+    // have stayed beyond the padding plus the clearance.
+    for (const auto& [pair, count] : apart) {
+      std::vector<double> gaps;
+      for (const auto& [ik, gap] : closest)
+        if (links(bodies[ik.first].link, bodies[ik.second].link) == pair) gaps.push_back(gap);
+      ASSERT_GE(gaps.size(), static_cast<std::size_t>(count)) << pair.first << " " << pair.second;
+      std::sort(gaps.rbegin(), gaps.rend());
+      EXPECT_GT(gaps[count - 1], scene.padding() + scene.motionClearance()) << pair.first << " " << pair.second;
+    }
+    if (name == "eight_arms") {
+      std::map<std::pair<int, int>, int> left_out;  // per pair of arms: body pairs left out (with the fixed bases)
+      auto arm_of = [&](const std::string& link) {  // -1: an environment object
+        auto it = std::find_if(bodies.begin(), bodies.end(), [&](const RobotBody& b) { return b.link == link; });
+        return it == bodies.end() ? -1 : it->arm;
+      };
+      for (const auto& p : scene.allowedPairs())
+        if (p.reason == "workspaces apart" || p.reason == "fixed, apart") {
+          const int a = arm_of(p.body_a), b = arm_of(p.body_b);
+          if (a >= 0 && b >= 0 && a != b) ++left_out[std::minmax(a, b)];
+        }
+      const std::size_t per_arm = bodies.size() / cell->arms().size();
+      for (int a = 0; a < 8; ++a)
+        for (int b = a + 1; b < 8; ++b) {
+          const int out = left_out.count({a, b}) ? left_out[{a, b}] : 0;
+          if (b - a > 1) {
+            EXPECT_EQ(out, static_cast<int>(per_arm * per_arm)) << a << " " << b;  // beyond the neighbour: all
+          } else {
+            EXPECT_LT(out, static_cast<int>(per_arm * per_arm)) << a << " " << b;  // neighbours: not all
+          }
+        }
+    }
+  }
+}
+
+// With a planned arm set, a check looks at that arm's pairs only: the other arms' pairs among themselves are not its
+// business. Oracle: with the others at home (free of each other), the scoped answer is the whole cell's; with two
+// others overlapping, only the scope that holds one of them sees it.
+TEST(SceneCulling, APlannedArmChecksItsOwnPairsOnly) {
+  auto cell = test::shippedCell("four_arms");
+  CollisionScene scene(cell, makeBackend("fcl"));
+  const std::size_t all = scene.checkedPairs();
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> angle(-M_PI, M_PI);
+  int valid = 0, invalid = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    Eigen::VectorXd q = cell->home();
+    for (int j = 0; j < 6; ++j) q[j] = angle(rng);  // the south-west arm anywhere, the others at home
+    scene.setPlannedArm(-1);
+    const bool whole = scene.isValid(q.data());
+    scene.setPlannedArm(0);
+    EXPECT_EQ(scene.isValid(q.data()), whole);
+    EXPECT_EQ(scene.check(q.data()).valid, whole);
+    (whole ? valid : invalid)++;
+  }
+  EXPECT_GT(valid, 20);
+  EXPECT_GT(invalid, 20);
+  EXPECT_LT(scene.checkedPairs(), all);
+  // The others anywhere, the planned arm at home: the scoped answer is "no contact of the whole cell's involves the
+  // planned arm's bodies", whatever the others do among themselves, with the environment or their own links.
+  int others_only = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    Eigen::VectorXd q = cell->home();
+    for (int j = 6; j < q.size(); ++j) q[j] = angle(rng);
+    scene.setPlannedArm(-1);
+    const StateCheck whole = scene.check(q.data(), 1000);
+    const bool touches_planned = std::any_of(whole.contacts.begin(), whole.contacts.end(), [](const Contact& c) {
+      return c.body_a.rfind("south_west_", 0) == 0 || c.body_b.rfind("south_west_", 0) == 0;
+    });
+    scene.setPlannedArm(0);
+    EXPECT_EQ(scene.isValid(q.data()), !touches_planned);
+    const std::vector<double> still(q.size(), 0.0);
+    const double contact = scene.firstContact(
+        [&](double, double* out) { std::copy(q.data(), q.data() + q.size(), out); }, still.data(), 0.0, 1.0);
+    EXPECT_EQ(std::isnan(contact), !touches_planned);
+    others_only += !whole.valid && !touches_planned;
+  }
+  EXPECT_GT(others_only, 50);
+  scene.setPlannedArm(-1);
+  EXPECT_EQ(scene.checkedPairs(), all);
 }
 
 TEST_P(SceneTest, CheckManyMatchesSingleChecks) {

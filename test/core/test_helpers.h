@@ -1,5 +1,6 @@
 #pragma once
-// Loading the default cell (urdf/two_arms.urdf + config/two_arms.yaml) for the core tests, and OMPL's seed.
+// Loading the default cell (urdf/two_arms.urdf + config/two_arms.yaml) and the other shipped cells for the core
+// tests, and OMPL's seed.
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -24,8 +25,13 @@ inline std::string readFile(const std::string& relative) {
   return ss.str();
 }
 
+// A shipped cell: urdf/<name>.urdf (committed, test_urdf.py keeps it the generated one) + config/<name>.yaml.
+inline std::shared_ptr<const CellModel> shippedCell(const std::string& name) {
+  return CellModel::load(readFile("urdf/" + name + ".urdf"), parseCellConfig(readFile("config/" + name + ".yaml")));
+}
+
 inline std::shared_ptr<const CellModel> defaultCell() {
-  static auto cell = CellModel::load(readFile("urdf/two_arms.urdf"), parseCellConfig(readFile("config/two_arms.yaml")));
+  static auto cell = shippedCell("two_arms");
   return cell;
 }
 

@@ -603,7 +603,9 @@ def test_bullet_backend_agrees_with_fcl(cell):
 
 
 # --- allowed-collision matrix -----------------------------------------------------------------------
-def test_allowed_pairs_are_within_one_arm(cell):
+def test_allowed_pairs_across_arms_are_out_of_reach(cell):
+    """Moving links of two arms are left unchecked only where they can never meet (the core's test proves that with
+    random states): near the two bases, never the arms' outer links."""
     pairs = cell.allowed_pairs()
     assert all(len(p) == 3 for p in pairs)
     assert any({a, b} == {"left_forearm_link", "left_wrist_1_link"} and why == "adjacent" for a, b, why in pairs)
@@ -612,6 +614,9 @@ def test_allowed_pairs_are_within_one_arm(cell):
     def moving(link):  # every link but the base moves with a joint
         return not link.endswith("base_link")
 
+    outer = ("forearm", "wrist", "tool0")
     for a, b, why in pairs:
         sides = {a.split("_")[0], b.split("_")[0]}
-        assert not (sides == {"left", "right"} and moving(a) and moving(b)), (a, b, why)
+        if sides == {"left", "right"} and moving(a) and moving(b):
+            assert why == "workspaces apart", (a, b, why)
+            assert not any(o in a for o in outer) and not any(o in b for o in outer), (a, b, why)

@@ -1,7 +1,7 @@
 """The generated URDF and the cell configuration loader (ROS-free).
 
-The committed urdf/two_arms.urdf must be exactly what the generator makes of config/two_arms.yaml,
-so it can never go stale; its joints must be the contract's."""
+The committed urdf/<cell>.urdf of every shipped cell must be exactly what the generator makes of
+config/<cell>.yaml, so it can never go stale; the default cell's joints must be the contract's."""
 
 import math
 import os
@@ -42,11 +42,14 @@ def run_check_urdf(path):
     return subprocess.run(["check_urdf", path], capture_output=True, text=True, timeout=30)
 
 
-def test_committed_urdf_is_the_generated_one():
-    """Regenerate with scripts/generate_urdf -o urdf/two_arms.urdf when this fails."""
-    with open(COMMITTED_URDF) as f:
+@pytest.mark.parametrize("cell", ["two_arms", "four_arms", "eight_arms"])
+def test_committed_urdf_is_the_generated_one(cell):
+    """Regenerate with scripts/generate_urdf config/<cell>.yaml -o urdf/<cell>.urdf when this fails (the core tests
+    read the committed files)."""
+    with open(os.path.join(cell_config.PACKAGE_DIR, "urdf", f"{cell}.urdf")) as f:
         committed = f.read()
-    assert committed == generated_default()
+    config_path = os.path.join(cell_config.PACKAGE_DIR, "config", f"{cell}.yaml")
+    assert committed == urdf_generator.generate(cell_config.load(config_path)[0])
 
 
 def test_generation_is_deterministic():
