@@ -101,7 +101,7 @@ target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_plan
 
 # Plain install(): catkin_install_python would also put relays into devel/lib, and since the workspace lives
 # inside the package, rosrun would then find every script twice.
-install(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/safety_monitor scripts/dual_commander
+install(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/sim_controllers scripts/safety_monitor scripts/dual_commander
   scripts/cell_markers scripts/test_suite DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -141,4 +141,5 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/bad_input.test)
   add_rostest(test/ros/rviz.test DEPENDENCIES ${PROJECT_NAME}_generate_messages_py)
   add_rostest(test/ros/test_suite.test)
+  add_rostest(test/ros/four_arms.test)
 endif()

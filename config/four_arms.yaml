@@ -1,7 +1,9 @@
-# Four UR5 arms on two bases facing each other across a row (issue 14): the bases stand 1.2 m apart, each carries
-# two arms 0.6 m apart, and the row between them (y = 0) is within reach of all four, so every pair of arms shares
-# some of it. Everything else as in config/two_arms.yaml (lengths in metres, angles in radians, poses in `world`).
-# The north base is turned by pi: its arms' joint values mirror the south ones'.
+# Four UR5 arms on two bases facing each other across a row (issue 14). Each base is the default cell's
+# (config/two_arms.yaml: two arms 0.5 m apart on a 0.70 m box); the bases stand 1.2 m apart, and the row between
+# them (y = 0) is within reach of all four, so every pair of arms shares some of it. The north base is turned by
+# pi: seen from it, its east arm is on the left, so a joint state of the default cell's left arm puts the north-east
+# arm where it puts the left arm relative to its base (and likewise right and north-west). Lengths in metres,
+# angles in radians, poses in `world`.
 name: four_arms
 frame: world
 
@@ -9,37 +11,37 @@ arms:
   - name: south_west_arm
     model: ur5
     prefix: south_west_
-    base_xyz: [-0.3, -0.6, 0.025]
+    base_xyz: [-0.25, -0.6, 0.025]
     base_rpy: [0.0, 0.0, 0.0]
     home: [0.0, -1.5707963267948966, 0.0, 0.0, 0.0, 0.0]
   - name: south_east_arm
     model: ur5
     prefix: south_east_
-    base_xyz: [0.3, -0.6, 0.025]
+    base_xyz: [0.25, -0.6, 0.025]
     base_rpy: [0.0, 0.0, 0.0]
     home: [0.0, -1.5707963267948966, 0.0, 0.0, 0.0, 0.0]
   - name: north_west_arm
     model: ur5
     prefix: north_west_
-    base_xyz: [-0.3, 0.6, 0.025]
+    base_xyz: [-0.25, 0.6, 0.025]
     base_rpy: [0.0, 0.0, 3.141592653589793]
     home: [0.0, -1.5707963267948966, 0.0, 0.0, 0.0, 0.0]
   - name: north_east_arm
     model: ur5
     prefix: north_east_
-    base_xyz: [0.3, 0.6, 0.025]
+    base_xyz: [0.25, 0.6, 0.025]
     base_rpy: [0.0, 0.0, 3.141592653589793]
     home: [0.0, -1.5707963267948966, 0.0, 0.0, 0.0, 0.0]
 
 environment:
   - name: south_base
     type: box
-    size: [0.85, 0.25, 0.025]
+    size: [0.70, 0.25, 0.025]
     xyz: [0.0, -0.6, 0.0125]
     rpy: [0.0, 0.0, 0.0]
   - name: north_base
     type: box
-    size: [0.85, 0.25, 0.025]
+    size: [0.70, 0.25, 0.025]
     xyz: [0.0, 0.6, 0.0125]
     rpy: [0.0, 0.0, 0.0]
   - name: ground

@@ -40,7 +40,7 @@
     <collision name="capsule_0"><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry></collision>
     <visual><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry><material name="arm"/></visual>
   </link>
-  <joint name="south_west_base_mount_joint" type="fixed"><parent link="world"/><child link="south_west_base_link"/><origin xyz="-0.3 -0.6 0.025" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="south_west_base_mount_joint" type="fixed"><parent link="world"/><child link="south_west_base_link"/><origin xyz="-0.25 -0.6 0.025" rpy="0.0 0.0 0.0"/></joint>
   <joint name="south_west_shoulder_pan_joint" type="revolute"><parent link="south_west_base_link"/><child link="south_west_shoulder_link"/><origin xyz="0.0 0.0 0.089159" rpy="0.0 0.0 0.0"/><axis xyz="0.0 0.0 1.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="south_west_shoulder_lift_joint" type="revolute"><parent link="south_west_shoulder_link"/><child link="south_west_upper_arm_link"/><origin xyz="0.0 0.13585 0.0" rpy="0.0 1.5707963267948966 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="south_west_elbow_joint" type="revolute"><parent link="south_west_upper_arm_link"/><child link="south_west_forearm_link"/><origin xyz="0.0 -0.1197 0.425" rpy="0.0 0.0 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
@@ -84,7 +84,7 @@
     <collision name="capsule_0"><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry></collision>
     <visual><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry><material name="arm"/></visual>
   </link>
-  <joint name="south_east_base_mount_joint" type="fixed"><parent link="world"/><child link="south_east_base_link"/><origin xyz="0.3 -0.6 0.025" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="south_east_base_mount_joint" type="fixed"><parent link="world"/><child link="south_east_base_link"/><origin xyz="0.25 -0.6 0.025" rpy="0.0 0.0 0.0"/></joint>
   <joint name="south_east_shoulder_pan_joint" type="revolute"><parent link="south_east_base_link"/><child link="south_east_shoulder_link"/><origin xyz="0.0 0.0 0.089159" rpy="0.0 0.0 0.0"/><axis xyz="0.0 0.0 1.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="south_east_shoulder_lift_joint" type="revolute"><parent link="south_east_shoulder_link"/><child link="south_east_upper_arm_link"/><origin xyz="0.0 0.13585 0.0" rpy="0.0 1.5707963267948966 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="south_east_elbow_joint" type="revolute"><parent link="south_east_upper_arm_link"/><child link="south_east_forearm_link"/><origin xyz="0.0 -0.1197 0.425" rpy="0.0 0.0 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
@@ -128,7 +128,7 @@
     <collision name="capsule_0"><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry></collision>
     <visual><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry><material name="arm"/></visual>
   </link>
-  <joint name="north_west_base_mount_joint" type="fixed"><parent link="world"/><child link="north_west_base_link"/><origin xyz="-0.3 0.6 0.025" rpy="0.0 0.0 3.141592653589793"/></joint>
+  <joint name="north_west_base_mount_joint" type="fixed"><parent link="world"/><child link="north_west_base_link"/><origin xyz="-0.25 0.6 0.025" rpy="0.0 0.0 3.141592653589793"/></joint>
   <joint name="north_west_shoulder_pan_joint" type="revolute"><parent link="north_west_base_link"/><child link="north_west_shoulder_link"/><origin xyz="0.0 0.0 0.089159" rpy="0.0 0.0 0.0"/><axis xyz="0.0 0.0 1.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="north_west_shoulder_lift_joint" type="revolute"><parent link="north_west_shoulder_link"/><child link="north_west_upper_arm_link"/><origin xyz="0.0 0.13585 0.0" rpy="0.0 1.5707963267948966 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="north_west_elbow_joint" type="revolute"><parent link="north_west_upper_arm_link"/><child link="north_west_forearm_link"/><origin xyz="0.0 -0.1197 0.425" rpy="0.0 0.0 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
@@ -172,7 +172,7 @@
     <collision name="capsule_0"><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry></collision>
     <visual><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.035" length="0.08"/></geometry><material name="arm"/></visual>
   </link>
-  <joint name="north_east_base_mount_joint" type="fixed"><parent link="world"/><child link="north_east_base_link"/><origin xyz="0.3 0.6 0.025" rpy="0.0 0.0 3.141592653589793"/></joint>
+  <joint name="north_east_base_mount_joint" type="fixed"><parent link="world"/><child link="north_east_base_link"/><origin xyz="0.25 0.6 0.025" rpy="0.0 0.0 3.141592653589793"/></joint>
   <joint name="north_east_shoulder_pan_joint" type="revolute"><parent link="north_east_base_link"/><child link="north_east_shoulder_link"/><origin xyz="0.0 0.0 0.089159" rpy="0.0 0.0 0.0"/><axis xyz="0.0 0.0 1.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="north_east_shoulder_lift_joint" type="revolute"><parent link="north_east_shoulder_link"/><child link="north_east_upper_arm_link"/><origin xyz="0.0 0.13585 0.0" rpy="0.0 1.5707963267948966 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>
   <joint name="north_east_elbow_joint" type="revolute"><parent link="north_east_upper_arm_link"/><child link="north_east_forearm_link"/><origin xyz="0.0 -0.1197 0.425" rpy="0.0 0.0 0.0"/><axis xyz="0.0 1.0 0.0"/><limit lower="-3.141592653589793" upper="3.141592653589793" effort="150.0" velocity="3.15"/></joint>

@@ -43,7 +43,12 @@ class Cell:
     @classmethod
     def load(cls, path=None, backend="fcl"):
         """The cell described by a configuration file (default: config/two_arms.yaml)."""
-        config, text = cell_config.load(path)
+        return cls.from_text(cell_config.load(path)[1], backend)
+
+    @classmethod
+    def from_text(cls, text, backend="fcl"):
+        """The cell of a configuration's YAML text (e.g. a running cell's `cell_config` parameter)."""
+        config = cell_config.parse(text)
         return cls(config, text, urdf_generator.generate(config), backend)
 
     def copy(self, backend=None):

@@ -6,7 +6,11 @@ one client, `cell_client.CellClient`: goals go in through `dual_commander/submit
 id); outcomes, committed plans and refused attempts come from the goal events (`dual_commander/events`), positions
 from `joint_states`, and the independent verdict on collisions from `safety`.
 
-The pre-selected poses are for the default two-arm cell (config/two_arms.yaml; its namespace may differ: --ns).
+The pre-selected poses are the default two-arm cell's (config/two_arms.yaml). In a cell of more arms they are used
+for every pair of arms placed as the default cell's two (`arm_pairs`: e.g. both bases of config/four_arms.yaml), all
+each pair's poses taken to its own base frame: the single-arm, synchronized and random tests with every pair at once,
+the two conflict tests one pair after another (the other arms at home). The suite reads the running cell's configuration
+(`<ns>/cell_config`), so `--ns /four_arms` runs it on that cell.
 
 Layout: `TESTS` is the table of named tests; each is a function of a `RunningTest`, which sends goals through a
 `CellClient`, records what happened to them and the test's checks. `run_selection` runs one test (after bringing
@@ -30,6 +34,7 @@ from .trajectory import Trajectory
 
 HOME = np.array([0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0])  # every arm upright: the cell's home and start
 GOAL_TIMEOUT = 30.0  # s a goal may take to reach its outcome
+CELL_WAIT = 60.0  # s the suite waits for the cell to come up
 POSITION_TOLERANCE = 1e-3  # m between a reached tool pose and its goal
 ROTATION_TOLERANCE = 0.01  # rad
 JOINT_TOLERANCE = 1e-3  # rad between a reached joint state and the expected one
@@ -60,6 +65,43 @@ REST_CONFLICTS = ("goal_blocked", "rest_blocked")
 
 
 # ---- geometry, homing and random poses (ROS-free) ----------------------------------------------------------------
+PAIR_SPACING = 0.5  # m between the default cell's two bases, along their x axis
+PAIR_BASE_HEIGHT = 0.025  # m: the default cell's bases stand this high above its world frame
+
+ArmPair = collections.namedtuple("ArmPair", "left right frame")
+ArmPair.__doc__ = ("Two arms placed as the default cell's left_arm and right_arm are, and the world pose (4x4) of "
+                   "the frame in which they stand where the default cell's stand in `world`.")
+
+
+def _rotation(rpy):
+    """The URDF convention: roll about x, then pitch about y, then yaw about z, fixed axes."""
+    (cr, sr), (cp, sp), (cy, sy) = ((math.cos(a), math.sin(a)) for a in rpy)
+    return np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]]) @ \
+        np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+
+
+def arm_pairs(cell):
+    """The cell's arms paired as the default cell's (same model and base orientation, the right one's base
+    PAIR_SPACING along the left one's x axis), in configuration order; an arm without such a partner is in none."""
+    arms = {a["name"]: a for a in cell.config["arms"]}
+    pairs, paired = [], set()
+    for left in cell.arms:
+        for right in cell.arms:
+            a, b = arms[left], arms[right]
+            if left == right or {left, right} & paired or a["model"] != b["model"] or \
+                    not np.allclose(a["base_rpy"], b["base_rpy"], atol=1e-9):
+                continue
+            R = _rotation(a["base_rpy"])
+            base_a, base_b = np.asarray(a["base_xyz"], float), np.asarray(b["base_xyz"], float)
+            if np.allclose(base_b - base_a, R @ [PAIR_SPACING, 0.0, 0.0], atol=1e-6):
+                frame = np.eye(4)
+                frame[:3, :3] = R
+                frame[:3, 3] = (base_a + base_b) / 2 - R @ [0.0, 0.0, PAIR_BASE_HEIGHT]
+                pairs.append(ArmPair(left, right, frame))
+                paired |= {left, right}
+    return pairs
+
+
 def rotation_angle(r1, r2):
     c = (np.trace(np.asarray(r1).T @ np.asarray(r2)) - 1.0) / 2.0
     return math.acos(max(-1.0, min(1.0, c)))
@@ -154,6 +196,7 @@ class RunningTest:
         self.checks = []  # (ok, text)
         self.notes = []
         self.sent = {}  # goal id -> (arm, what, ROS time sent)
+        self.pairs = arm_pairs(cell)  # where the pre-selected poses are sent
         self.seconds = 0.0  # how long the test took, set by Suite.run_test
 
     @property
@@ -253,10 +296,12 @@ def home_test(run):
 
 def single_arm_test(run):
     t0 = run.client.now()
-    still = {arm: run.client.joints(arm) for arm in run.cell.arms if arm != "right_arm"}  # every other arm
-    record = run.wait(run.send_q("right_arm", SINGLE_RIGHT, "front-right pose"))
-    if run.check_reached(record):
-        run.check_at_pose("right_arm", run.cell.fk("right_arm", SINGLE_RIGHT), "the goal")
+    movers = [p.right for p in run.pairs]
+    still = {arm: run.client.joints(arm) for arm in run.cell.arms if arm not in movers}  # every other arm
+    ids = {arm: run.send_q(arm, SINGLE_RIGHT, "front-right pose") for arm in movers}
+    for arm, goal_id in ids.items():
+        if run.check_reached(run.wait(goal_id)):
+            run.check_at_pose(arm, run.cell.fk(arm, SINGLE_RIGHT), "the goal")
     for arm, q0 in still.items():
         drift = max((np.abs(q - q0).max() for _, q in run.client.joint_history(arm, t0, run.client.now())),
                     default=0.0)
@@ -265,75 +310,98 @@ def single_arm_test(run):
 
 def synchronized_test(run):
     t0 = run.client.now()
-    left = run.send_q("left_arm", SYNC_LEFT, "down in front")
-    right = run.send_q("right_arm", SYNC_RIGHT, "down behind")
-    records = [run.wait(left), run.wait(right)]
-    for record, q in zip(records, (SYNC_LEFT, SYNC_RIGHT)):
+    goals = {}
+    for p in run.pairs:
+        goals[p.left] = (run.send_q(p.left, SYNC_LEFT, "down in front"), SYNC_LEFT)
+        goals[p.right] = (run.send_q(p.right, SYNC_RIGHT, "down behind"), SYNC_RIGHT)
+    for arm, (goal_id, q) in goals.items():
+        record = run.wait(goal_id)
         if run.check_reached(record):
-            run.check_at_pose(record.arm, run.cell.fk(record.arm, q), "the goal")
-        run.check(record.reworks == 0, f"{record.arm}'s plan needed no rework (nothing in its way): "
-                                       f"{record.reworks} rework(s)")
-    intervals = {arm: run.moving_interval(arm, t0, run.client.now()) for arm in ("left_arm", "right_arm")}
-    if not run.check(all(intervals.values()), f"both arms moved: {intervals}"):
+            run.check_at_pose(arm, run.cell.fk(arm, q), "the goal")
+        if len(run.pairs) == 1:  # with more pairs another pair's arm may be in the way
+            run.check(record.reworks == 0, f"{arm}'s plan needed no rework (nothing in its way): "
+                                           f"{record.reworks} rework(s)")
+    intervals = {arm: run.moving_interval(arm, t0, run.client.now()) for arm in goals}
+    if not run.check(all(intervals.values()), f"every arm moved: {intervals}"):
         return
-    (l0, l1), (r0, r1) = intervals["left_arm"], intervals["right_arm"]
-    overlap, shorter = min(l1, r1) - max(l0, r0), min(l1 - l0, r1 - r0)
-    run.check(overlap >= 0.5 * shorter, f"the two motions overlap in time: {overlap:.2f} s of the shorter "
-                                        f"{shorter:.2f} s (at least half)")
+    for p in run.pairs:
+        (l0, l1), (r0, r1) = intervals[p.left], intervals[p.right]
+        overlap, shorter = min(l1, r1) - max(l0, r0), min(l1 - l0, r1 - r0)
+        run.check(overlap >= 0.5 * shorter, f"{p.left} and {p.right}: the two motions overlap in time: "
+                                            f"{overlap:.2f} s of the shorter {shorter:.2f} s (at least half)")
+    if len(intervals) > 2:
+        together = min(b for _, b in intervals.values()) - max(a for a, _ in intervals.values())
+        run.check(together > 0, f"all {len(intervals)} arms moved at the same time for {together:.2f} s")
 
 
-def end_poses_conflict_test(run):
-    left = run.send("left_arm", MIDDLE, "the middle pose")
+def one_pair_at_a_time(scenario):
+    """A scenario run for each pair of arms in turn, every other arm at home: pairs at once would meet across
+    their bases (in config/four_arms.yaml the sweeps reach into the row), and what a pair's checks expect (a refusal
+    naming its own left arm, a rework around it) would then depend on the other pair."""
+    def run_pairs(run):
+        for k, pair in enumerate(run.pairs):
+            if k:
+                run.check_home(run.home(f"home before {pair.left} and {pair.right}"))
+            scenario(run, pair)
+    run_pairs.__doc__ = scenario.__doc__
+    return run_pairs
+
+
+@one_pair_at_a_time
+def end_poses_conflict_test(run, p):
+    middle = p.frame @ MIDDLE
+    left = run.send(p.left, middle, "the middle pose")
     # The left arm's plan is committed before the right goal arrives, so the right arm plans against it.
     left_plan = run.client.wait_committed(left)
-    if not run.check(left_plan is not None, f"goal {left}: the left arm's plan committed"):
+    if not run.check(left_plan is not None, f"goal {left}: {p.left}'s plan committed"):
         return
-    right = run.send("right_arm", MIDDLE, "the same middle pose")
+    right = run.send(p.right, middle, "the same middle pose")
     left_record, right_record = run.wait(left), run.wait(right)
     run.check_reached(left_record)
     refusals = run.client.refusals(right)
-    named = [e for e in refusals if e.reason_code in REST_CONFLICTS and "left_arm" in e.reason]
-    run.check(named, f"goal {right} (the right arm to where the left arm rests) refused ({', '.join(REST_CONFLICTS)})"
-                     f" with a reason naming left_arm: " + (f"{refusals[0].reason_code}: {refusals[0].reason}"
-                                                           if refusals else "no refused event"))
+    named = [e for e in refusals if e.reason_code in REST_CONFLICTS and p.left in e.reason]
+    run.check(named, f"goal {right} ({p.right} to where {p.left} rests) refused ({', '.join(REST_CONFLICTS)}) with "
+                     f"a reason naming {p.left}: " + (f"{refusals[0].reason_code}: {refusals[0].reason}"
+                                                      if refusals else "no refused event"))
     plans = run.client.committed(right)
     if right_record.outcome == ev.REACHED:  # it waited until the left arm had made way (gone home)
         arrived = left_plan.end_time.to_sec()
         start = plans[0].start_time.to_sec() if plans else math.nan
-        run.check(start >= arrived, f"the right arm set off only after the left arm had arrived: "
-                                    f"{start - arrived:.2f} s after, at attempt {plans[0].attempt if plans else '-'}")
+        run.check(start >= arrived, f"{p.right} set off only after {p.left} had arrived: {start - arrived:.2f} s "
+                                    f"after, at attempt {plans[0].attempt if plans else '-'}")
     else:
         run.check(right_record.outcome == ev.DISCARDED and right_record.reason,
                   f"goal {right} discarded with its reason: {right_record.outcome} ({right_record.reason})")
         run.check(not plans, "no plan was committed for the refused goal")
 
 
-def collision_during_execution_test(run):
+@one_pair_at_a_time
+def collision_during_execution_test(run, p):
     for attempt in range(1, COLLISION_TRIES + 1):
         if attempt > 1:
-            run.note(f"the right arm's Rework failed within its budget ({failed[0]}), and its goal was planned again "
+            run.note(f"{p.right}'s Rework failed within its budget ({failed[0]}), and its goal was planned again "
                      f"and reached unreworked; again from home ({attempt} of {COLLISION_TRIES})")
             run.check_home(run.home("home before trying again"))
         before = run.client.counters()["reworks"]
-        left = run.send_q("left_arm", CROSS_LEFT, "sweep to the front-left")
+        left = run.send_q(p.left, CROSS_LEFT, "sweep to the front-left")
         # The right goal must be planned while the left arm's sweep is committed (and starting): wait for that commit.
-        run.check(run.client.wait_committed(left) is not None, f"goal {left}: the left arm's sweep committed")
-        right = run.send_q("right_arm", CROSS_RIGHT, "reach across the left arm's path")
+        run.check(run.client.wait_committed(left) is not None, f"goal {left}: {p.left}'s sweep committed")
+        right = run.send_q(p.right, CROSS_RIGHT, "reach across the left arm's path")
         records = [run.wait(left), run.wait(right)]
         for record, q in zip(records, (CROSS_LEFT, CROSS_RIGHT)):
             if run.check_reached(record):
                 run.check_at_pose(record.arm, run.cell.fk(record.arm, q), "the goal")
         right_plans = run.client.committed(right)
         failed = [e.reason for e in run.client.refusals(right) if e.reason_code == "rework_failed"]
-        if any(p.reworks > 0 for p in right_plans) or not failed:
+        if any(c.reworks > 0 for c in right_plans) or not failed:
             break
-    stretches = [f"{a:.2f}-{b:.2f} s" for p in right_plans for a, b in zip(p.reworked_start, p.reworked_end)]
+    stretches = [f"{a:.2f}-{b:.2f} s" for c in right_plans for a, b in zip(c.reworked_start, c.reworked_end)]
     # The plan may also avoid the sweep the simple way, when that arrives sooner: stay where it starts (or start
     # later) until the left arm has passed, then go straight.
-    sweeps = {"left_arm": Trajectory.from_msg(e.trajectory) for e in run.client.committed(left)[-1:]}
-    reworked = any(p.reworks > 0 for p in right_plans)
-    waited = max([waited_for(run.cell, p, sweeps) for p in right_plans], default=0.0) if sweeps else 0.0
-    run.check(reworked or waited > 0, "the right arm's plan avoided the moving left arm: "
+    sweeps = {p.left: Trajectory.from_msg(e.trajectory) for e in run.client.committed(left)[-1:]}
+    reworked = any(c.reworks > 0 for c in right_plans)
+    waited = max([waited_for(run.cell, c, sweeps) for c in right_plans], default=0.0) if sweeps else 0.0
+    run.check(reworked or waited > 0, f"{p.right}'s plan avoided the moving {p.left}: "
               + (f"reworked {stretches}" if reworked else f"waited {waited:.2f} s for the sweep to pass"
                  if waited else "neither reworked nor waited"))
     if reworked:
@@ -521,7 +589,15 @@ def main(argv=None):
         return 1
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**31)
     rospy.init_node("test_suite", anonymous=True)
-    cell = Cell.load()
+    config_param = args.ns.rstrip("/") + "/cell_config"  # the running cell's configuration, set as it launches
+    deadline = time.monotonic() + CELL_WAIT
+    while not rospy.has_param(config_param) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    if not rospy.has_param(config_param):
+        print(f"test_suite: no {config_param} parameter after {CELL_WAIT:g} s; start the cell first, e.g. roslaunch "
+              f"multi_arm_planner two_arms.launch", file=sys.stderr)
+        return 1
+    cell = Cell.from_text(rospy.get_param(config_param))
     client = CellClient.for_cell(cell, args.ns)
     print(f"test_suite: waiting for the cell in {client.ns} ...", flush=True)
     missing = client.wait_ready()
