@@ -60,7 +60,7 @@ from multi_arm_planner import Cell, cell_config, urdf_generator
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 PYTHON = "/usr/bin/python3"
-STATUS = "/two_arms/dual_commander/status"
+STATUS = "/dual_commander/status"  # under the cell's namespace
 
 Block = collections.namedtuple("Block", "info text line heading")
 Table = collections.namedtuple("Table", "header rows line heading section")
@@ -434,6 +434,7 @@ class Shell:
         self.background = []  # (command, Popen)
         self.arms = None      # the arms of the latest launch, until the cell is seen up
         self.cell_arms = []   # the arms of the running cell
+        self.ns = "/two_arms"  # the namespace of the latest launch
 
     def script(self, command):
         return "\n".join(self.setup + [command])
@@ -441,7 +442,7 @@ class Shell:
     # --- the cell ---
     def status(self, timeout=15.0):
         try:
-            proc = subprocess.run(["rostopic", "echo", "-n", "1", STATUS], env=self.env, capture_output=True,
+            proc = subprocess.run(["rostopic", "echo", "-n", "1", self.ns + STATUS], env=self.env, capture_output=True,
                                   text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             return None
@@ -471,7 +472,13 @@ class Shell:
         if words[0] == "roslaunch":
             self.stop_background()
             config = next((w.split(":=", 1)[1] for w in words if w.startswith("config:=")), None)
+            if config and not os.path.isabs(config):
+                config = str(ROOT / config)  # cell.launch takes relative paths from the package's directory
             self.arms = [a["name"] for a in cell_config.load(config)[0]["arms"]]
+            # cell.launch's namespace: its ns argument, else the configuration file's name; two_arms.launch's
+            ns = next((w.split(":=", 1)[1] for w in words if w.startswith("ns:=")), None)
+            generic = words[2] == "cell.launch"
+            self.ns = "/" + (ns or (pathlib.Path(config).stem if generic and config else "two_arms"))
         log = open(self.log_dir / f"background_{len(self.background)}.log", "w")
         proc = subprocess.Popen(["bash", "-c", self.script(command)], env=self.env, cwd=ROOT, stdout=log,
                                 stderr=subprocess.STDOUT, start_new_session=True)
