@@ -44,6 +44,7 @@ bench: build bench-baseline
 	$(SOURCE) && $(PYTHON) bench/throughput_benchmark
 	$(SOURCE) && $(PYTHON) bench/timing_benchmark
 	$(SOURCE) && $(PYTHON) bench/soak
+	$(SOURCE) && $(PYTHON) bench/scale_benchmark
 
 # OMPL's own Python bindings with python-fcl, for the rework benchmark's comparison, and Ruckig for the motion
 # benchmark's: pinned PyPI wheels in a venv

@@ -1,5 +1,5 @@
-"""What the whole-cell benchmarks (e2e_benchmark, soak) share: random reachable goals, one run of
-launch/two_arms.launch on them through the cell's one client (multi_arm_planner.cell_client.CellClient), what
+"""What the whole-cell benchmarks (e2e_benchmark, soak, scale_benchmark) share: random reachable goals, one run of
+launch/two_arms.launch (or, given a configuration, launch/cell.launch) on them through the cell's one client (multi_arm_planner.cell_client.CellClient), what
 happened to every goal read from its GoalEvents, and the checks made on a run.
 
 A run is a worker process (this file, run as a script): rospy allows one node per process, and every run gets a
@@ -23,10 +23,9 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
-ARMS = ["left_arm", "right_arm"]
+ARMS = ["left_arm", "right_arm"]  # the default cell's
 OUTCOMES = ("reached", "rejected", "discarded", "cleared", "expired")  # goal_events.OUTCOMES, ROS-free here
 Z_MIN = 0.15
-COMMANDER = "/two_arms/dual_commander"
 STALL_S = 300.0  # a run in which no goal was sent and none finished for this long is stuck (or its commander died)
 
 
@@ -113,10 +112,14 @@ def worker(job_in, job_out):
     result = {"run": job["run"], "goals": n}
 
     with PrivateRos() as ros:
-        ros.launch("two_arms.launch", *job["launch_args"])
+        ns = job["ns"]
+        if job["config"]:
+            ros.launch("cell.launch", f"config:={job['config']}", f"ns:={ns.strip('/')}", *job["launch_args"])
+        else:
+            ros.launch("two_arms.launch", *job["launch_args"])
         rospy.init_node("cell_run_client", anonymous=True, disable_signals=True)
-        cell = Cell.load()
-        client = CellClient.for_cell(cell)
+        cell = Cell.load(job["config"])  # None: the default cell
+        client = CellClient.for_cell(cell, ns)
         missing = client.wait_ready(timeout=90.0)
         if missing:
             raise RuntimeError(f"the cell did not come up within 90 s ({missing})")
@@ -127,7 +130,8 @@ def worker(job_in, job_out):
         start = client.counters()
         # The node's own answer to who it is (XML-RPC getPid), so the memory sampled is the commander's.
         caller = rospy.get_name()
-        pid = xmlrpc.client.ServerProxy(rosgraph.Master(caller).lookupNode(COMMANDER)).getPid(caller)[2]
+        commander = f"{ns}/dual_commander"
+        pid = xmlrpc.client.ServerProxy(rosgraph.Master(caller).lookupNode(commander)).getPid(caller)[2]
 
         t0 = time.time()
         ids, last_done, last_progress, last_sample, last_print = [], -1, t0, -math.inf, 0.0
@@ -147,7 +151,7 @@ def worker(job_in, job_out):
                 ids.append(client.send(np.asarray(T), assign_to))
             while changes and now - t0 >= changes[0][0]:
                 _, arm, scale = changes.pop(0)
-                rospy.set_param(f"/two_arms/{arm}_controller_sim/speed_scaling", float(scale))
+                rospy.set_param(f"{ns}/{arm}_controller_sim/speed_scaling", float(scale))
             if batch or done != last_done:
                 last_progress, last_done = now, done
             if now - last_print > 1.0:
@@ -180,20 +184,20 @@ def worker(job_in, job_out):
             events=[event_record(e, cell) for e in client.events() if e.goal_id in mine],
             # Every arm's committed and re-timed motions, make-way moves (goal 0) included.
             motions=[event_record(e, cell) for e in client.events() if e.event in ("committed", "late")],
-            controller_params=job["controller_params"],
+            controller_params=job["controller_params"], arms=cell.arms,
         )
         if job["record_joints"]:
             result["joints"] = {arm: [[t for t, _ in h], [q.tolist() for _, q in h]]
-                                for arm in ARMS for h in [client.joint_history(arm)]}
+                                for arm in cell.arms for h in [client.joint_history(arm)]}
         rospy.signal_shutdown("cell_run: run done")
     with open(job_out, "w") as f:
         json.dump(result, f)
 
 
 def run_cell(name, goals, tmp, launch_args=(), window=0, timeout=None, rss_period=2.0, controller_params=None,
-             speed_changes=(), record_joints=False):
-    """Runs one worker process on the goals [(assign_to, T)] in a fresh cell (two_arms.launch with `launch_args`);
-    returns its result dict. window: at most this many goals unfinished at a time (0: all sent up front);
+             speed_changes=(), record_joints=False, config=None):
+    """Runs one worker process on the goals [(assign_to, T)] in a fresh cell (two_arms.launch with `launch_args`;
+    given a configuration file `config`, cell.launch with it, in namespace /<name>); returns its result dict. window: at most this many goals unfinished at a time (0: all sent up front);
     timeout: seconds (default 120 + 10 per goal); rss_period: seconds between samples of the commander's RSS;
     controller_params: {parameter: value} set before the first goal (e.g. a simulated controller's
     start_latency); speed_changes: [(s after the first goal, arm, speed scaling)] for the simulated controllers;
@@ -203,6 +207,7 @@ def run_cell(name, goals, tmp, launch_args=(), window=0, timeout=None, rss_perio
     job_in, job_out = os.path.join(tmp, f"{name}_in.json"), os.path.join(tmp, f"{name}_out.json")
     with open(job_in, "w") as f:
         json.dump({"run": name, "goals": goals, "launch_args": list(launch_args), "ros_home": ros_home,
+                   "config": config, "ns": f"/{name}" if config else "/two_arms",
                    "window": window, "rss_period": rss_period, "controller_params": dict(controller_params or {}),
                    "speed_changes": [list(c) for c in speed_changes], "record_joints": bool(record_joints),
                    "timeout": timeout or 120.0 + 10.0 * len(goals)}, f)
@@ -259,7 +264,7 @@ def analyse(r):
         "mean_ms": statistics.fmean(ms) if ms else math.nan,
         "latencies_ms": ms,
         "per_arm_median_ms": {arm: statistics.median([e["planning_time"] * 1e3 for e in committed if e["arm"] == arm])
-                              for arm in ARMS if any(e["arm"] == arm for e in committed)},
+                              for arm in r.get("arms", ARMS) if any(e["arm"] == arm for e in committed)},
         "reworked_plans": len(reworked), "reworks_total": sum(e["reworks"] for e in committed),
         "rework_fraction": len(reworked) / len(committed) if committed else math.nan,
         "planning_attempts": attempts, "failed_rework_attempts": len(failed_rework),

@@ -8,6 +8,7 @@
   <arg name="config_path" default="$(eval arg('config') if arg('config').startswith('/') else find('multi_arm_planner') + '/' + arg('config'))"/>
   <arg name="ns" default="$(eval arg('config').split('/')[-1].rsplit('.', 1)[0])"/>
   <arg name="sim" default="true"/>         <!-- false: no simulated controllers (real arms) -->
+  <arg name="rate" default="125"/>         <!-- Hz of each simulated controller and its joint_states -->
   <arg name="planner" default="birrt"/>   <!-- rrt, rrt_star, birrt, birrt_star -->
   <arg name="backend" default="fcl"/>     <!-- fcl or bullet -->
   <arg name="budget" default="1.0"/>      <!-- planning budget per goal (s) -->
@@ -34,6 +35,7 @@
   <include if="$(arg sim)" file="$(find multi_arm_planner)/launch/sim_controllers.launch">
     <arg name="config" value="$(arg config_path)"/>
     <arg name="ns" value="$(arg ns)"/>
+    <arg name="rate" value="$(arg rate)"/>
   </include>
   <include file="$(find multi_arm_planner)/launch/safety_monitor.launch">
     <arg name="config" value="$(arg config_path)"/>
