@@ -9,6 +9,10 @@
   <arg name="ns" default="$(eval arg('config').split('/')[-1].rsplit('.', 1)[0])"/>
   <arg name="sim" default="true"/>         <!-- false: no simulated controllers (real arms) -->
   <arg name="rate" default="125"/>         <!-- Hz of each simulated controller and its joint_states -->
+  <!-- The cell on several hosts, one master: each host launches its part (e.g. planning:=false on the arms' host,
+       sim:=false monitor:=false on the planning host). -->
+  <arg name="planning" default="true"/>    <!-- false: no servers, robot_state_publisher or commander -->
+  <arg name="monitor" default="true"/>     <!-- false: no safety monitor -->
   <arg name="planner" default="birrt"/>   <!-- rrt, rrt_star, birrt, birrt_star -->
   <arg name="backend" default="fcl"/>     <!-- fcl or bullet -->
   <arg name="budget" default="1.0"/>      <!-- planning budget per goal (s) -->
@@ -26,7 +30,7 @@
   <!-- Set to its default so rospy caches it: unset, every rospy log line asks the master (ros/ros_comm#2337). -->
   <param name="/rosout_disable_topics_generation" value="false"/>
 
-  <include file="$(find multi_arm_planner)/launch/state_validity.launch">
+  <include if="$(arg planning)" file="$(find multi_arm_planner)/launch/state_validity.launch">
     <arg name="config" value="$(arg config_path)"/>
     <arg name="ns" value="$(arg ns)"/>
     <arg name="backend" value="$(arg backend)"/>
@@ -37,11 +41,11 @@
     <arg name="ns" value="$(arg ns)"/>
     <arg name="rate" value="$(arg rate)"/>
   </include>
-  <include file="$(find multi_arm_planner)/launch/safety_monitor.launch">
+  <include if="$(arg monitor)" file="$(find multi_arm_planner)/launch/safety_monitor.launch">
     <arg name="config" value="$(arg config_path)"/>
     <arg name="ns" value="$(arg ns)"/>
   </include>
-  <group ns="$(arg ns)">
+  <group if="$(arg planning)" ns="$(arg ns)">
     <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"/>
     <node pkg="multi_arm_planner" type="dual_commander" name="dual_commander" output="screen" required="true">
       <param name="config" value="$(arg config_path)"/>

@@ -23,7 +23,7 @@ PACKAGES=(
   ros-robot-state-publisher librobot-state-publisher-dev python3-tf2-ros
   python3-dev python3-numpy python3-yaml python3-pytest python3-scipy python3-matplotlib python3-tqdm python3-pil
   rviz xvfb xauth
-  apt git python3-venv
+  apt git python3-venv iproute2
 )
 
 missing=()
