@@ -716,26 +716,35 @@ class Commander:
 
     # --- making way ---------------------------------------------------------------------------------------
     def _ask_to_make_way(self, arm, goal, result):
-        """`arm` was refused `goal` because another arm is in the way: an idle other arm, not at home, goes home
-        (its worker does, when it finds no goal) — but only when the goal's naive trajectory is free with that
-        arm at home, so no arm moves for nothing. An arm at home stays (home is where arms wait)."""
+        """`arm` was refused `goal` because other arms are in the way: idle other arms, not at home, go home (each
+        arm's worker does, when it finds no goal) — but only when the goal's naive trajectory is free with them at
+        home, so no arm moves for nothing: every arm that alone frees it, else the fewest of them that together
+        do (several arms in the way, none enough by itself). An arm at home stays (home is where arms wait)."""
         if not self.make_way or result.naive is None:
             return
         with self._commit_lock:
             committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
-        for name, group in self.groups.items():
-            if name == arm or name in self._make_way or not self._idle(name):
-                continue
-            if float(np.abs(group.joints() - self._home(name)).max()) <= HOME_TOLERANCE:
-                continue
-            world = dict(committed, **{name: self._home(name)})
+        idle = [name for name, group in self.groups.items()
+                if name != arm and name not in self._make_way and self._idle(name)
+                and float(np.abs(group.joints() - self._home(name)).max()) > HOME_TOLERANCE]
+
+        def frees(homing):
+            world = dict(committed, **{name: self._home(name) for name in homing})
             checker = self.planner.collision_checker(arm, world)
-            if not (checker.is_trajectory_valid(arm, result.naive)
-                    and checker.is_valid(arm, result.naive.positions[-1], result.naive.end_time + 1.0)):
-                continue
+            return checker.is_trajectory_valid(arm, result.naive) and \
+                checker.is_valid(arm, result.naive.positions[-1], result.naive.end_time + 1.0)
+
+        chosen, together = [name for name in idle if frees([name])], False
+        if not chosen and len(idle) > 1 and frees(idle):
+            chosen, together = list(idle), True
+            for name in list(chosen):  # drop each arm the others free the goal without
+                if frees([n for n in chosen if n != name]):
+                    chosen.remove(name)
+        for name in chosen:
             self._make_way[name] = goal
-            self.emit(ev.MAKE_WAY, goal, f"goal {goal.id} for {arm}: asking the idle {name} to make way (go home)",
-                      arm=name, reason_code=result.error, reason=result.reason)
+            with_others = f", with {', '.join(n for n in chosen if n != name)}" if together else ""
+            self.emit(ev.MAKE_WAY, goal, f"goal {goal.id} for {arm}: asking the idle {name} to make way (go home)"
+                      + with_others, arm=name, reason_code=result.error, reason=result.reason)
         self._notify()
 
     def _home(self, arm):

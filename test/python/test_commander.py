@@ -4,13 +4,14 @@ waiting for a change before it is retried (and discarded when nothing will chang
 the arm that finishes soonest, the events of a goal, pipelining, no commit against an arm whose timing is
 uncertain."""
 
+import os
 import threading
 import time
 
 import numpy as np
 import pytest
 
-from multi_arm_planner import Cell
+from multi_arm_planner import Cell, cell_config
 from multi_arm_planner.arm_tracker import ArmTracker
 from multi_arm_planner.commander import Commander
 from multi_arm_planner.goal_queue import GoalQueue
@@ -587,3 +588,56 @@ def test_a_goal_blocked_by_where_a_busy_arm_will_rest_is_tried_again_when_it_is_
     refused = [e for e in events if e.event == "refused" and e.goal_id == right.id]
     assert refused and refused[0].reason_code == "goal_blocked"
     assert [e for e in events if e.event == "make_way" and e.arm == "left_arm"]
+
+
+# A south-west goal pose (four_arms.yaml) whose tool (the same in every IK solution) the south-east arm parked at
+# BLOCKER_SE touches, and so does the north-west arm parked at BLOCKER_NW: each alone is in the way of every solution,
+# both at home free it, and each goes home straight past the other (found by a seeded search over random states; the
+# commander's own checks judge it here).
+SW_GOAL = np.array([-0.3265565372961264, -2.727943359426806, 2.328233618555858, 0.1334033972754951,
+                    -0.37026910492406767, -2.187571209944545])
+BLOCKER_SE = np.array([2.436061722818259, -0.747183534414328, 1.159556025249926, -1.0818712526528689,
+                       -0.27001273818086613, -1.514806522462])
+BLOCKER_NW = np.array([1.2778222464593227, -0.5517852594828714, 0.3651013382895898, -1.665981042771423,
+                       -0.5847675635508582, -0.11931158933707575])
+
+
+def test_several_idle_arms_in_the_way_make_way_together():
+    cell = Cell.load(os.path.join(cell_config.PACKAGE_DIR, "config", "four_arms.yaml"))
+    clock = time.monotonic
+    groups = {a: FakeGroup(cell, a, clock) for a in cell.arms}
+    groups["south_east_arm"].q = BLOCKER_SE.copy()
+    groups["north_west_arm"].q = BLOCKER_NW.copy()
+    events, outcomes = [], []
+
+    def on_event(event):
+        events.append(event)
+        if event.final and event.goal is not None:
+            outcomes.append(event.goal)
+    cmd = Commander(cell, list(groups.values()), "birrt", GoalQueue(retries=5), clock, on_event=on_event)
+    # The oracle of "each alone is in the way": with one of them parked (the other at home), every IK solution of
+    # the pose is invalid; with both at home, the one the naive plan takes is valid.
+    pose = cell.fk("south_west_arm", SW_GOAL)
+    solutions = cell.ik("south_west_arm", pose)
+    assert len(solutions) >= 4
+    full = cell.home.copy()
+    full[cell.arm_slice("south_west_arm")] = SW_GOAL
+    assert cell.check(full)
+    for parked in ("south_east_arm", "north_west_arm"):
+        for q in solutions:
+            blocked = cell.home.copy()
+            blocked[cell.arm_slice("south_west_arm")] = q
+            blocked[cell.arm_slice(parked)] = groups[parked].q
+            assert not cell.check(blocked), f"{parked} alone is not in the way of {np.round(q, 3).tolist()}"
+    goal = cmd.submit(pose, "south_west_arm", 0)
+    cmd.start()
+    try:
+        assert wait_for(outcomes, 1, 60.0)
+    finally:
+        cmd.stop()
+    assert goal.outcome == "reached", goal.reason
+    asked = {e.arm for e in events if e.event == "make_way" and e.goal_id == goal.id}
+    assert asked == {"south_east_arm", "north_west_arm"}, [(e.event, e.arm, e.reason) for e in events]
+    for arm in asked:  # both went home, and only they moved for it
+        np.testing.assert_allclose(groups[arm].q, arm_home(cell, arm), atol=1e-6)
+    assert not groups["north_east_arm"].executed
