@@ -331,8 +331,14 @@ class Commander:
         return best
 
     def _may_take(self, goal):
-        """The arms that may take the goal: the one it is assigned to, or every arm that can reach it."""
-        return [a for a in ([goal.assign_to] if goal.assign_to else self.groups) if a not in goal.unfit]
+        """The arms that may take the goal: the one it is assigned to, or every arm that can reach it — of those not
+        found unfit, the ones with an IK solution within their limits (`reach_time`), so that in a long row an arm
+        does not spend a planning attempt on every fruit at the other end; when none has one, every arm not found
+        unfit, so that each tries and the goal ends rejected with every arm's reason."""
+        if goal.assign_to:
+            return [] if goal.assign_to in goal.unfit else [goal.assign_to]
+        arms = [a for a in self.groups if a not in goal.unfit]
+        return [a for a in arms if self.reach_time(a, goal) < float("inf")] or arms
 
     def _ready(self, goal, arm):
         """A goal refused to `arm` waits, for that arm, until what blocked it changes: the environment, and for a

@@ -263,7 +263,10 @@ def test_selection_follows_priority_not_chance(setup):
     # Two any-arm goals: the higher one is taken first, by the arm that reaches it soonest; never a lower goal
     # by an arm that could have taken the higher one.
     low = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "", 0)
-    high = cmd.submit(reachable(cell, "right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0]), "", 5)
+    right_of_centre = front_centre()
+    right_of_centre[0, 3] = 0.3  # both arms reach it, the right arm sooner (1.32 s from home, the left 1.43 s)
+    high = cmd.submit(right_of_centre, "", 5)
+    assert all(cell.ik(arm, right_of_centre) for arm in cell.arms)
     first = cmd.select("left_arm")
     assert first is low  # the high goal lies on the right arm's side: the right arm reaches it sooner
     assert cmd.select("right_arm") is high
@@ -275,6 +278,18 @@ def test_selection_follows_priority_not_chance(setup):
     cmd.current["left_arm"] = None
     cmd.groups["right_arm"].on_server(False)  # the right arm is gone: the high goal goes to the left arm
     assert cmd.select("left_arm") is high
+
+
+def test_an_arm_never_takes_a_goal_out_of_its_reach(setup):
+    """A goal only the right arm has an IK solution for waits for it while it is busy: the left arm takes a lower
+    goal meanwhile (not an inversion: it could not take the higher one) and spends no planning attempt on it."""
+    cell, cmd, outcomes = setup
+    right_only = cmd.submit(reachable(cell, "right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0]), "", 5)
+    low = cmd.submit(reachable(cell, "left_arm", [2.3, -1.2, 1.0, -0.8, 1.2, 0.0]), "", 0)
+    assert not cell.ik("left_arm", right_only.pose)
+    cmd.current["right_arm"] = object()  # the right arm is planning
+    assert cmd.select("left_arm") is low
+    assert cmd.queue.snapshot() == [right_only] and not right_only.unfit
 
 
 def test_a_shared_goal_goes_to_the_arm_the_others_cannot_relieve(setup):
