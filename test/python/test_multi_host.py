@@ -9,7 +9,8 @@ the link is measured (printed); when the link drops under two moving arms, every
 the arms' host sees each joint still) with zero collisions seen by the safety monitor; when the link returns, the
 cell resumes (both arms reach home, and the goals the link dropped under are tried again and reached).
 
-Needs root (network namespaces, `ip` of iproute2, which `make deps` installs).
+Needs root (network namespaces: util-linux's unshare and nsenter; the veth pair: iproute2's `ip`, which `make deps`
+installs).
 """
 import json
 import os
@@ -31,23 +32,26 @@ def ip(*args, check=True):
 
 
 class TwoHosts:
-    """Two network namespaces joined by a veth pair, on a /30 of 10.213.0.0/16 no interface here has."""
+    """Two network namespaces joined by a veth pair, on a /30 of 10.213.0.0/16 no interface here has. Each namespace
+    is held by a process of its own (`unshare --net`), and entered with `nsenter --net`: no mounts (`ip netns`
+    needs some, which a chroot may refuse), and nothing left behind: the namespaces, and with them the pair, end
+    with their holders."""
 
     def __init__(self):
         tag = f"{os.getpid() % 100000}"
-        self.hosts = {"arms": f"mapa{tag}", "planning": f"mapp{tag}"}
         self.links = {"arms": f"mva{tag}", "planning": f"mvp{tag}"}
         used = ip("-o", "addr").stdout
         subnet = next(k for k in random.Random(os.getpid()).sample(range(1, 250), 249) if f"10.213.{k}." not in used)
         self.address = {"arms": f"10.213.{subnet}.1", "planning": f"10.213.{subnet}.2"}
+        self.holders = {}
 
     def __enter__(self):
-        for host, ns in self.hosts.items():
-            ip("netns", "add", ns)
         try:
+            for host in self.links:
+                self.holders[host] = subprocess.Popen(["unshare", "--net", "sleep", "infinity"])
             ip("link", "add", self.links["arms"], "type", "veth", "peer", "name", self.links["planning"])
-            for host, ns in self.hosts.items():
-                ip("link", "set", self.links[host], "netns", ns)
+            for host, holder in self.holders.items():
+                ip("link", "set", self.links[host], "netns", str(holder.pid))
                 self.exec(host, "ip", "addr", "add", f"{self.address[host]}/30", "dev", self.links[host])
                 self.exec(host, "ip", "link", "set", self.links[host], "up")
                 self.exec(host, "ip", "link", "set", "lo", "up")
@@ -56,16 +60,21 @@ class TwoHosts:
             raise
         return self
 
+    def command(self, host, *cmd):
+        return ["nsenter", f"--net=/proc/{self.holders[host].pid}/ns/net", *cmd]
+
     def exec(self, host, *cmd):
-        return subprocess.run(["ip", "netns", "exec", self.hosts[host], *cmd], capture_output=True, text=True,
-                              check=True)
+        done = subprocess.run(self.command(host, *cmd), capture_output=True, text=True)
+        assert done.returncode == 0, f"{' '.join(cmd)} on the {host} host: {done.stderr.strip()}"
+        return done
 
     def link(self, up):
         self.exec("planning", "ip", "link", "set", self.links["planning"], "up" if up else "down")
 
     def __exit__(self, *exc):
-        for ns in self.hosts.values():  # removing a namespace removes its end of the pair, and so both ends
-            ip("netns", "del", ns, check=False)
+        for holder in self.holders.values():
+            holder.kill()
+            holder.wait()
 
 
 def ros_env(hosts, host, tmp):
@@ -75,21 +84,17 @@ def ros_env(hosts, host, tmp):
 
 
 def can_make_namespaces():
-    probe = f"mapprobe{os.getpid() % 100000}"
-    ok = os.geteuid() == 0 and subprocess.run(["ip", "netns", "add", probe], capture_output=True).returncode == 0
-    if ok:
-        subprocess.run(["ip", "netns", "del", probe], capture_output=True)
-    return ok
+    return os.geteuid() == 0 and subprocess.run(["unshare", "--net", "true"], capture_output=True).returncode == 0
 
 
 def test_the_cell_on_two_hosts_survives_the_link_dropping(tmp_path):
-    assert can_make_namespaces(), "network namespaces need root and iproute2 (make deps installs it)"
+    assert can_make_namespaces(), "network namespaces need root (unshare --net), and veth pairs iproute2 (make deps)"
     tmp = str(tmp_path)
     procs = []
     with TwoHosts() as hosts:
         def start(host, *cmd, log):
             f = open(os.path.join(tmp, log), "w")
-            procs.append(subprocess.Popen(["ip", "netns", "exec", hosts.hosts[host], *cmd],
+            procs.append(subprocess.Popen(hosts.command(host, *cmd),
                                           env=ros_env(hosts, host, tmp), stdout=f, stderr=subprocess.STDOUT,
                                           start_new_session=True))
             return procs[-1]
