@@ -292,9 +292,26 @@ class Planner:
         if not cc.is_valid(arm, start, naive.start_time):
             return "start_blocked", "the start configuration collides with another arm when the trajectory would start"
         if not cc.is_valid(arm, goal, _settle_time(naive, committed) + 1.0):
-            blockers = [o for o, m in committed.items() if o != arm]
-            return "goal_blocked", f"the goal configuration collides with where {', '.join(blockers)} will rest"
+            blockers = ", ".join(self._resting_in(arm, goal, committed))
+            return "goal_blocked", f"the goal configuration collides with where {blockers} will rest"
         return "", ""
+
+    def _resting_in(self, arm, goal, committed):
+        """The other arms whose rest (the end of their committed motion, or where they are parked) the goal
+        configuration touches; all of them when none does at the rests themselves (then the time margin, or an arm
+        passing, refused it)."""
+        full = self.cell.home.copy()
+        full[self.cell.arm_slice(arm)] = goal
+        for other, motion in committed.items():
+            if other != arm:
+                full[self.cell.arm_slice(other)] = motion.positions[-1] if isinstance(motion, Trajectory) else motion
+        touching = set()
+        for c in self.cell.check_contacts(full, 256)["contacts"]:
+            a, b = self.cell.arm_of_body(c["body_a"]), self.cell.arm_of_body(c["body_b"])
+            if arm in (a, b) and a != b:
+                touching.add(b if a == arm else a)
+        others = [o for o in committed if o != arm]
+        return [o for o in others if o in touching] or others
 
     def straight_naive(self, arm, start, goal, committed, start_time=0.0):
         """The straight joint move start -> goal as a NaivePlan, when it is certified free of the arm itself, the

@@ -1,12 +1,13 @@
 """The paper's Plan (Fig. 1): the naive trajectory, checked in time against the other arm, reworked where it
 collides; the estimate and its moving-average history."""
 
+import os
 import time
 
 import numpy as np
 import pytest
 
-from multi_arm_planner import Cell
+from multi_arm_planner import Cell, cell_config
 from multi_arm_planner.planner import MovingAverage, Planner, ReworkTimeEstimator
 
 H = np.array([0.0, -np.pi / 2, 0.0, 0.0, 0.0, 0.0])
@@ -123,6 +124,25 @@ def test_goal_where_the_other_arm_will_rest_is_not_executable(cell):
     res = Planner(cell).plan("right_arm", H, pose, committed, now=0.0)
     assert res.trajectory is None
     assert res.reason
+
+
+def test_a_blocked_goal_names_the_arms_resting_in_its_way_only():
+    """In a four-arm cell the refusal names the arms whose rests the goal configuration touches (the south-east
+    and north-west arms parked at test_commander's blockers), not every other arm."""
+    from test_commander import BLOCKER_NW, BLOCKER_SE, SW_GOAL
+
+    four = Cell.load(os.path.join(cell_config.PACKAGE_DIR, "config", "four_arms.yaml"))
+    home = {a: four.home[four.arm_slice(a)] for a in four.arms}
+    committed = dict(home, south_east_arm=BLOCKER_SE, north_west_arm=BLOCKER_NW)
+    del committed["south_west_arm"]
+    res = Planner(four).plan("south_west_arm", home["south_west_arm"], four.fk("south_west_arm", SW_GOAL), committed,
+                             now=0.0)
+    assert res.trajectory is None and res.error == "goal_blocked"
+    assert res.reason.endswith("with where south_east_arm, north_west_arm will rest"), res.reason
+    committed["north_west_arm"] = home["north_west_arm"]  # one of them alone
+    res = Planner(four).plan("south_west_arm", home["south_west_arm"], four.fk("south_west_arm", SW_GOAL), committed,
+                             now=0.0)
+    assert res.reason.endswith("with where south_east_arm will rest"), res.reason
 
 
 def test_unreachable_goal_says_so(cell):
