@@ -311,9 +311,9 @@ class Commander:
         """Among equal priorities the order may change to save time: of the any-arm goals at the head of `level`
         (the rest of the queue from a goal `arm` is to take; up to REORDER_GOALS of that goal's priority, none past
         a goal assigned to `arm`, which keeps its order), the one `arm` is best placed for against the other arms:
-        first those no other arm can take, then the least of its finish time minus the soonest other arm's (so
-        each arm works where the others are not, and the arms meet only over shared goals), ties by its own finish
-        time."""
+        those where another arm will rest last, then first those no other arm can take, then the least of its finish
+        time minus the soonest other arm's (so each arm works where the others are not, and the arms meet only over
+        shared goals), ties by its own finish time."""
         first = level[0]
         best, best_key = first, None
         for goal in level[:REORDER_GOALS]:
@@ -325,10 +325,24 @@ class Commander:
             if own == float("inf"):
                 continue
             others = [self.finish_time(b, goal) + backlog[b] for b in self._may_take(goal) if b != arm and available[b]]
-            key = (own - min(others) if others else -float("inf"), own)
+            # A goal where another arm will rest comes last: it would be refused now, and taken by that arm later.
+            key = (self._rests_in_the_way(arm, goal), own - min(others) if others else -float("inf"), own)
             if best_key is None or key < best_key:
                 best, best_key = goal, key
         return best
+
+    def _rests_in_the_way(self, arm, goal):
+        """True when every IK solution of the goal (the nearest few to where `arm` will be) collides with where the
+        other arms will rest (their horizons): a cheap look-ahead of the Planner's goal_blocked."""
+        full = self._kinematics.home.copy()
+        for other, group in self.groups.items():
+            if other != arm:
+                full[self._kinematics.arm_slice(other)] = group.horizon()[0]
+        for q in self._kinematics.ik(arm, goal.pose, seed=self.groups[arm].horizon()[0])[:4]:
+            full[self._kinematics.arm_slice(arm)] = q
+            if self._kinematics.check(full):
+                return False
+        return True
 
     def _may_take(self, goal):
         """The arms that may take the goal: the one it is assigned to, or every arm that can reach it — of those not
