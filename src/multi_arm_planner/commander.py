@@ -800,9 +800,8 @@ class Commander:
         self._requeue(goal)
 
     def _retry(self, goal, code, reason, pause=True, result=None, refused=True):
-        """A failed attempt: the goal goes back to the queue with a retry less (none when its goal configuration is
-        blocked by where an arm still at work will rest), and (`pause`) waits there, for the arm that tried it,
-        until something it was blocked by changes (`_ready`)."""
+        """A failed attempt: the goal goes back to the queue with a retry less, and (`pause`) waits there, for the
+        arm that tried it, until something it was blocked by changes (`_ready`)."""
         if refused:
             self.emit(ev.REFUSED, goal, f"goal {goal.id}: {reason}", "warn", reason_code=code, reason=reason,
                       **(_plan_fields(result) if result is not None else {}))
@@ -820,11 +819,7 @@ class Commander:
                             if isinstance(m, Trajectory) and m.end_time > now]
                     record = {"arms": dict(self._arm_version), "until": min(ends) if ends else float("inf")}
                 goal.waiting_for[goal.arm] = dict(record, environment=self._environment_version)
-        if code == "goal_blocked" and result is not None and any(not self._idle(b) for b in result.blockers):
-            # An arm still at work rests in the way for now only: the goal waits for it without spending a retry
-            # (in a dense row a neighbour's next rests may block a shared goal many times over).
-            self._requeue(goal)
-        elif self.queue.retry(goal, reason):
+        if self.queue.retry(goal, reason):
             self._requeue(goal, put=False)
         else:
             self.finish(goal, goal.outcome or ev.DISCARDED, goal.reason,

@@ -258,27 +258,6 @@ def test_a_refused_goal_is_tried_again_when_the_blocking_arm_moves(setup):
     assert len([e for e in cmd.events if e.event == "refused"]) == 1
 
 
-def test_a_goal_blocked_by_a_busy_arms_rest_spends_no_retry(setup):
-    """Refused because an arm still at work will rest where the goal would: the goal waits for that arm and keeps
-    its retries; refused so by an idle arm (which may make way), it spends one."""
-    cell, cmd, outcomes = setup
-    cmd.make_way = False
-    goal = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 1)
-    assert cmd.select("right_arm") is goal
-    goal.arm = "right_arm"  # as dispatch sets it
-    refusal = PlanResult(None, 0.0, "the goal configuration collides with where left_arm will rest", 0, 0.1, 0.01,
-                         error="goal_blocked", blockers=("left_arm",))
-    cmd.current["left_arm"] = object()  # the left arm is planning its next motion: busy
-    before = goal.retries
-    cmd._retry(goal, "goal_blocked", refusal.reason, result=refusal)
-    assert goal.retries == before and cmd.queue.snapshot() == [goal]
-    assert "left_arm" in goal.waiting_for["right_arm"]["busy"]  # it waits for the left arm to be idle
-    cmd.queue.remove(goal)
-    cmd.current["left_arm"] = None  # idle now
-    cmd._retry(goal, "goal_blocked", refusal.reason, result=refusal)
-    assert goal.retries == before - 1 and cmd.queue.snapshot() == [goal]
-
-
 def test_selection_follows_priority_not_chance(setup):
     cell, cmd, outcomes = setup
     # Two any-arm goals: the higher one is taken first, by the arm that reaches it soonest; never a lower goal
