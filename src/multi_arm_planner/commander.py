@@ -800,8 +800,9 @@ class Commander:
         self._requeue(goal)
 
     def _retry(self, goal, code, reason, pause=True, result=None, refused=True):
-        """A failed attempt: the goal goes back to the queue with a retry less, and (`pause`) waits there, for the
-        arm that tried it, until something it was blocked by changes (`_ready`)."""
+        """A failed attempt: the goal goes back to the queue with a retry less (none for an any-arm goal whose goal
+        configuration is blocked by where arms still at work, which may take it, will rest), and (`pause`) waits
+        there, for the arm that tried it, until something it was blocked by changes (`_ready`)."""
         if refused:
             self.emit(ev.REFUSED, goal, f"goal {goal.id}: {reason}", "warn", reason_code=code, reason=reason,
                       **(_plan_fields(result) if result is not None else {}))
@@ -819,7 +820,13 @@ class Commander:
                             if isinstance(m, Trajectory) and m.end_time > now]
                     record = {"arms": dict(self._arm_version), "until": min(ends) if ends else float("inf")}
                 goal.waiting_for[goal.arm] = dict(record, environment=self._environment_version)
-        if self.queue.retry(goal, reason):
+        if code == "goal_blocked" and not goal.assign_to and result is not None and result.blockers and \
+                all(not self._idle(b) and b in self._may_take(goal) for b in result.blockers):
+            # Any-arm goal, in the way of where arms still at work will rest, that those arms may take themselves:
+            # no attempt of its own failed (in a dense row a neighbour's next rests may block a shared goal many
+            # times over, and the neighbour takes it in the end).
+            self._requeue(goal)
+        elif self.queue.retry(goal, reason):
             self._requeue(goal, put=False)
         else:
             self.finish(goal, goal.outcome or ev.DISCARDED, goal.reason,

@@ -16,15 +16,16 @@ from .state_checker import StateChecker
 from .trajectory import Trajectory, concatenate
 
 PlanResult = collections.namedtuple("PlanResult",
-                                    "trajectory to_wait reason reworks estimate planning_time reworked error naive",
-                                    defaults=((), "", None))
+                                    "trajectory to_wait reason reworks estimate planning_time reworked error naive "
+                                    "blockers", defaults=((), "", None, ()))
 PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its absolute start time, the seconds "
                       "left to wait before it starts (negative: planning overran its estimate), why it failed, how "
                       "many stretches were reworked, the estimate, the time planning took, and the reworked "
                       "stretches as (start, end) seconds after the trajectory's start; error says which part "
                       "failed: the naive plan's error code (see Cell.naive_plan) or one of start_blocked, "
                       "goal_blocked, rework_failed, rest_blocked; '' on success. naive: the naive trajectory the plan "
-                      "started from (None when there was none), e.g. to judge whether another arm is in its way.")
+                      "started from (None when there was none), e.g. to judge whether another arm is in its way. "
+                      "blockers: for goal_blocked, the arms whose rests the goal configuration touches.")
 
 
 REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
@@ -146,14 +147,14 @@ class Planner:
             if earliest_start is not None:
                 start_at = max(start_at, float(earliest_start))
             naive.trajectory.start_time = start_at
-            error, reason = self.executable(cc, arm, naive.trajectory, committed)    # Executable
+            error, reason, blockers = self.executable(cc, arm, naive.trajectory, committed)    # Executable
             if error == "goal_blocked" and target.ndim == 2:
                 alternative = self.other_goal(cc, arm, start, target, naive, committed)
                 if alternative is not None:
                     naive, error, reason = alternative, "", ""
             if reason:
                 return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error,
-                                  naive=naive.trajectory)
+                                  naive=naive.trajectory, blockers=tuple(blockers))
             # The trajectory starts at its promised time: a rework that ends later is useless, so the time until
             # the goal must be sent is Rework's deadline (and the planning budget its cap).
             deadline = timer + min(self.budget, start_at - lead - now) - REWORK_MARGIN
@@ -287,14 +288,16 @@ class Planner:
 
     def executable(self, cc, arm, naive, committed):
         """Executable: the start is free when the trajectory starts, and the goal stays free once every arm has
-        finished (the arm will rest there). ('', '') or (error code, why not)."""
+        finished (the arm will rest there). ('', '', ()) or (error code, why not, the arms in the way of its rest)."""
         start, goal = naive.positions[0], naive.positions[-1]
         if not cc.is_valid(arm, start, naive.start_time):
-            return "start_blocked", "the start configuration collides with another arm when the trajectory would start"
+            why = "the start configuration collides with another arm when the trajectory would start"
+            return "start_blocked", why, ()
         if not cc.is_valid(arm, goal, _settle_time(naive, committed) + 1.0):
-            blockers = ", ".join(self._resting_in(arm, goal, committed))
-            return "goal_blocked", f"the goal configuration collides with where {blockers} will rest"
-        return "", ""
+            blockers = self._resting_in(arm, goal, committed)
+            return "goal_blocked", f"the goal configuration collides with where {', '.join(blockers)} will rest", \
+                blockers
+        return "", "", ()
 
     def _resting_in(self, arm, goal, committed):
         """The other arms whose rest (the end of their committed motion, or where they are parked) the goal

@@ -258,6 +258,32 @@ def test_a_refused_goal_is_tried_again_when_the_blocking_arm_moves(setup):
     assert len([e for e in cmd.events if e.event == "refused"]) == 1
 
 
+def test_an_any_arm_goal_blocked_by_a_busy_arms_rest_spends_no_retry(setup):
+    """An any-arm goal refused because an arm still at work, which may take it, will rest where it would: it keeps
+    its retries (that arm may take it in the end). Refused so by an idle arm, or assigned to the refused arm, it
+    spends one (two_arms.test 7b: an assigned goal blocked again and again loses priority)."""
+    cell, cmd, outcomes = setup
+    cmd.make_way = False
+    refusal = PlanResult(None, 0.0, "the goal configuration collides with where left_arm will rest", 0, 0.1, 0.01,
+                         error="goal_blocked", blockers=("left_arm",))
+    shared = cmd.submit(front_centre(), "", 1)
+    assigned = cmd.submit(front_centre(), "right_arm", 1)
+    for goal in (shared, assigned):
+        cmd.queue.remove(goal)
+        goal.arm = "right_arm"  # as dispatch sets it
+    cmd.current["left_arm"] = object()  # the left arm is planning its next motion: busy
+    before = shared.retries
+    cmd._retry(shared, "goal_blocked", refusal.reason, result=refusal)
+    assert shared.retries == before and shared in cmd.queue.snapshot()
+    assert "left_arm" in shared.waiting_for["right_arm"]["busy"]  # it waits for the left arm to be idle
+    cmd._retry(assigned, "goal_blocked", refusal.reason, result=refusal)
+    assert assigned.retries == before - 1
+    cmd.queue.remove(shared)
+    cmd.current["left_arm"] = None  # idle now
+    cmd._retry(shared, "goal_blocked", refusal.reason, result=refusal)
+    assert shared.retries == before - 1 and shared in cmd.queue.snapshot()
+
+
 def test_selection_follows_priority_not_chance(setup):
     cell, cmd, outcomes = setup
     # Two any-arm goals: the higher one is taken first, by the arm that reaches it soonest; never a lower goal
