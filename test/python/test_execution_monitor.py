@@ -121,3 +121,29 @@ def test_a_late_start_does_not_count_as_a_slow_arm(cell):
             committed, retimings = monitor.retimed("left_arm", committed, p, t), retimings + 1
     assert retimings <= 10  # every ~56 ms while it stands (re-timed at full speed: nothing says it is slow yet)
     assert committed.end_time == pytest.approx(300.3 + 2.0 * plan.duration, abs=0.1)
+
+
+def test_a_late_arm_endangers_every_arm_that_planned_on_its_timing():
+    """Four arms (config/four_arms.yaml): the south-west arm, due to leave SW_GOAL, has not moved; the south-east
+    and north-west arms are on their way to rests that collide with it there (test_commander's blockers), the
+    north-east arm moves far from it. Both of the first two are endangered, the third is not."""
+    import os
+
+    from multi_arm_planner import Cell, cell_config
+    from test_commander import BLOCKER_NW, BLOCKER_SE, SW_GOAL
+
+    four = Cell.load(os.path.join(cell_config.PACKAGE_DIR, "config", "four_arms.yaml"))
+    late = four.time_parameterize("south_west_arm", [SW_GOAL, home(four, "south_west_arm")], start_time=0.0)
+    arriving = {arm: four.time_parameterize(arm, [home(four, arm), q], start_time=late.end_time)
+                for arm, q in (("south_east_arm", BLOCKER_SE), ("north_west_arm", BLOCKER_NW))}
+    far = home(four, "north_east_arm") + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])  # a short pan, at its base
+    arriving["north_east_arm"] = four.time_parameterize("north_east_arm", [home(four, "north_east_arm"), far],
+                                                        start_time=0.0)
+    planner = Planner(four)
+    monitor = ExecutionMonitor(0.1)
+    now = 0.5
+    p = monitor.observe("south_west_arm", late, SW_GOAL, now)
+    futures = monitor.futures("south_west_arm", late, p, now)
+    assert sorted(endangered(planner, "south_west_arm", futures, arriving)) == ["north_west_arm", "south_east_arm"]
+    on_time = [(1.0, late.progressed(now, now))]
+    assert endangered(planner, "south_west_arm", on_time, arriving) == []
