@@ -20,6 +20,7 @@ find_package(fcl REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(BULLET64 REQUIRED bullet-float64)
 find_package(yaml-cpp REQUIRED)
+find_package(assimp REQUIRED)
 find_package(ompl REQUIRED)
 # Debian's catkin pulls in FindPython3 partially; ask for the development parts of /usr/bin/python3 explicitly
 # so pybind11's new-style tooling has python3_add_library.
@@ -37,7 +38,7 @@ add_message_files(FILES
   JointTolerance.msg)
 add_service_files(FILES
   CheckStateValidity.srv CheckStates.srv ComputeFK.srv ComputeIK.srv EditEnvironment.srv
-  Rework.srv SubmitGoal.srv)
+  Rework.srv SubmitGoal.srv ApplyEnvironment.srv LoadScene.srv)
 # The fields of control_msgs/FollowJointTrajectory (not packaged by Debian): the simulated arm controllers.
 add_action_files(FILES FollowJointTrajectory.action)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs
@@ -52,6 +53,7 @@ catkin_package(
 # ---- ROS-free core: kinematics, cell model, collision scene (knows the backend interface only) ----
 add_library(multi_arm_planner_core
   src/core/shape.cpp
+  src/core/mesh.cpp
   src/core/bounding_volume.cpp
   src/core/cell_config.cpp
   src/core/ur_kinematics.cpp
@@ -66,7 +68,7 @@ add_library(multi_arm_planner_core
 target_include_directories(multi_arm_planner_core PUBLIC include ${EIGEN3_INCLUDE_DIR}
   ${orocos_kdl_INCLUDE_DIRS} ${kdl_parser_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS} ${OMPL_INCLUDE_DIRS})
 target_link_libraries(multi_arm_planner_core PUBLIC ${orocos_kdl_LIBRARIES} ${kdl_parser_LIBRARIES}
-  ${urdfdom_LIBRARIES} yaml-cpp ${OMPL_LIBRARIES})
+  ${urdfdom_LIBRARIES} yaml-cpp ${OMPL_LIBRARIES} assimp::assimp)
 
 # ---- Collision backends behind CollisionBackend: FCL (default) and Bullet ----
 add_library(multi_arm_planner_collision
@@ -121,7 +123,8 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_trajectory.cpp
     test/core/test_state_checker.cpp
     test/core/test_rework.cpp
-    test/core/test_birrt_star.cpp)
+    test/core/test_birrt_star.cpp
+    test/core/test_mesh.cpp)
   target_link_libraries(test_core multi_arm_planner_core multi_arm_planner_collision gtest_main)
   target_compile_definitions(test_core PRIVATE MAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

@@ -18,6 +18,7 @@
   <build_depend>libfcl-dev</build_depend>
   <build_depend>bullet</build_depend>
   <build_depend>yaml-cpp</build_depend>
+  <depend>assimp</depend>
   <depend>roscpp</depend>
   <depend>rospy</depend>
   <depend>std_msgs</depend>

@@ -180,6 +180,7 @@ class CollisionScene {
   double lowerBound(const Pair& p, double enough) const;
   Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;
   const std::string& bodyName(std::uint32_t id) const;
+  const Shape& shapeOf(std::uint32_t id) const;
   double padFor(const Pair& p) const {
     if (p.kind == PairKind::Self) return 0.0;
     if (p.kind == PairKind::Environment || travel_arm_ < 0) return padding_;
@@ -201,7 +202,8 @@ class CollisionScene {
   std::vector<std::vector<JointMotion>> motion_;  // per robot body
   std::vector<double> body_radius_;          // per body id
   std::vector<BoundingCapsule> capsule_;     // per body id
-  std::vector<Eigen::Vector3d> box_half_;    // per body id (boxes only)
+  std::vector<Eigen::Vector3d> box_half_;    // per body id (boxes, meshes' vertex boxes)
+  std::vector<Eigen::Vector3d> box_centre_;  // per body id: the box's centre in the shape's frame (meshes only)
   double padding_ = 0.0;
   double motion_clearance_ = 0.001;
   double time_margin_ = 0.0;

@@ -114,9 +114,15 @@ void defineCell(py::module_& m) {
         return s.model().arms()[s.model().requireArm(arm)].hasAnalyticIk();
       }, py::arg("arm"))
       .def("add_object", [](PyScene& s, const std::string& name, const std::string& type,
-                            const std::vector<double>& dims, const Array& pose) {
-        s.scene().addObject({name, Shape::fromDimensions(type, dims), s.pose(pose)});
-      }, py::arg("name"), py::arg("type"), py::arg("dimensions"), py::arg("pose"))
+                            const std::vector<double>& dims, const Array& pose, const std::string& mesh,
+                            const Array& vertices, const std::vector<std::uint32_t>& triangles) {
+        if (vertices.size() % 3 != 0) throw std::invalid_argument("mesh vertices must be N x 3");
+        std::vector<Eigen::Vector3d> corners;
+        for (py::ssize_t i = 0; i + 2 < vertices.size(); i += 3)
+          corners.emplace_back(vertices.data()[i], vertices.data()[i + 1], vertices.data()[i + 2]);
+        s.scene().addObject({name, Shape::fromDescription(type, dims, mesh, corners, triangles), s.pose(pose)});
+      }, py::arg("name"), py::arg("type"), py::arg("dimensions"), py::arg("pose"), py::arg("mesh") = "",
+         py::arg("vertices") = Array(), py::arg("triangles") = std::vector<std::uint32_t>())
       .def("move_object", [](PyScene& s, const std::string& name, const Array& pose) {
         s.scene().moveObject(name, s.pose(pose));
       }, py::arg("name"), py::arg("pose"))
@@ -132,6 +138,18 @@ void defineCell(py::module_& m) {
           d["type"] = o.shape.typeName();
           d["dimensions"] = o.shape.dimensions();
           d["pose"] = toArray(o.pose);
+          if (o.shape.type == Shape::Type::Mesh) {
+            const Mesh& m = *o.shape.mesh;
+            Array vertices({static_cast<py::ssize_t>(m.vertices.size()), py::ssize_t(3)});
+            for (std::size_t i = 0; i < m.vertices.size(); ++i)
+              for (int k = 0; k < 3; ++k) vertices.mutable_at(i, k) = m.vertices[i][k];
+            py::array_t<std::uint32_t> triangles({static_cast<py::ssize_t>(m.triangles.size()), py::ssize_t(3)});
+            for (std::size_t i = 0; i < m.triangles.size(); ++i)
+              for (int k = 0; k < 3; ++k) triangles.mutable_at(i, k) = m.triangles[i][k];
+            d["mesh"] = m.resource;
+            d["vertices"] = vertices;
+            d["triangles"] = triangles;
+          }
           out.append(d);
         }
         return out;

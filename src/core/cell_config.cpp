@@ -62,7 +62,19 @@ EnvironmentObject parseEnvironmentObject(const YAML::Node& entry, const std::str
   } catch (const std::invalid_argument& e) {
     throw configError(where, e.what());
   }
-  if (obj.shape.type == Shape::Type::Box) {
+  if (obj.shape.type == Shape::Type::Mesh) {
+    if (!entry["mesh"]) throw configError(where, "a mesh needs 'mesh: <file>' (a path, file:// or package://)");
+    Eigen::Vector3d scale = Eigen::Vector3d::Ones();
+    if (entry["scale"]) {
+      auto s = numbers(entry["scale"], 3, where + ".scale");
+      scale = Eigen::Vector3d(s[0], s[1], s[2]);
+    }
+    try {
+      obj.shape = Shape::ofMesh(loadMesh(entry["mesh"].as<std::string>(), scale));
+    } catch (const std::invalid_argument& e) {
+      throw configError(where, e.what());
+    }
+  } else if (obj.shape.type == Shape::Type::Box) {
     if (!entry["size"]) throw configError(where, "a box needs 'size: [x, y, z]'");
     auto size = numbers(entry["size"], 3, where + ".size");
     obj.shape.box_size = Eigen::Vector3d(size[0], size[1], size[2]);

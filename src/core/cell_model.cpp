@@ -1,6 +1,7 @@
 #include "multi_arm_planner/cell_model.h"
 
 #include "multi_arm_planner/bounding_volume.h"
+#include "multi_arm_planner/mesh.h"
 
 #include <kdl/tree.hpp>
 #include <kdl_parser/kdl_parser.hpp>
@@ -40,9 +41,16 @@ Shape toShape(const urdf::Collision& c, const std::string& link) {
       const bool capsule = c.name.rfind("capsule", 0) == 0;
       return capsule ? Shape::capsule(cy->radius, cy->length) : Shape::cylinder(cy->radius, cy->length);
     }
-    default:
-      throw std::invalid_argument("link " + link + ": mesh collision geometry is not supported; use primitives");
+    case urdf::Geometry::MESH: {
+      const auto* m = static_cast<const urdf::Mesh*>(g);
+      try {
+        return Shape::ofMesh(loadMesh(m->filename, Eigen::Vector3d(m->scale.x, m->scale.y, m->scale.z)));
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument("link " + link + ": " + e.what());
+      }
+    }
   }
+  throw std::invalid_argument("link " + link + ": unknown collision geometry");
 }
 
 // The arm's base: the prefixed link attached to the root. Its tool: the single leaf below it.

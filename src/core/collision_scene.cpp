@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 
 namespace multi_arm_planner::core {
@@ -25,6 +26,8 @@ bool strictlyInside(const Shape& shape, const Eigen::Isometry3d& pose, const Eig
       const double along = std::max(std::abs(l.z()) - half, 0.0);  // beyond the straight part: the caps
       return l.x() * l.x() + l.y() * l.y() + along * along < r2;
     }
+    case Shape::Type::Mesh:
+      return shape.mesh->contains(l);
   }
   return false;
 }
@@ -42,6 +45,11 @@ double highestZ(const Shape& shape, const Eigen::Isometry3d& pose) {
       return z + std::abs(up.z()) * half + shape.radius * std::sqrt(std::max(0.0, 1.0 - up.z() * up.z()));
     case Shape::Type::Capsule:
       return z + std::abs(up.z()) * half + shape.radius;
+    case Shape::Type::Mesh: {
+      double highest = -std::numeric_limits<double>::infinity();
+      for (const auto& v : shape.mesh->vertices) highest = std::max(highest, up.dot(v));
+      return z + highest;
+    }
   }
   return z;
 }
@@ -96,6 +104,7 @@ CollisionScene::CollisionScene(const CollisionScene& o)
       body_radius_(o.body_radius_),
       capsule_(o.capsule_),
       box_half_(o.box_half_),
+      box_centre_(o.box_centre_),
       padding_(o.padding_),
       motion_clearance_(o.motion_clearance_),
       time_margin_(o.time_margin_),
@@ -115,6 +124,10 @@ CollisionScene::CollisionScene(const CollisionScene& o)
 
 const std::string& CollisionScene::bodyName(std::uint32_t id) const {
   return id < robot_count_ ? model_->bodies()[id].link : objects_[id - robot_count_].name;
+}
+
+const Shape& CollisionScene::shapeOf(std::uint32_t id) const {
+  return id < robot_count_ ? model_->bodies()[id].shape : objects_[id - robot_count_].shape;
 }
 
 void CollisionScene::placeBodies(const double* q) const {
@@ -154,21 +167,26 @@ void CollisionScene::setBodyGeometry(std::size_t id, const Shape& shape) {
     body_radius_.resize(id + 1);
     capsule_.resize(id + 1);
     box_half_.resize(id + 1);
+    box_centre_.resize(id + 1);
   }
   body_radius_[id] = shape.boundingRadius();
   capsule_[id] = BoundingCapsule::of(shape);
-  box_half_[id] = 0.5 * shape.box_size;
+  // A mesh is bounded by the box of its vertices (not necessarily centred on its origin).
+  const bool mesh = shape.type == Shape::Type::Mesh;
+  box_half_[id] = mesh ? Eigen::Vector3d(0.5 * (shape.mesh->aabb_max - shape.mesh->aabb_min)) : 0.5 * shape.box_size;
+  box_centre_[id] = mesh ? Eigen::Vector3d(0.5 * (shape.mesh->aabb_max + shape.mesh->aabb_min))
+                         : Eigen::Vector3d::Zero();
 }
 
 double CollisionScene::lowerBound(const Pair& p, double enough) const {
   const BoundingCapsule &ca = capsule_[p.a], &cb = capsule_[p.b];
   if (ca.has_capsule && cb.has_capsule)
     return segmentDistance(seg0_[p.a], seg1_[p.a], seg0_[p.b], seg1_[p.b]) - ca.radius - cb.radius;
-  // A box against a capsule: the capsule's segment against the box, less its radius; box against box: the
-  // other's centre, less its bounding radius.
+  // A box (or a mesh's box) against a capsule: the capsule's segment against the box, less its radius; box against
+  // box: the other's centre, less its bounding radius.
   const bool a_is_box = !ca.has_capsule;
   const std::uint32_t box = a_is_box ? p.a : p.b, other = a_is_box ? p.b : p.a;
-  const Eigen::Isometry3d to_box = pose_[box].inverse();
+  const Eigen::Isometry3d to_box = Eigen::Translation3d(-box_centre_[box]) * pose_[box].inverse();
   const double coarse = pointBoxDistance(to_box * pose_[other].translation(), box_half_[box]) - body_radius_[other];
   if (coarse >= enough || !capsule_[other].has_capsule) return coarse;  // the exact segment only when it matters
   return segmentBoxDistance(to_box * seg0_[other], to_box * seg1_[other], box_half_[box]) - capsule_[other].radius;
@@ -194,9 +212,11 @@ bool CollisionScene::fixedTouching(std::size_t a, std::size_t b) const {
 // that moves either body in the world.
 CollisionScene::Pair CollisionScene::makePair(std::size_t a, std::size_t b, PairKind kind) const {
   Pair p{static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), kind, body_radius_[a] + body_radius_[b], {}};
-  // A capsule or sphere (a segment swept by a radius) against any shape: lowerBound measures that shape itself.
+  // A capsule or sphere (a segment swept by a radius) against a primitive: lowerBound measures that shape itself
+  // (a mesh only by its box).
   auto round = [&](std::size_t id) { return capsule_[id].has_capsule && !capsule_[id].is_cylinder; };
-  p.exact_bound = round(a) || round(b);
+  auto mesh = [&](std::size_t id) { return shapeOf(id).type == Shape::Type::Mesh; };
+  p.exact_bound = (round(a) || round(b)) && !mesh(a) && !mesh(b);
   p.cylinder = capsule_[a].is_cylinder || capsule_[b].is_cylinder;
   if (kind == PairKind::Self) {
     const auto& bodies = model_->bodies();
@@ -369,6 +389,7 @@ void CollisionScene::removeObject(const std::string& name) {
     body_radius_.pop_back();
     capsule_.pop_back();
     box_half_.pop_back();
+    box_centre_.pop_back();
     pose_.pop_back();
     ++version_;
     rebuildEnvironmentPairs();

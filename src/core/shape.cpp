@@ -36,6 +36,19 @@ Shape Shape::capsule(double r, double l) {
   return s;
 }
 
+Shape Shape::ofMesh(std::shared_ptr<const Mesh> mesh) {
+  Shape s;
+  s.type = Type::Mesh;
+  s.mesh = std::move(mesh);
+  return s;
+}
+
+bool Shape::sameGeometry(const Shape& o) const {
+  if (type != o.type) return false;
+  if (type != Type::Mesh) return dimensions() == o.dimensions();
+  return mesh == o.mesh || (mesh->vertices == o.mesh->vertices && mesh->triangles == o.mesh->triangles);
+}
+
 double Shape::boundingRadius() const {
   switch (type) {
     case Type::Box:
@@ -46,6 +59,8 @@ double Shape::boundingRadius() const {
       return std::hypot(radius, 0.5 * length);
     case Type::Capsule:
       return radius + 0.5 * length;
+    case Type::Mesh:
+      return mesh ? mesh->bounding_radius : 0.0;
   }
   return 0.0;
 }
@@ -69,6 +84,9 @@ std::string Shape::validate() const {
         err << typeName() << " length must be " << (type == Type::Cylinder ? "positive" : "non-negative")
             << " and finite, got " << length;
       break;
+    case Type::Mesh:
+      if (!mesh) err << "a mesh shape needs its triangles";
+      break;
   }
   return err.str();
 }
@@ -83,6 +101,8 @@ const char* Shape::typeName() const {
       return "cylinder";
     case Type::Capsule:
       return "capsule";
+    case Type::Mesh:
+      return "mesh";
   }
   return "?";
 }
@@ -92,12 +112,14 @@ Shape::Type Shape::parseType(const std::string& name) {
   if (name == "sphere") return Type::Sphere;
   if (name == "cylinder") return Type::Cylinder;
   if (name == "capsule") return Type::Capsule;
-  throw std::invalid_argument("unknown shape type '" + name + "' (expected box, sphere, cylinder or capsule)");
+  if (name == "mesh") return Type::Mesh;
+  throw std::invalid_argument("unknown shape type '" + name + "' (expected box, sphere, cylinder, capsule or mesh)");
 }
 
 Shape Shape::fromDimensions(const std::string& type, const std::vector<double>& d) {
   Shape s;
   s.type = parseType(type);
+  if (s.type == Type::Mesh) throw std::invalid_argument("a mesh is given by its file or its triangles, not dimensions");
   const std::size_t want = s.type == Type::Box ? 3 : s.type == Type::Sphere ? 1 : 2;
   if (d.size() != want)
     throw std::invalid_argument(std::string("a ") + s.typeName() + " takes " + std::to_string(want) +
@@ -110,7 +132,36 @@ Shape Shape::fromDimensions(const std::string& type, const std::vector<double>& 
   return s;
 }
 
+Shape Shape::fromDescription(const std::string& type, const std::vector<double>& dimensions, const std::string& mesh,
+                             const std::vector<Eigen::Vector3d>& vertices, const std::vector<std::uint32_t>& triangles) {
+  if (parseType(type) != Type::Mesh) {
+    if (!mesh.empty() || !vertices.empty() || !triangles.empty())
+      throw std::invalid_argument("a " + type + " takes no mesh, vertices or triangles");
+    return fromDimensions(type, dimensions);
+  }
+  if (!dimensions.empty() && dimensions.size() != 3)
+    throw std::invalid_argument("a mesh's dimensions are its scale [x, y, z] (or none), got " +
+                                std::to_string(dimensions.size()) + " numbers");
+  const Eigen::Vector3d scale = dimensions.empty() ? Eigen::Vector3d::Ones()
+                                                   : Eigen::Vector3d(dimensions[0], dimensions[1], dimensions[2]);
+  if (vertices.empty()) {
+    if (mesh.empty()) throw std::invalid_argument("a mesh needs a file or its vertices and triangles");
+    return ofMesh(loadMesh(mesh, scale));
+  }
+  if (!scale.allFinite() || (scale.array() <= 0.0).any())
+    throw std::invalid_argument("a mesh's scale must be positive and finite");
+  if (triangles.empty() || triangles.size() % 3 != 0)
+    throw std::invalid_argument("a mesh needs three vertex indices per triangle, got " +
+                                std::to_string(triangles.size()) + " indices");
+  std::vector<Eigen::Vector3d> scaled;
+  for (const auto& v : vertices) scaled.push_back(v.cwiseProduct(scale));
+  std::vector<std::array<std::uint32_t, 3>> corners;
+  for (std::size_t i = 0; i < triangles.size(); i += 3) corners.push_back({triangles[i], triangles[i + 1], triangles[i + 2]});
+  return ofMesh(Mesh::make(std::move(scaled), std::move(corners), mesh));
+}
+
 std::vector<double> Shape::dimensions() const {
+  if (type == Type::Mesh) return {};
   if (type == Type::Box) return {box_size.x(), box_size.y(), box_size.z()};
   if (type == Type::Sphere) return {radius};
   return {radius, length};

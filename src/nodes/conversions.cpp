@@ -89,7 +89,9 @@ geometry_msgs::Pose poseToMsg(const Eigen::Isometry3d& pose) {
 core::EnvironmentObject objectFromMsg(const EnvironmentObject& msg) {
   core::EnvironmentObject obj;
   obj.name = msg.name;
-  obj.shape = core::Shape::fromDimensions(msg.type, msg.dimensions);
+  std::vector<Eigen::Vector3d> vertices;
+  for (const auto& v : msg.vertices) vertices.emplace_back(v.x, v.y, v.z);
+  obj.shape = core::Shape::fromDescription(msg.type, msg.dimensions, msg.mesh, vertices, msg.triangles);
   obj.pose = poseFromMsg(msg.pose);
   return obj;
 }
@@ -100,6 +102,17 @@ EnvironmentObject objectToMsg(const core::EnvironmentObject& object) {
   msg.type = object.shape.typeName();
   msg.dimensions = object.shape.dimensions();
   msg.pose = poseToMsg(object.pose);
+  if (object.shape.type == core::Shape::Type::Mesh) {  // inline (scaled already), so no reader needs the file
+    const core::Mesh& mesh = *object.shape.mesh;
+    msg.mesh = mesh.resource;
+    msg.vertices.resize(mesh.vertices.size());
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+      msg.vertices[i].x = mesh.vertices[i].x();
+      msg.vertices[i].y = mesh.vertices[i].y();
+      msg.vertices[i].z = mesh.vertices[i].z();
+    }
+    for (const auto& t : mesh.triangles) msg.triangles.insert(msg.triangles.end(), t.begin(), t.end());
+  }
   return msg;
 }
 
@@ -191,7 +204,7 @@ trajectory_msgs::JointTrajectory trajectoryToMsg(const core::Trajectory& traj, c
 
 void applyEnvironment(core::CollisionScene& scene, const std::vector<core::EnvironmentObject>& wanted) {
   const auto same_shape = [](const core::EnvironmentObject& a, const core::EnvironmentObject& b) {
-    return std::string(a.shape.typeName()) == b.shape.typeName() && a.shape.dimensions() == b.shape.dimensions();
+    return a.shape.sameGeometry(b.shape);
   };
   std::vector<std::string> drop;
   for (const auto& have : scene.objects()) {

@@ -5,6 +5,7 @@
 #include <ros/ros.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include <multi_arm_planner/ApplyEnvironment.h>
 #include <multi_arm_planner/CheckStateValidity.h>
 #include <multi_arm_planner/CheckStates.h>
 #include <multi_arm_planner/ComputeFK.h>
@@ -32,6 +33,7 @@ class StateValidityServer {
     services_.push_back(nh.advertiseService("compute_fk", &StateValidityServer::computeFk, this));
     services_.push_back(nh.advertiseService("compute_ik", &StateValidityServer::computeIk, this));
     services_.push_back(nh.advertiseService("edit_environment", &StateValidityServer::editEnvironment, this));
+    services_.push_back(nh.advertiseService("apply_environment", &StateValidityServer::applyObjects, this));
     // Latched: a node that starts later (e.g. rework_server) gets the current environment at once.
     environment_pub_ = nh.advertise<Environment>("environment", 1, true);
     contacts_pub_ = pnh.advertise<visualization_msgs::MarkerArray>("contacts", 1, true);
@@ -162,6 +164,36 @@ class StateValidityServer {
     return true;
   }
 
+  // All or nothing: the edits are tried on a copy of the scene first, so a bad object leaves the world untouched.
+  bool applyObjects(ApplyEnvironment::Request& req, ApplyEnvironment::Response& res) {
+    auto apply = [&](core::CollisionScene& scene) {
+      std::vector<std::string> drop;
+      for (const auto& have : scene.objects()) {
+        bool from_config = false;
+        for (const auto& c : model_->config().environment) from_config = from_config || c.name == have.name;
+        bool replaced = false;
+        for (const auto& o : req.objects) replaced = replaced || o.name == have.name;
+        if (replaced || (req.replace && !from_config)) drop.push_back(have.name);
+      }
+      for (const auto& name : drop) scene.removeObject(name);
+      for (const auto& o : req.objects) scene.addObject(objectFromMsg(o));
+    };
+    try {
+      core::CollisionScene trial(scene_);
+      apply(trial);
+      apply(scene_);
+      res.success = true;
+      ROS_INFO_STREAM("environment: applied " << req.objects.size() << " objects" << (req.replace ? ", replacing" : ""));
+      saveEnvironment();
+      publishEnvironment();
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.error = e.what();
+    }
+    for (const auto& o : scene_.objects()) res.objects.push_back(objectToMsg(o));
+    return true;
+  }
+
   // The environment outlives a restart of this node: every edit is kept on the parameter server (~environment, a
   // list of {name, type, dimensions, pose: [x, y, z, qx, qy, qz, qw]}), and a restarted node takes it up again.
   // state_validity.launch sets it to "" so that launching the cell starts from the configuration.
@@ -182,6 +214,20 @@ class StateValidityServer {
       pose.setSize(7);
       for (int k = 0; k < 7; ++k) pose[k] = p[k];
       entry["pose"] = pose;
+      if (!m.vertices.empty()) {
+        XmlRpc::XmlRpcValue vertices, triangles;
+        vertices.setSize(static_cast<int>(3 * m.vertices.size()));
+        for (std::size_t k = 0; k < m.vertices.size(); ++k) {
+          vertices[static_cast<int>(3 * k)] = m.vertices[k].x;
+          vertices[static_cast<int>(3 * k + 1)] = m.vertices[k].y;
+          vertices[static_cast<int>(3 * k + 2)] = m.vertices[k].z;
+        }
+        triangles.setSize(static_cast<int>(m.triangles.size()));
+        for (std::size_t k = 0; k < m.triangles.size(); ++k) triangles[static_cast<int>(k)] = int(m.triangles[k]);
+        entry["mesh"] = m.mesh;
+        entry["vertices"] = vertices;
+        entry["triangles"] = triangles;
+      }
       list[i++] = entry;
     }
     pnh_.setParam("environment", list);
@@ -208,6 +254,17 @@ class StateValidityServer {
         m.pose.position.x = number(p[0]), m.pose.position.y = number(p[1]), m.pose.position.z = number(p[2]);
         m.pose.orientation.x = number(p[3]), m.pose.orientation.y = number(p[4]);
         m.pose.orientation.z = number(p[5]), m.pose.orientation.w = number(p[6]);
+        if (list[i].hasMember("vertices")) {
+          m.mesh = static_cast<std::string>(list[i]["mesh"]);
+          XmlRpc::XmlRpcValue& v = list[i]["vertices"];
+          for (int k = 0; k + 2 < v.size(); k += 3) {
+            geometry_msgs::Point corner;
+            corner.x = number(v[k]), corner.y = number(v[k + 1]), corner.z = number(v[k + 2]);
+            m.vertices.push_back(corner);
+          }
+          for (int k = 0; k < list[i]["triangles"].size(); ++k)
+            m.triangles.push_back(static_cast<std::uint32_t>(static_cast<int>(list[i]["triangles"][k])));
+        }
         objects.push_back(objectFromMsg(m));
       }
       applyEnvironment(scene_, objects);

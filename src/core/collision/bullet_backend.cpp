@@ -15,6 +15,7 @@
 
 #include <BulletCollision/CollisionShapes/btBoxShape.h>
 #include <BulletCollision/CollisionShapes/btCapsuleShape.h>
+#include <BulletCollision/CollisionShapes/btConvexHullShape.h>
 #include <BulletCollision/CollisionShapes/btCylinderShape.h>
 #include <BulletCollision/CollisionShapes/btSphereShape.h>
 #include <BulletCollision/NarrowPhaseCollision/btGjkEpa2.h>
@@ -62,6 +63,14 @@ std::unique_ptr<btConvexShape> makeConvex(const Shape& shape) {
       return std::make_unique<btSphereShape>(shape.radius);
     case Shape::Type::Capsule:
       return std::make_unique<btCapsuleShapeZ>(shape.radius, shape.length);
+    case Shape::Type::Mesh: {
+      // GJK needs a convex shape: the hull, exact for a convex mesh and enclosing (so conservative) for any other.
+      auto hull = std::make_unique<btConvexHullShape>();
+      for (const auto& v : shape.mesh->vertices) hull->addPoint(toBullet(v), false);
+      hull->recalcLocalAabb();
+      hull->setMargin(0);
+      return hull;
+    }
   }
   throw std::invalid_argument("BulletBackend: unknown shape type");
 }
