@@ -21,6 +21,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(BULLET64 REQUIRED bullet-float64)
 find_package(yaml-cpp REQUIRED)
 find_package(assimp REQUIRED)
+find_package(tinyxml2 REQUIRED)
 find_package(ompl REQUIRED)
 # Debian's catkin pulls in FindPython3 partially; ask for the development parts of /usr/bin/python3 explicitly
 # so pybind11's new-style tooling has python3_add_library.
@@ -54,6 +55,7 @@ catkin_package(
 add_library(multi_arm_planner_core
   src/core/shape.cpp
   src/core/mesh.cpp
+  src/core/srdf.cpp
   src/core/bounding_volume.cpp
   src/core/cell_config.cpp
   src/core/ur_kinematics.cpp
@@ -68,7 +70,7 @@ add_library(multi_arm_planner_core
 target_include_directories(multi_arm_planner_core PUBLIC include ${EIGEN3_INCLUDE_DIR}
   ${orocos_kdl_INCLUDE_DIRS} ${kdl_parser_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS} ${OMPL_INCLUDE_DIRS})
 target_link_libraries(multi_arm_planner_core PUBLIC ${orocos_kdl_LIBRARIES} ${kdl_parser_LIBRARIES}
-  ${urdfdom_LIBRARIES} yaml-cpp ${OMPL_LIBRARIES} assimp::assimp)
+  ${urdfdom_LIBRARIES} yaml-cpp ${OMPL_LIBRARIES} assimp::assimp tinyxml2::tinyxml2)
 
 # ---- Collision backends behind CollisionBackend: FCL (default) and Bullet ----
 add_library(multi_arm_planner_collision
@@ -104,7 +106,7 @@ target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_plan
 # Plain install(): catkin_install_python would also put relays into devel/lib, and since the workspace lives
 # inside the package, rosrun would then find every script twice.
 install(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/sim_controllers scripts/safety_monitor scripts/dual_commander
-  scripts/cell_markers scripts/test_suite DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  scripts/cell_markers scripts/test_suite scripts/load_scene scripts/scene_loader scripts/plan_arm DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -145,4 +147,5 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/rviz.test DEPENDENCIES ${PROJECT_NAME}_generate_messages_py)
   add_rostest(test/ros/test_suite.test)
   add_rostest(test/ros/four_arms.test)
+  add_rostest(test/ros/two_arms_meshes.test)
 endif()

@@ -1,6 +1,6 @@
 <!-- The cell description and its state-validity services: robot_description (generated from the cell
-     configuration), cell_config (the configuration's YAML text), state_validity_server and rework_server, all in
-     namespace ns. -->
+     configuration), cell_config (the configuration's YAML text), state_validity_server, rework_server and
+     scene_loader, all in namespace ns. -->
 <launch>
   <arg name="config" default="$(find multi_arm_planner)/config/two_arms.yaml"/>
   <arg name="ns" default="two_arms"/>
@@ -9,6 +9,8 @@
   <arg name="time_margin" default=""/>  <!-- s of timing error Rework certifies against ('': the configuration's) -->
   <group ns="$(arg ns)">
     <param name="robot_description" command="$(find multi_arm_planner)/scripts/generate_urdf $(arg config)"/>
+    <!-- MoveIt's name; empty when the configuration names no SRDF -->
+    <param name="robot_description_semantic" command="$(find multi_arm_planner)/scripts/generate_urdf --srdf $(arg config)"/>
     <param name="cell_config" textfile="$(arg config)"/>
     <node pkg="multi_arm_planner" type="state_validity_server" name="state_validity_server" output="screen"
           required="$(arg required)">
@@ -22,5 +24,7 @@
       <param name="backend" value="$(arg backend)"/>
       <param if="$(eval arg('time_margin') != '')" name="time_margin" value="$(arg time_margin)" type="double"/>
     </node>
+    <!-- service load_scene: a MoveIt .scene or PlanningScene YAML into the environment, all or nothing -->
+    <node pkg="multi_arm_planner" type="scene_loader" name="scene_loader" output="screen" required="$(arg required)"/>
   </group>
 </launch>

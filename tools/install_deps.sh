@@ -18,7 +18,7 @@ PACKAGES=(
   ros-trajectory-msgs python3-trajectory-msgs libtrajectory-msgs-dev
   ros-visualization-msgs python3-visualization-msgs libvisualization-msgs-dev
   libompl-dev libfcl-dev libccd-dev liborocos-kdl-dev libkdl-parser-dev
-  liburdfdom-dev liburdf-dev liburdfdom-tools libbullet-dev libeigen3-dev libyaml-cpp-dev libassimp-dev
+  liburdfdom-dev liburdf-dev liburdfdom-tools libbullet-dev libeigen3-dev libyaml-cpp-dev libassimp-dev libtinyxml2-dev
   pybind11-dev python3-pybind11 googletest libgtest-dev
   ros-robot-state-publisher librobot-state-publisher-dev python3-tf2-ros
   python3-dev python3-numpy python3-yaml python3-pytest python3-scipy python3-matplotlib python3-tqdm python3-pil

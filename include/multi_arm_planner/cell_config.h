@@ -11,10 +11,12 @@ namespace multi_arm_planner::core {
 /// \brief One arm entry of the cell configuration.
 struct ArmConfig {
   std::string name;            ///< e.g. "left_arm".
-  std::string prefix;          ///< prepended to the model's link and joint names, e.g. "left_".
+  std::string prefix;          ///< prepended to the model's (or the arm's own URDF's) link and joint names.
   std::string base_link;       ///< optional; empty = the prefixed link mounted on the world frame.
   std::string tool_link;       ///< optional; empty = the one leaf link below base_link (e.g. "left_tool0").
-  std::vector<double> home;    ///< home configuration (required: all zeros is rarely a valid state).
+  std::vector<double> home;    ///< home configuration (all zeros is rarely a valid state), or:
+  std::string home_state;      ///< the name of an SRDF group_state of this arm's group.
+  std::string group;           ///< the arm's SRDF group (for group_state); empty = the arm's name.
   std::vector<double> acceleration_limits;  ///< per joint (rad/s^2); empty = the default for every joint.
   std::vector<double> jerk_limits;          ///< per joint (rad/s^3); empty = the default for every joint.
 };

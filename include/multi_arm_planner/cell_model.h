@@ -11,6 +11,7 @@
 #include "multi_arm_planner/arm_model.h"
 #include "multi_arm_planner/cell_config.h"
 #include "multi_arm_planner/shape.h"
+#include "multi_arm_planner/srdf.h"
 
 namespace multi_arm_planner::core {
 
@@ -29,8 +30,12 @@ struct RobotBody {
 class CellModel {
  public:
   /// \brief Parses the URDF (urdfdom + kdl_parser) and builds one chain per configured arm. Collision elements
-  /// named "capsule..." holding a cylinder are capsules (URDF has no capsule type). Throws std::invalid_argument.
-  static std::shared_ptr<const CellModel> load(const std::string& urdf_xml, const CellConfig& config);
+  /// named "capsule..." holding a cylinder are capsules (URDF has no capsule type); meshes are loaded (loadMesh).
+  /// Links hanging from an arm's chain link off the chain (a gripper) ride on that link, joints no arm moves held
+  /// at 0 (or the nearest limit); links fixed to the root outside every arm join the environment. The SRDF (may
+  /// be empty) adds disabled collision pairs and group_state homes. Throws std::invalid_argument.
+  static std::shared_ptr<const CellModel> load(const std::string& urdf_xml, const CellConfig& config,
+                                               const std::string& srdf_xml = "");
   /// \brief load() from a URDF file and a cell configuration file; throws std::invalid_argument if unreadable.
   static std::shared_ptr<const CellModel> loadFiles(const std::string& urdf_path, const std::string& config_path);
 
@@ -49,6 +54,8 @@ class CellModel {
   int jointIndex(const std::string& name) const;
   const Eigen::VectorXd& home() const { return home_; }
   const std::vector<RobotBody>& bodies() const { return bodies_; }
+  /// \brief The SRDF's disabled collision pairs and named states (empty without an SRDF).
+  const Srdf& srdf() const { return srdf_; }
 
   /// \brief Empty when q (length n) is a well-formed full-cell state (right length, all finite), else why not.
   std::string validateState(const double* q, std::size_t n) const;
@@ -67,6 +74,7 @@ class CellModel {
   std::vector<std::string> joint_names_;
   Eigen::VectorXd home_;
   std::vector<RobotBody> bodies_;
+  Srdf srdf_;
   std::vector<std::pair<std::size_t, std::size_t>> never_touch_;  // sorted, a < b
 };
 

@@ -181,6 +181,7 @@ class CollisionScene {
   Pair makePair(std::size_t a, std::size_t b, PairKind kind) const;
   const std::string& bodyName(std::uint32_t id) const;
   const Shape& shapeOf(std::uint32_t id) const;
+  bool disabledInSrdf(const std::string& link_a, const std::string& link_b) const;
   double padFor(const Pair& p) const {
     if (p.kind == PairKind::Self) return 0.0;
     if (p.kind == PairKind::Environment || travel_arm_ < 0) return padding_;

@@ -25,8 +25,8 @@ py::dict contactDict(const Contact& c) {
 
 void defineCell(py::module_& m) {
   py::class_<PyScene>(m, "Scene", "A cell model and its collision scene (not thread safe).")
-      .def(py::init<const std::string&, const std::string&, const std::string&>(), py::arg("urdf"),
-           py::arg("config_yaml"), py::arg("backend") = "fcl")
+      .def(py::init<const std::string&, const std::string&, const std::string&, const std::string&>(),
+           py::arg("urdf"), py::arg("config_yaml"), py::arg("backend") = "fcl", py::arg("srdf") = "")
       .def_property_readonly("arms", [](const PyScene& s) {
         std::vector<std::string> names;
         for (const auto& a : s.model().arms()) names.push_back(a.name());
@@ -153,6 +153,11 @@ void defineCell(py::module_& m) {
           out.append(d);
         }
         return out;
+      })
+      .def_property_readonly("configured_objects", [](PyScene& s) {
+        std::vector<std::string> names;
+        for (const auto& o : s.model().config().environment) names.push_back(o.name);
+        return names;
       })
       .def("allowed_pairs", [](PyScene& s) {
         py::list out;

@@ -17,8 +17,8 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 // A scene plus the model it was built from; the Python Cell holds one.
 class PyScene {
  public:
-  PyScene(const std::string& urdf, const std::string& config_yaml, const std::string& backend)
-      : model_(CellModel::load(urdf, parseCellConfig(config_yaml))), scene_(model_, makeBackend(backend)) {}
+  PyScene(const std::string& urdf, const std::string& config_yaml, const std::string& backend, const std::string& srdf)
+      : model_(CellModel::load(urdf, parseCellConfig(config_yaml), srdf)), scene_(model_, makeBackend(backend)) {}
 
   const CellModel& model() const { return *model_; }
   CollisionScene& scene() { return scene_; }

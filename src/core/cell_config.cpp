@@ -110,21 +110,27 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
   for (std::size_t i = 0; i < arms.size(); ++i) {
     const std::string where = "arms[" + std::to_string(i) + "]";
     const YAML::Node a = arms[i];
-    if (!a.IsMap() || !a["name"] || !a["prefix"] || !a["home"])
-      throw configError(where, "needs 'name', 'prefix' and 'home'");
+    if (!a.IsMap() || !a["name"] || !a["home"]) throw configError(where, "needs 'name' and 'home'");
     ArmConfig arm;
     arm.name = a["name"].as<std::string>();
-    arm.prefix = a["prefix"].as<std::string>();
-    if (a["base_link"]) arm.base_link = a["base_link"].as<std::string>();
-    if (a["tool_link"]) arm.tool_link = a["tool_link"].as<std::string>();
-    arm.home = numbers(a["home"], 0, where + ".home");
+    if (a["prefix"]) arm.prefix = a["prefix"].as<std::string>();
+    // An arm from its own URDF names its links as that file does; the cell's URDF has them prefixed.
+    const std::string own = a["urdf"] ? arm.prefix : "";
+    if (a["base_link"]) arm.base_link = own + a["base_link"].as<std::string>();
+    if (a["tool_link"]) arm.tool_link = own + a["tool_link"].as<std::string>();
+    if (a["group"]) arm.group = a["group"].as<std::string>();
+    if (arm.prefix.empty() && arm.base_link.empty())
+      throw configError(where, "needs 'prefix' (a model's arm) or 'base_link' (an arm of the cell's URDF)");
+    if (a["home"].IsScalar()) arm.home_state = a["home"].as<std::string>();
+    else arm.home = numbers(a["home"], 0, where + ".home");
     if (a["acceleration_limits"]) arm.acceleration_limits = numbers(a["acceleration_limits"], 0, where + ".acceleration_limits");
     if (a["jerk_limits"]) arm.jerk_limits = numbers(a["jerk_limits"], 0, where + ".jerk_limits");
     for (const auto* values : {&arm.acceleration_limits, &arm.jerk_limits})
       for (double v : *values)
         if (!(v > 0.0) || !std::isfinite(v)) throw configError(where, "acceleration and jerk limits must be finite and > 0");
     for (const auto& other : cfg.arms)
-      if (other.name == arm.name || other.prefix == arm.prefix) throw configError(where, "arm names and prefixes must be unique");
+      if (other.name == arm.name || (!arm.prefix.empty() && other.prefix == arm.prefix))
+        throw configError(where, "arm names and prefixes must be unique");
     cfg.arms.push_back(arm);
   }
   if (const YAML::Node env = root["environment"]) {

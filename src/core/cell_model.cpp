@@ -12,6 +12,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <set>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -76,7 +77,44 @@ void findArmLinks(const urdf::ModelInterface& model, ArmConfig& arm) {
 
 }  // namespace
 
-std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, const CellConfig& config) {
+namespace {
+
+// The pose of a joint's child in its parent's frame at joint value `value` (0 for a fixed joint).
+Eigen::Isometry3d jointTransform(const urdf::Joint& joint, double value) {
+  Eigen::Isometry3d t = toEigen(joint.parent_to_joint_origin_transform);
+  const Eigen::Vector3d axis(joint.axis.x, joint.axis.y, joint.axis.z);
+  if (joint.type == urdf::Joint::REVOLUTE || joint.type == urdf::Joint::CONTINUOUS) t.rotate(Eigen::AngleAxisd(value, axis));
+  if (joint.type == urdf::Joint::PRISMATIC) t.translate(value * axis);
+  return t;
+}
+
+// Where a joint that no arm moves (a gripper's fingers, a camera mount's tilt) is held: 0, or the nearest limit.
+double heldValue(const urdf::Joint& joint) {
+  if (!joint.limits || joint.type == urdf::Joint::CONTINUOUS) return 0.0;
+  return std::clamp(0.0, joint.limits->lower, joint.limits->upper);
+}
+
+struct RigidPart {  // a link carried rigidly by another (its collision elements join that link's)
+  urdf::LinkConstSharedPtr link;
+  Eigen::Isometry3d in_carrier;
+};
+
+// `carrier` and every link hanging from it through joints not in `moving` (held at heldValue).
+std::vector<RigidPart> rigidParts(const urdf::LinkConstSharedPtr& carrier, const std::set<std::string>& moving) {
+  std::vector<RigidPart> out{{carrier, Eigen::Isometry3d::Identity()}};
+  for (std::size_t i = 0; i < out.size(); ++i)
+    for (const auto& child : out[i].link->child_links) {
+      const auto& joint = child->parent_joint;
+      if (moving.count(joint->name)) continue;
+      out.push_back({child, out[i].in_carrier * jointTransform(*joint, heldValue(*joint))});
+    }
+  return out;
+}
+
+}  // namespace
+
+std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, const CellConfig& config,
+                                                 const std::string& srdf_xml) {
   urdf::ModelInterfaceSharedPtr urdf = urdf::parseURDF(urdf_xml);
   if (!urdf) throw std::invalid_argument("the robot description is not a valid URDF");
   KDL::Tree tree;
@@ -85,12 +123,20 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
 
   std::shared_ptr<CellModel> cell(new CellModel());
   cell->config_ = config;
+  cell->srdf_ = parseSrdf(srdf_xml);
   const std::string root = urdf->getRoot()->name;
+  std::vector<KDL::Chain> chains;
+  std::set<std::string> chain_joints;  // every joint on an arm's chain: the links beyond one belong to that chain
   for (auto& arm_cfg : cell->config_.arms) {
     findArmLinks(*urdf, arm_cfg);
-    KDL::Chain chain;
-    if (!tree.getChain(root, arm_cfg.tool_link, chain))
+    chains.emplace_back();
+    if (!tree.getChain(root, arm_cfg.tool_link, chains.back()))
       throw std::invalid_argument("arm " + arm_cfg.name + ": no chain from " + root + " to " + arm_cfg.tool_link);
+    for (const auto& segment : chains.back().segments) chain_joints.insert(segment.getJoint().getName());
+  }
+  for (std::size_t a = 0; a < cell->config_.arms.size(); ++a) {
+    auto& arm_cfg = cell->config_.arms[a];
+    const KDL::Chain& chain = chains[a];
     std::vector<JointLimits> limits;
     for (unsigned s = 0; s < chain.getNrOfSegments(); ++s) {
       const KDL::Joint& kj = chain.getSegment(s).getJoint();
@@ -116,6 +162,20 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
     cell->joint_offsets_.push_back(cell->joint_names_.size());
     cell->arms_.emplace_back(arm_cfg.name, chain, limits);
     const ArmModel& arm = cell->arms_.back();
+    if (!arm_cfg.home_state.empty()) {
+      const std::string group = arm_cfg.group.empty() ? arm_cfg.name : arm_cfg.group;
+      const GroupState* state = cell->srdf_.findState(group, arm_cfg.home_state);
+      if (!state)
+        throw std::invalid_argument("arm " + arm.name() + ": home '" + arm_cfg.home_state + "' is no group_state of "
+                                    "group '" + group + "' in the SRDF");
+      arm_cfg.home.clear();
+      for (const auto& joint : arm.jointNames()) {
+        auto it = state->joints.find(joint);
+        if (it == state->joints.end())
+          throw std::invalid_argument("arm " + arm.name() + ": group_state '" + state->name + "' has no joint " + joint);
+        arm_cfg.home.push_back(it->second);
+      }
+    }
     if (arm_cfg.home.size() != arm.numJoints())
       throw std::invalid_argument("arm " + arm.name() + ": home has " + std::to_string(arm_cfg.home.size()) +
                                   " values for " + std::to_string(arm.numJoints()) + " joints");
@@ -125,9 +185,12 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
 
     const int arm_index = static_cast<int>(cell->arms_.size()) - 1;
     for (std::size_t l = 0; l < arm.numLinks(); ++l) {
-      auto link = urdf->getLink(arm.linkNames()[l]);
-      if (!link) continue;  // a KDL segment for the root-side mount has no geometry
-      for (const auto& c : link->collision_array) {
+      auto carrier = urdf->getLink(arm.linkNames()[l]);
+      if (!carrier) continue;  // a KDL segment for the root-side mount has no geometry
+      // A gripper's links off the chain ride on the chain link they hang from (held joints at heldValue).
+      for (const RigidPart& part : rigidParts(carrier, chain_joints))
+      for (const auto& c : part.link->collision_array) {
+        const auto& link = part.link;
         RobotBody body;
         body.link = link->name;
         body.arm = arm_index;
@@ -135,7 +198,7 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
         body.shape = toShape(*c, link->name);
         std::string err = body.shape.validate();
         if (!err.empty()) throw std::invalid_argument("link " + link->name + ": " + err);
-        body.local = toEigen(c->origin);
+        body.local = part.in_carrier * toEigen(c->origin);
         body.extent = body.local.translation().norm() + body.shape.boundingRadius();
         body.own_axis_reach = body.extent;
         if (arm.lastJointBefore(static_cast<int>(l)) >= 0) {
@@ -153,6 +216,29 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
       }
     }
   }
+  // What the URDF fixes to its root outside every arm (a pedestal, a table, a camera post) is part of the
+  // environment, as the configuration's own objects are.
+  if (root != config.frame)
+    throw std::invalid_argument("the robot description's root link is '" + root + "' but the cell frame is '" +
+                                config.frame + "': set 'frame: " + root + "' in the cell configuration");
+  for (const RigidPart& part : rigidParts(urdf->getRoot(), chain_joints)) {
+    const auto& elements = part.link->collision_array;
+    for (std::size_t k = 0; k < elements.size(); ++k) {
+      EnvironmentObject object;
+      object.name = elements.size() == 1 ? part.link->name : part.link->name + "/" + std::to_string(k);
+      object.shape = toShape(*elements[k], part.link->name);
+      object.pose = part.in_carrier * toEigen(elements[k]->origin);
+      for (const auto& other : cell->config_.environment)
+        if (other.name == object.name)
+          throw std::invalid_argument("link " + part.link->name + ": the environment already has an object '" +
+                                      object.name + "'");
+      cell->config_.environment.push_back(object);
+    }
+  }
+  for (const auto& [first, second] : cell->srdf_.disabled_collisions)
+    for (const auto& link : {first, second})
+      if (!urdf->getLink(link))
+        throw std::invalid_argument("SRDF: disable_collisions names the link '" + link + "', not in the robot");
   cell->home_ = Eigen::VectorXd::Zero(cell->joint_names_.size());
   for (std::size_t a = 0; a < cell->arms_.size(); ++a)
     for (std::size_t j = 0; j < cell->config_.arms[a].home.size(); ++j)

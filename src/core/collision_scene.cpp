@@ -126,6 +126,12 @@ const std::string& CollisionScene::bodyName(std::uint32_t id) const {
   return id < robot_count_ ? model_->bodies()[id].link : objects_[id - robot_count_].name;
 }
 
+bool CollisionScene::disabledInSrdf(const std::string& a, const std::string& b) const {
+  for (const auto& [first, second] : model_->srdf().disabled_collisions)
+    if ((first == a && second == b) || (first == b && second == a)) return true;
+  return false;
+}
+
 const Shape& CollisionScene::shapeOf(std::uint32_t id) const {
   return id < robot_count_ ? model_->bodies()[id].shape : objects_[id - robot_count_].shape;
 }
@@ -247,6 +253,10 @@ void CollisionScene::buildRobotPairs() {
       const bool same_arm = bodies[a].arm == bodies[b].arm;
       if (same_arm && bodies[a].link_index == bodies[b].link_index) {
         allow(a, b, "same link");
+        continue;
+      }
+      if (disabledInSrdf(bodies[a].link, bodies[b].link)) {
+        allow(a, b, "disabled in the SRDF");
         continue;
       }
       const int joints_between = same_arm ? std::abs(ja - jb) : (ja < 0 && jb < 0 ? 0 : -1);

@@ -31,11 +31,12 @@ class Cell:
 
     Not thread safe: give each thread its own Cell (or its own `copy()`)."""
 
-    def __init__(self, config, config_text, urdf, backend="fcl"):
+    def __init__(self, config, config_text, urdf, backend="fcl", srdf=""):
         self.config = config
         self.config_text = config_text
         self.urdf = urdf
-        self._scene = _core.Scene(urdf, config_text, backend)
+        self.srdf = srdf
+        self._scene = _core.Scene(urdf, config_text, backend, srdf)
         self.arms = list(self._scene.arms)
         self.joint_names = list(self._scene.joint_names)
         self.home = np.asarray(self._scene.home)
@@ -49,12 +50,12 @@ class Cell:
     def from_text(cls, text, backend="fcl"):
         """The cell of a configuration's YAML text (e.g. a running cell's `cell_config` parameter)."""
         config = cell_config.parse(text)
-        return cls(config, text, urdf_generator.generate(config), backend)
+        return cls(config, text, urdf_generator.generate(config), backend, urdf_generator.generate_srdf(config))
 
     def copy(self, backend=None):
         """An independent cell built afresh from the same configuration, with this one's padding, motion clearance
         and time margin; environment edits made since loading are not copied."""
-        out = Cell(self.config, self.config_text, self.urdf, backend or self.backend)
+        out = Cell(self.config, self.config_text, self.urdf, backend or self.backend, self.srdf)
         out.padding, out.motion_clearance, out.time_margin = self.padding, self.motion_clearance, self.time_margin
         return out
 
@@ -200,10 +201,19 @@ class Cell:
         return checker.rework(arm, start, start_time, goal, planner, budget, sampler, horizon)
 
     # --- environment ------------------------------------------------------------------------------
-    def add_object(self, name, shape_type, dimensions, pose=None):
-        """Adds an obstacle: box [x, y, z], sphere [r], cylinder or capsule [r, length], at a 4x4 pose."""
+    def add_object(self, name, shape_type, dimensions, pose=None, mesh="", vertices=None, triangles=None):
+        """Adds an obstacle at a 4x4 pose: box [x, y, z], sphere [r], cylinder or capsule [r, length], or a mesh —
+        the STL, DAE or OBJ file `mesh` (a path, file:// or package://), or `vertices` (N x 3, the object's frame)
+        and `triangles` (M x 3 indices) — with dimensions its scale [x, y, z] (or [])."""
+        vertices = np.zeros((0, 3)) if vertices is None else np.asarray(vertices, dtype=float)
+        triangles = np.zeros((0, 3), dtype=np.int64) if triangles is None else np.asarray(triangles)
+        if vertices.ndim != 2 or vertices.shape[1] != 3:
+            raise ValueError(f"mesh vertices must be N x 3, got shape {vertices.shape}")
+        if triangles.size and (triangles.ndim != 2 or triangles.shape[1] != 3 or triangles.min() < 0):
+            raise ValueError(f"mesh triangles must be M x 3 non-negative indices, got shape {triangles.shape}")
         self._scene.add_object(name, shape_type, [float(d) for d in dimensions],
-                               np.eye(4) if pose is None else np.asarray(pose, dtype=float))
+                               np.eye(4) if pose is None else np.asarray(pose, dtype=float), str(mesh or ""),
+                               vertices.ravel(), [int(i) for i in triangles.ravel()])
 
     def move_object(self, name, pose):
         self._scene.move_object(name, np.asarray(pose, dtype=float))
@@ -213,6 +223,11 @@ class Cell:
 
     def objects(self):
         return self._scene.objects()
+
+    def configured_objects(self):
+        """The names of the objects the configuration itself places (its `environment`, and what the robot
+        description fixes to its root outside every arm): a scene loaded with `replace` keeps them."""
+        return list(self._scene.configured_objects)
 
     def placement_error(self, point):
         """Why no tool may be at `point` (x, y, z in the cell frame), '' when it may: strictly inside an environment

@@ -305,25 +305,25 @@ class CellClient:
             self._sent.append(response.goal_id)
         return response
 
-    def edit_environment(self, operation, name, kind="", dimensions=(), pose=None, timeout=10.0):
-        """Adds (kind, dimensions, 4x4 pose), moves (pose) or removes (name only) an obstacle through the cell's
-        edit_environment service; returns its response (success, error, objects). The `environment` topic shows the
-        change a moment later (environment())."""
-        from geometry_msgs.msg import Pose
-
-        from .msg import EnvironmentObject
+    def edit_environment(self, operation, name, kind="", dimensions=(), pose=None, timeout=10.0, **mesh):
+        """Adds (kind, dimensions, 4x4 pose; a mesh also `mesh` or `vertices` and `triangles`), moves (pose) or
+        removes (name only) an obstacle through the cell's edit_environment service; returns its response (success,
+        error, objects). The `environment` topic shows the change a moment later (environment())."""
+        from .environment_mirror import object_msg
         from .srv import EditEnvironment
 
-        rospy = self._rospy
-        msg = EnvironmentObject(name=name, type=kind, dimensions=[float(d) for d in dimensions], pose=Pose())
-        msg.pose.orientation.w = 1.0
-        if pose is not None:
-            pose = np.asarray(pose, dtype=float)
-            p, o = msg.pose.position, msg.pose.orientation
-            p.x, p.y, p.z = (float(v) for v in pose[:3, 3])
-            o.x, o.y, o.z, o.w = quaternion_from_matrix(pose[:3, :3])
-        rospy.wait_for_service(self.ns + "edit_environment", timeout=timeout)
-        return rospy.ServiceProxy(self.ns + "edit_environment", EditEnvironment)(operation=operation, object=msg)
+        msg = object_msg(name, kind, dimensions, pose, **mesh)
+        self._rospy.wait_for_service(self.ns + "edit_environment", timeout=timeout)
+        return self._rospy.ServiceProxy(self.ns + "edit_environment", EditEnvironment)(operation=operation, object=msg)
+
+    def apply_environment(self, objects, replace=False, timeout=10.0):
+        """Adds several EnvironmentObject messages at once, all or none (an existing name is replaced; `replace`
+        first removes every object added at run time); returns the response (success, error, objects)."""
+        from .srv import ApplyEnvironment
+
+        self._rospy.wait_for_service(self.ns + "apply_environment", timeout=timeout)
+        return self._rospy.ServiceProxy(self.ns + "apply_environment", ApplyEnvironment)(objects=list(objects),
+                                                                                          replace=bool(replace))
 
     def publish(self, msg):
         """Publishes a GoalPose on goal_pose, as `rostopic pub` does: no id comes back (see `received`)."""

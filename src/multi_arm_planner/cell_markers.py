@@ -67,9 +67,13 @@ UNKNOWN_OUTCOME_COLOUR = (0.5, 0.5, 0.5)
 _Goal = collections.namedtuple("_Goal", "position approach")
 
 
-def shape_markers(kind, dimensions, pose):
-    """[(Marker type, scale (x, y, z), 4x4 pose)] that draw one environment object (a capsule: its cylinder and a
-    sphere at each end of it, along the object's z)."""
+def shape_markers(kind, dimensions, pose, vertices=None, triangles=None):
+    """[(Marker type, scale (x, y, z), 4x4 pose, points)] that draw one environment object (a capsule: its cylinder
+    and a sphere at each end of it, along the object's z; a mesh: its triangles)."""
+    if kind == "mesh":
+        if vertices is None or triangles is None:
+            raise ValueError("a mesh is drawn from its vertices and triangles")
+        return [(Marker.TRIANGLE_LIST, (1.0, 1.0, 1.0), pose, np.asarray(vertices)[np.asarray(triangles).ravel()])]
     d = [float(v) for v in dimensions]
     expected = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}
     if kind not in expected:
@@ -77,16 +81,16 @@ def shape_markers(kind, dimensions, pose):
     if len(d) != expected[kind]:
         raise ValueError(f"a {kind} takes {expected[kind]} dimensions, got {len(d)}")
     if kind == "box":
-        return [(Marker.CUBE, tuple(d), pose)]
+        return [(Marker.CUBE, tuple(d), pose, ())]
     if kind == "sphere":
-        return [(Marker.SPHERE, (2 * d[0],) * 3, pose)]
+        return [(Marker.SPHERE, (2 * d[0],) * 3, pose, ())]
     r, length = d
-    out = [(Marker.CYLINDER, (2 * r, 2 * r, length), pose)] if length > 0 else []
+    out = [(Marker.CYLINDER, (2 * r, 2 * r, length), pose, ())] if length > 0 else []
     if kind == "capsule":
         for end in (-0.5, 0.5):
             at = pose.copy()
             at[:3, 3] = pose[:3, 3] + end * length * pose[:3, 2]
-            out.append((Marker.SPHERE, (2 * r,) * 3, at))
+            out.append((Marker.SPHERE, (2 * r,) * 3, at, ()))
     return out
 
 
@@ -97,7 +101,7 @@ class CellMarkers:
         self.cell = cell
         self.frame = str(cell.config.get("frame", "world"))
         self.version = 1  # grows with every change of the picture
-        self._environment = []  # [(Marker type, scale, 4x4)] of the latest Environment message
+        self._environment = []  # [(Marker type, scale, 4x4, points)] of the latest Environment message
         self._seen = set()  # ids of every goal seen (drawn or not)
         self._goals = collections.OrderedDict()  # id -> _Goal, oldest first
         self._outcomes = {}  # id -> outcome, for drawn goals
@@ -113,7 +117,7 @@ class CellMarkers:
         """An Environment message: its objects replace the drawn ones, and the Cell holds them (checked on a copy
         first: a bad object changes nothing)."""
         objects = objects_from_msg(msg)
-        shapes = [m for _, kind, dims, pose in objects for m in shape_markers(kind, dims, pose)]
+        shapes = [m for o in objects for m in shape_markers(o.type, o.dimensions, o.pose, o.vertices, o.triangles)]
         cell = self.cell.copy()
         apply_environment(cell, objects)  # raises ValueError on a shape the collision scene refuses
         self.cell = cell
@@ -222,8 +226,8 @@ class CellMarkers:
         clear = Marker(action=Marker.DELETEALL)
         clear.header.frame_id = self.frame  # rviz passes every marker, this one too, through its tf filter
         out = [clear]
-        for k, (kind, scale, pose) in enumerate(self._environment):
-            m = self._marker("environment", k, kind, Vector3(*scale), ENVIRONMENT_COLOUR)
+        for k, (kind, scale, pose, points) in enumerate(self._environment):
+            m = self._marker("environment", k, kind, Vector3(*scale), ENVIRONMENT_COLOUR, points)
             m.pose.position = Point(*(float(v) for v in pose[:3, 3]))
             m.pose.orientation = Quaternion(*quaternion_from_matrix(pose[:3, :3]))
             out.append(m)

@@ -4,37 +4,82 @@ state_validity_server owns the environment (service edit_environment) and publis
 `environment` (multi_arm_planner/Environment) after every edit. `apply_environment` makes a Cell hold exactly those
 objects (ROS-free); `EnvironmentMirror` subscribes and hands each new version to a callback."""
 
+import collections
+
 import numpy as np
 
-from .goal_input import matrix_from_pose
+from .goal_input import matrix_from_pose, quaternion_from_matrix
+
+# One environment object as the cell publishes it; a mesh has its (scaled) triangles inline.
+EnvironmentEntry = collections.namedtuple("EnvironmentEntry", "name type dimensions pose mesh vertices triangles",
+                                          defaults=("", None, None))
 
 
 def objects_from_msg(msg):
-    """[(name, type, dimensions, 4x4 pose)] of an Environment message."""
-    return [(o.name, o.type, list(o.dimensions), matrix_from_pose(o.pose)) for o in msg.objects]
+    """[EnvironmentEntry] of an Environment message."""
+    out = []
+    for o in msg.objects:
+        vertices = np.array([(v.x, v.y, v.z) for v in o.vertices], dtype=float).reshape(-1, 3) if o.vertices else None
+        triangles = np.asarray(o.triangles, dtype=np.uint32).reshape(-1, 3) if o.triangles else None
+        out.append(EnvironmentEntry(o.name, o.type, list(o.dimensions), matrix_from_pose(o.pose), o.mesh, vertices,
+                                    triangles))
+    return out
+
+
+def object_msg(name, kind="", dimensions=(), pose=None, mesh="", vertices=None, triangles=None):
+    """The multi_arm_planner/EnvironmentObject of one object (4x4 pose; a mesh's vertices N x 3, triangles M x 3)."""
+    from geometry_msgs.msg import Point, Pose
+
+    from .msg import EnvironmentObject
+
+    msg = EnvironmentObject(name=name, type=kind, dimensions=[float(d) for d in dimensions], pose=Pose(), mesh=mesh)
+    msg.pose.orientation.w = 1.0
+    if pose is not None:
+        pose = np.asarray(pose, dtype=float)
+        p, o = msg.pose.position, msg.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in pose[:3, 3])
+        o.x, o.y, o.z, o.w = quaternion_from_matrix(pose[:3, :3])
+    if vertices is not None:
+        msg.vertices = [Point(*(float(c) for c in v)) for v in np.asarray(vertices, dtype=float).reshape(-1, 3)]
+        msg.triangles = [int(i) for i in np.asarray(triangles).ravel()]
+    return msg
+
+
+def _same_shape(have, want):
+    if have["type"] != want.type:
+        return False
+    if want.type != "mesh":
+        return np.allclose(have["dimensions"], want.dimensions)
+    return (want.vertices is not None and np.array_equal(have["vertices"], want.vertices)
+            and np.array_equal(have["triangles"], want.triangles))
 
 
 def apply_environment(cell, objects):
-    """Makes `cell` hold exactly `objects` ([(name, type, dimensions, 4x4)]): removes the others, adds the new,
-    replaces those whose shape changed and moves those whose pose did. Returns the names that changed."""
-    wanted = {name: (kind, [float(d) for d in dims], np.asarray(pose, dtype=float))
-              for name, kind, dims, pose in objects}
+    """Makes `cell` hold exactly `objects` (EnvironmentEntry, or (name, type, dimensions, 4x4) tuples): removes the
+    others, adds the new, replaces those whose shape changed and moves those whose pose did. Returns the names that
+    changed."""
+    wanted = {}
+    for entry in objects:
+        entry = EnvironmentEntry(*entry)
+        wanted[entry.name] = entry._replace(dimensions=[float(d) for d in entry.dimensions],
+                                            pose=np.asarray(entry.pose, dtype=float))
     have = {o["name"]: o for o in cell.objects()}
     changed = []
     for name in have:
         if name not in wanted:
             cell.remove_object(name)
             changed.append(name)
-    for name, (kind, dims, pose) in wanted.items():
+    for name, want in wanted.items():
         old = have.get(name)
-        if old is not None and old["type"] == kind and np.allclose(old["dimensions"], dims):
-            if not np.allclose(old["pose"], pose, atol=1e-12):
-                cell.move_object(name, pose)
+        if old is not None and _same_shape(old, want):
+            if not np.allclose(old["pose"], want.pose, atol=1e-12):
+                cell.move_object(name, want.pose)
                 changed.append(name)
             continue
         if old is not None:
             cell.remove_object(name)
-        cell.add_object(name, kind, dims, pose)
+        cell.add_object(name, want.type, want.dimensions, want.pose, mesh=want.mesh, vertices=want.vertices,
+                        triangles=want.triangles)
         changed.append(name)
     return changed
 

@@ -49,7 +49,9 @@ std::shared_ptr<const core::CellModel> loadModelFromParams(const ros::NodeHandle
   if (!nh.getParam("robot_description", urdf) || !nh.getParam("cell_config", config))
     throw std::invalid_argument("the parameters " + nh.resolveName("robot_description") + " and " +
                                 nh.resolveName("cell_config") + " (the cell configuration's YAML text) are needed");
-  return core::CellModel::load(urdf, core::parseCellConfig(config));
+  std::string srdf;  // optional, MoveIt's name for it
+  nh.getParam("robot_description_semantic", srdf);
+  return core::CellModel::load(urdf, core::parseCellConfig(config), srdf);
 }
 
 Eigen::Isometry3d poseFromMsg(const geometry_msgs::Pose& p) {

@@ -17,6 +17,6 @@ def test_core_includes_no_ros_header():
 
 def test_ros_free_python_modules_do_not_import_rospy():
     for name in ("cell", "cell_config", "urdf_generator", "trajectory", "state_checker", "planner", "commander",
-                 "goal_queue", "goal_input"):
+                 "goal_queue", "goal_input", "scene_import", "arm_planning"):
         text = (ROOT / "src" / "multi_arm_planner" / f"{name}.py").read_text()
         assert not re.search(r"^(import rospy|from rospy)", text, re.M), name

@@ -1,22 +1,24 @@
 #!/usr/bin/python3
 """rostest of state_validity_server (launch/state_validity.launch, default two-arm cell, namespace /two_arms).
 
-Covers check_state_validity, check_states, compute_fk, compute_ik and edit_environment, and checks that every
+Covers check_state_validity, check_states, compute_fk, compute_ik, edit_environment (meshes too),
+apply_environment and scene_loader's load_scene (all or nothing), and checks that every
 malformed request is answered with a non-empty `error` (never a crash) and that the server keeps answering; and the
 ~contacts markers (rviz) of the latest check that found contacts.
 """
 import math
+import os
 import random
 import time
 import unittest
 
 import rospy
 import rostest
-from geometry_msgs.msg import Pose, PoseStamped
+from geometry_msgs.msg import Point, Pose, PoseStamped
 from multi_arm_planner.msg import EnvironmentObject
-from multi_arm_planner.srv import (CheckStates, CheckStatesRequest, CheckStateValidity, CheckStateValidityRequest,
-                                   ComputeFK, ComputeFKRequest, ComputeIK, ComputeIKRequest, EditEnvironment,
-                                   EditEnvironmentRequest)
+from multi_arm_planner.srv import (ApplyEnvironment, CheckStates, CheckStatesRequest, CheckStateValidity,
+                                   CheckStateValidityRequest, ComputeFK, ComputeFKRequest, ComputeIK, ComputeIKRequest,
+                                   EditEnvironment, EditEnvironmentRequest, LoadScene)
 from visualization_msgs.msg import Marker, MarkerArray
 
 NS = "/two_arms/"
@@ -36,6 +38,11 @@ LEFT_TOOL_HOME = (-0.25 + 0.09465, 0.19145, 0.025 + 0.906409)
 RIGHT_TOOL_HOME = (0.25 + 0.09465, 0.19145, 0.025 + 0.906409)
 
 INITIAL_OBJECTS = ["base_box", "ground"]  # config/two_arms.yaml
+SHELF_SCENE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "fixtures", "scenes", "shelf.scene")
+# A 0.1 m cube as 8 corners and 12 triangles (the corner index's bits pick -/+ along x, y, z).
+CUBE_VERTICES = [(sx * 0.05, sy * 0.05, sz * 0.05) for sz in (-1, 1) for sy in (-1, 1) for sx in (-1, 1)]
+CUBE_TRIANGLES = [0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6,
+                  1, 3, 5, 3, 7, 5]
 
 
 def make_pose(x, y, z, qw=1.0, qx=0.0, qy=0.0, qz=0.0):
@@ -70,7 +77,8 @@ class TestStateValidityServer(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node("test_state_validity_server", anonymous=True)
-        names = ["check_state_validity", "check_states", "compute_fk", "compute_ik", "edit_environment"]
+        names = ["check_state_validity", "check_states", "compute_fk", "compute_ik", "edit_environment",
+                 "apply_environment", "load_scene"]
         for n in names:
             rospy.wait_for_service(NS + n, timeout=SERVICE_TIMEOUT)
         cls.check = rospy.ServiceProxy(NS + "check_state_validity", CheckStateValidity)
@@ -78,6 +86,8 @@ class TestStateValidityServer(unittest.TestCase):
         cls.fk = rospy.ServiceProxy(NS + "compute_fk", ComputeFK)
         cls.ik = rospy.ServiceProxy(NS + "compute_ik", ComputeIK)
         cls.edit = rospy.ServiceProxy(NS + "edit_environment", EditEnvironment)
+        cls.apply = rospy.ServiceProxy(NS + "apply_environment", ApplyEnvironment)
+        cls.load_scene = rospy.ServiceProxy(NS + "load_scene", LoadScene)
 
     # ---- helpers ----
     def call_check(self, positions, names=None):
@@ -318,6 +328,62 @@ class TestStateValidityServer(unittest.TestCase):
         finally:
             if "probe_sphere" in self.object_names(self.current_objects()):
                 self.call_edit(EditEnvironmentRequest.REMOVE, make_object("probe_sphere", "", []))
+
+    def cube(self, name, pose):
+        o = make_object(name, "mesh", [], pose)
+        o.vertices = [Point(*v) for v in CUBE_VERTICES]
+        o.triangles = list(CUBE_TRIANGLES)
+        return o
+
+    def test_edit_environment_inline_mesh(self):
+        """A mesh cube at the left tool touches the left arm only; it comes back inline, and just beside the tool
+        (the cube's half size plus the tool capsule's reach) it is free again."""
+        try:
+            res = self.call_edit(EditEnvironmentRequest.ADD, self.cube("probe_cube", make_pose(*LEFT_TOOL_HOME)))
+            self.assertEqual(res.error, "")
+            added = res.objects[-1]
+            self.assertEqual((added.name, added.type, len(added.vertices), len(added.triangles)),
+                             ("probe_cube", "mesh", 8, 36))
+            chk = self.call_check(HOME)
+            self.assertFalse(chk.valid)
+            self.assertTrue(all(is_left(c.body_a if c.body_b == "probe_cube" else c.body_b) for c in chk.contacts))
+            self.call_edit(EditEnvironmentRequest.MOVE, make_object("probe_cube", "", [], make_pose(0.0, -0.8, 0.5)))
+            self.assert_home_valid()
+        finally:
+            self.call_edit(EditEnvironmentRequest.REMOVE, make_object("probe_cube", "", []))
+
+    def test_apply_environment_is_all_or_nothing(self):
+        bad = self.cube("bad_cube", make_pose(0.0, -0.8, 0.2))
+        bad.triangles[5] = 99  # an index beyond the 8 vertices
+        res = self.apply(objects=[self.cube("good_cube", make_pose(0.0, -0.8, 0.5)), bad], replace=False)
+        self.assertFalse(res.success)
+        self.assertIn("out of range", res.error)
+        self.assertEqual(self.object_names(res.objects), INITIAL_OBJECTS)
+        res = self.apply(objects=[self.cube("good_cube", make_pose(0.0, -0.8, 0.5)),
+                                  make_object("post", "cylinder", [0.02, 0.3], make_pose(0.6, -0.8, 0.15))])
+        self.assertTrue(res.success, res.error)
+        self.assertEqual(self.object_names(res.objects), INITIAL_OBJECTS + ["good_cube", "post"])
+        res = self.apply(objects=[make_object("post", "sphere", [0.05], make_pose(0.6, -0.8, 0.15))], replace=True)
+        self.assertTrue(res.success, res.error)
+        self.assertEqual(self.object_names(res.objects), INITIAL_OBJECTS + ["post"])  # the configuration's stay
+        self.assertEqual(res.objects[-1].type, "sphere")
+        res = self.apply(objects=[], replace=True)
+        self.assertEqual(self.object_names(res.objects), INITIAL_OBJECTS)
+
+    def test_load_scene_loads_a_moveit_scene_or_refuses_it_whole(self):
+        try:
+            res = self.load_scene(path=os.path.abspath(SHELF_SCENE), text="", format="", replace=False)
+            self.assertTrue(res.success, res.error)
+            loaded = [n for n in self.object_names(res.objects) if n not in INITIAL_OBJECTS]
+            self.assertIn("shelf_bottom", loaded)
+            before = self.object_names(res.objects)
+            cone = "refused\n* horn\n0 0 0\n0 0 0 1\n1\ncone\n0.1 0.2\n0 -0.8 0.5\n0 0 0 1\n0 0 0 0\n0\n.\n"
+            res = self.load_scene(path="", text=cone, format="scene", replace=True)
+            self.assertFalse(res.success)
+            self.assertIn("horn", res.error)
+            self.assertEqual(self.object_names(self.current_objects()), before)
+        finally:
+            self.apply(objects=[], replace=True)
 
     # ---- malformed requests: an error string, never a crash; the server keeps answering ----
     def test_malformed_check_state_validity(self):

@@ -33,7 +33,14 @@ from multi_arm_planner.goal_input import quaternion_from_matrix
 from multi_arm_planner.msg import GoalPose
 
 NS = "/two_arms/"
-CELL = Cell.load()  # main thread only (a Cell is not thread safe); the monitor has its own
+
+
+def running_cell():
+    """The cell as launched (the default one, or two_arms_meshes.test's from URDF and meshes)."""
+    return Cell.from_text(rospy.get_param(NS + "cell_config"))
+
+
+CELL = running_cell()  # main thread only (a Cell is not thread safe); the monitor has its own
 ARMS = ["left_arm", "right_arm"]
 NAMES = {arm: CELL.arm_joint_names(arm) for arm in ARMS}
 SLICES = {arm: CELL.arm_slice(arm) for arm in ARMS}
@@ -85,7 +92,7 @@ class Monitor:
     """joint_states: per-arm history and the full-cell validity check of every received state."""
 
     def __init__(self):
-        self.cell = Cell.load()  # used only in this subscriber's callback thread
+        self.cell = running_cell()  # used only in this subscriber's callback thread
         self.limits = {arm: np.array(self.cell.joint_limits(arm))[:, :2] for arm in ARMS}
         self.lock = threading.Lock()
         self.latest = {arm: None for arm in ARMS}  # (stamp, q, qd)
