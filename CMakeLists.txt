@@ -35,11 +35,11 @@ catkin_add_env_hooks(50.multi_arm_planner_loopback SHELLS sh DIRECTORY ${PROJECT
 
 add_message_files(FILES
   Contact.msg EnvironmentObject.msg GoalPose.msg GroupCommanderStatus.msg DualCommanderStatus.msg SafetyStatus.msg
-  Environment.msg GoalEvent.msg
+  Environment.msg GoalEvent.msg AttachedObject.msg
   JointTolerance.msg)
 add_service_files(FILES
   CheckStateValidity.srv CheckStates.srv ComputeFK.srv ComputeIK.srv EditEnvironment.srv
-  Rework.srv SubmitGoal.srv ApplyEnvironment.srv LoadScene.srv)
+  Rework.srv SubmitGoal.srv ApplyEnvironment.srv LoadScene.srv AttachObject.srv)
 # The fields of control_msgs/FollowJointTrajectory (not packaged by Debian): the simulated arm controllers.
 add_action_files(FILES FollowJointTrajectory.action)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs

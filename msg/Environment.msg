@@ -3,3 +3,4 @@
 Header header
 uint64 version                # CollisionScene::version(): changes whenever the environment does
 EnvironmentObject[] objects
+AttachedObject[] attached     # the objects the arms carry (their poses in their links' frames)

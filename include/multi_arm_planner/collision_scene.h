@@ -71,6 +71,9 @@ class CollisionScene {
   /// \brief Removes an obstacle; throws std::invalid_argument for an unknown name.
   void removeObject(const std::string& name);
   std::vector<EnvironmentObject> objects() const;
+  /// \brief Makes the environment exactly `objects`: removes the others, adds the new, replaces those whose shape
+  /// changed, moves those whose pose did (a throw part way leaves the edits made so far: apply to a copy first).
+  void setObjects(const std::vector<EnvironmentObject>& objects);
   /// \brief The name of the environment object whose top is the ground.
   static constexpr const char* kGroundName = "ground";
   /// \brief Why no tool may be at `point` (world frame), "" when it may: it lies strictly inside an environment
@@ -182,6 +185,7 @@ class CollisionScene {
   const std::string& bodyName(std::uint32_t id) const;
   const Shape& shapeOf(std::uint32_t id) const;
   bool disabledInSrdf(const std::string& link_a, const std::string& link_b) const;
+  bool touches(const RobotBody& attached, const RobotBody& other) const;
   double padFor(const Pair& p) const {
     if (p.kind == PairKind::Self) return 0.0;
     if (p.kind == PairKind::Environment || travel_arm_ < 0) return padding_;

@@ -23,6 +23,40 @@ py::dict contactDict(const Contact& c) {
 
 }  // namespace
 
+namespace {
+
+Shape shapeOf(const std::string& type, const std::vector<double>& dims, const std::string& mesh, const Array& vertices,
+              const std::vector<std::uint32_t>& triangles) {
+  if (vertices.size() % 3 != 0) throw std::invalid_argument("mesh vertices must be N x 3");
+  std::vector<Eigen::Vector3d> corners;
+  for (py::ssize_t i = 0; i + 2 < vertices.size(); i += 3)
+    corners.emplace_back(vertices.data()[i], vertices.data()[i + 1], vertices.data()[i + 2]);
+  return Shape::fromDescription(type, dims, mesh, corners, triangles);
+}
+
+py::dict objectDict(const EnvironmentObject& o) {
+  py::dict d;
+  d["name"] = o.name;
+  d["type"] = o.shape.typeName();
+  d["dimensions"] = o.shape.dimensions();
+  d["pose"] = toArray(o.pose);
+  if (o.shape.type == Shape::Type::Mesh) {
+    const Mesh& m = *o.shape.mesh;
+    Array vertices({static_cast<py::ssize_t>(m.vertices.size()), py::ssize_t(3)});
+    for (std::size_t i = 0; i < m.vertices.size(); ++i)
+      for (int k = 0; k < 3; ++k) vertices.mutable_at(i, k) = m.vertices[i][k];
+    py::array_t<std::uint32_t> triangles({static_cast<py::ssize_t>(m.triangles.size()), py::ssize_t(3)});
+    for (std::size_t i = 0; i < m.triangles.size(); ++i)
+      for (int k = 0; k < 3; ++k) triangles.mutable_at(i, k) = m.triangles[i][k];
+    d["mesh"] = m.resource;
+    d["vertices"] = vertices;
+    d["triangles"] = triangles;
+  }
+  return d;
+}
+
+}  // namespace
+
 void defineCell(py::module_& m) {
   py::class_<PyScene>(m, "Scene", "A cell model and its collision scene (not thread safe).")
       .def(py::init<const std::string&, const std::string&, const std::string&, const std::string&>(),
@@ -98,6 +132,18 @@ void defineCell(py::module_& m) {
         for (std::size_t l = 0; l < poses.size(); ++l) d[py::str(am.linkNames()[l])] = toArray(poses[l]);
         return d;
       }, py::arg("arm"), py::arg("q"))
+      .def("attached_poses", [](PyScene& s, const Array& q) {
+        const double* state = s.state(q);
+        py::dict d;
+        for (const auto& body : s.model().bodies()) {
+          if (!body.attached) continue;
+          const ArmModel& arm = s.model().arms()[body.arm];
+          std::vector<Eigen::Isometry3d> poses(arm.numLinks());
+          arm.linkPoses(state + s.model().jointOffset(body.arm), poses.data());
+          d[py::str(body.link)] = toArray(Eigen::Isometry3d(poses[body.link_index] * body.local));
+        }
+        return d;
+      }, py::arg("q"), "{attached object: its 4x4 world pose} at a full-cell state.")
       .def("ik", [](const PyScene& s, const std::string& arm, const Array& pose, py::object seed) {
         const int a = s.model().requireArm(arm);
         Array seed_array;
@@ -116,13 +162,32 @@ void defineCell(py::module_& m) {
       .def("add_object", [](PyScene& s, const std::string& name, const std::string& type,
                             const std::vector<double>& dims, const Array& pose, const std::string& mesh,
                             const Array& vertices, const std::vector<std::uint32_t>& triangles) {
-        if (vertices.size() % 3 != 0) throw std::invalid_argument("mesh vertices must be N x 3");
-        std::vector<Eigen::Vector3d> corners;
-        for (py::ssize_t i = 0; i + 2 < vertices.size(); i += 3)
-          corners.emplace_back(vertices.data()[i], vertices.data()[i + 1], vertices.data()[i + 2]);
-        s.scene().addObject({name, Shape::fromDescription(type, dims, mesh, corners, triangles), s.pose(pose)});
+        s.scene().addObject({name, shapeOf(type, dims, mesh, vertices, triangles), s.pose(pose)});
       }, py::arg("name"), py::arg("type"), py::arg("dimensions"), py::arg("pose"), py::arg("mesh") = "",
          py::arg("vertices") = Array(), py::arg("triangles") = std::vector<std::uint32_t>())
+      .def("set_attached", [](PyScene& s, const py::list& objects) {
+        std::vector<AttachedObject> attached;
+        for (const auto& item : objects) {
+          const py::dict d = item.cast<py::dict>();
+          attached.push_back({d["name"].cast<std::string>(), d["link"].cast<std::string>(),
+                              shapeOf(d["type"].cast<std::string>(), d["dimensions"].cast<std::vector<double>>(),
+                                      d["mesh"].cast<std::string>(), d["vertices"].cast<Array>(),
+                                      d["triangles"].cast<std::vector<std::uint32_t>>()),
+                              s.pose(d["pose"].cast<Array>()), d["touch_links"].cast<std::vector<std::string>>()});
+        }
+        s.setAttached(attached);
+      }, py::arg("objects"), "Exactly these objects attached ({name, link, type, dimensions, pose (in the link's "
+         "frame), mesh, vertices, triangles, touch_links}); the environment and settings carry over.")
+      .def("attached", [](PyScene& s) {
+        py::list out;
+        for (const auto& a : s.model().attached()) {
+          py::dict d = objectDict({a.name, a.shape, a.pose});
+          d["link"] = a.link;
+          d["touch_links"] = a.touch_links;
+          out.append(d);
+        }
+        return out;
+      })
       .def("move_object", [](PyScene& s, const std::string& name, const Array& pose) {
         s.scene().moveObject(name, s.pose(pose));
       }, py::arg("name"), py::arg("pose"))
@@ -132,26 +197,7 @@ void defineCell(py::module_& m) {
       }, py::arg("x"), py::arg("y"), py::arg("z"))
       .def("objects", [](PyScene& s) {
         py::list out;
-        for (const auto& o : s.scene().objects()) {
-          py::dict d;
-          d["name"] = o.name;
-          d["type"] = o.shape.typeName();
-          d["dimensions"] = o.shape.dimensions();
-          d["pose"] = toArray(o.pose);
-          if (o.shape.type == Shape::Type::Mesh) {
-            const Mesh& m = *o.shape.mesh;
-            Array vertices({static_cast<py::ssize_t>(m.vertices.size()), py::ssize_t(3)});
-            for (std::size_t i = 0; i < m.vertices.size(); ++i)
-              for (int k = 0; k < 3; ++k) vertices.mutable_at(i, k) = m.vertices[i][k];
-            py::array_t<std::uint32_t> triangles({static_cast<py::ssize_t>(m.triangles.size()), py::ssize_t(3)});
-            for (std::size_t i = 0; i < m.triangles.size(); ++i)
-              for (int k = 0; k < 3; ++k) triangles.mutable_at(i, k) = m.triangles[i][k];
-            d["mesh"] = m.resource;
-            d["vertices"] = vertices;
-            d["triangles"] = triangles;
-          }
-          out.append(d);
-        }
+        for (const auto& o : s.scene().objects()) out.append(objectDict(o));
         return out;
       })
       .def_property_readonly("configured_objects", [](PyScene& s) {

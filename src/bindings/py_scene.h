@@ -18,10 +18,24 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 class PyScene {
  public:
   PyScene(const std::string& urdf, const std::string& config_yaml, const std::string& backend, const std::string& srdf)
-      : model_(CellModel::load(urdf, parseCellConfig(config_yaml), srdf)), scene_(model_, makeBackend(backend)) {}
+      : model_(CellModel::load(urdf, parseCellConfig(config_yaml), srdf)),
+        base_model_(model_),
+        scene_(std::make_unique<CollisionScene>(model_, makeBackend(backend))) {}
 
   const CellModel& model() const { return *model_; }
-  CollisionScene& scene() { return scene_; }
+  CollisionScene& scene() { return *scene_; }
+
+  // A new model with exactly these objects attached, and a scene over it with this one's environment and settings.
+  void setAttached(const std::vector<AttachedObject>& attached) {
+    auto model = base_model_->withAttached(attached);
+    auto scene = std::make_unique<CollisionScene>(model, makeBackend(scene_->backend().name()));
+    scene->setPadding(scene_->padding());
+    scene->setMotionClearance(scene_->motionClearance());
+    scene->setTimeMargin(scene_->timeMargin());
+    scene->setObjects(scene_->objects());
+    model_ = model;
+    scene_ = std::move(scene);
+  }
 
   // A full-cell state from a 1-D array, validated.
   const double* state(const Array& q) const {
@@ -57,7 +71,8 @@ class PyScene {
 
  private:
   std::shared_ptr<const CellModel> model_;
-  CollisionScene scene_;
+  std::shared_ptr<const CellModel> base_model_;  // without attached objects
+  std::unique_ptr<CollisionScene> scene_;
 };
 
 inline py::array_t<double> toArray(const Eigen::Isometry3d& t) {

@@ -160,8 +160,8 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
         throw std::invalid_argument("arm " + arm_cfg.name + ": " + key + " has " + std::to_string(values->size()) +
                                     " values for " + std::to_string(limits.size()) + " joints");
     cell->joint_offsets_.push_back(cell->joint_names_.size());
-    cell->arms_.emplace_back(arm_cfg.name, chain, limits);
-    const ArmModel& arm = cell->arms_.back();
+    cell->arms_->emplace_back(arm_cfg.name, chain, limits);
+    const ArmModel& arm = cell->arms_->back();
     if (!arm_cfg.home_state.empty()) {
       const std::string group = arm_cfg.group.empty() ? arm_cfg.name : arm_cfg.group;
       const GroupState* state = cell->srdf_.findState(group, arm_cfg.home_state);
@@ -183,36 +183,16 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
       throw std::invalid_argument("arm " + arm.name() + ": home is outside the joint limits");
     for (const auto& n : arm.jointNames()) cell->joint_names_.push_back(n);
 
-    const int arm_index = static_cast<int>(cell->arms_.size()) - 1;
+    const int arm_index = static_cast<int>(cell->arms_->size()) - 1;
     for (std::size_t l = 0; l < arm.numLinks(); ++l) {
       auto carrier = urdf->getLink(arm.linkNames()[l]);
       if (!carrier) continue;  // a KDL segment for the root-side mount has no geometry
       // A gripper's links off the chain ride on the chain link they hang from (held joints at heldValue).
-      for (const RigidPart& part : rigidParts(carrier, chain_joints))
-      for (const auto& c : part.link->collision_array) {
-        const auto& link = part.link;
-        RobotBody body;
-        body.link = link->name;
-        body.arm = arm_index;
-        body.link_index = static_cast<int>(l);
-        body.shape = toShape(*c, link->name);
-        std::string err = body.shape.validate();
-        if (!err.empty()) throw std::invalid_argument("link " + link->name + ": " + err);
-        body.local = part.in_carrier * toEigen(c->origin);
-        body.extent = body.local.translation().norm() + body.shape.boundingRadius();
-        body.own_axis_reach = body.extent;
-        if (arm.lastJointBefore(static_cast<int>(l)) >= 0) {
-          // Distance to the own joint's axis: the bounding capsule's end points (the distance to a line is
-          // convex along a segment) plus its radius; for boxes the bounding sphere.
-          const auto [point, dir] = arm.ownAxis(static_cast<int>(l));
-          auto from_axis = [&, point = point, dir = dir](const Eigen::Vector3d& p) { return (p - point).cross(dir).norm(); };
-          const BoundingCapsule cap = BoundingCapsule::of(body.shape);
-          const Eigen::Vector3d half = body.local.linear().col(2) * cap.half_length;
-          body.own_axis_reach = cap.has_capsule
-              ? std::max(from_axis(body.local.translation() - half), from_axis(body.local.translation() + half)) + cap.radius
-              : from_axis(body.local.translation()) + body.shape.boundingRadius();
-        }
-        cell->bodies_.push_back(body);
+      for (const RigidPart& part : rigidParts(carrier, chain_joints)) {
+        cell->carriers_[part.link->name] = {arm_index, static_cast<int>(l), part.in_carrier};
+        for (const auto& c : part.link->collision_array)
+          cell->bodies_.push_back(cell->makeBody(arm_index, static_cast<int>(l), part.link->name,
+                                                 toShape(*c, part.link->name), part.in_carrier * toEigen(c->origin)));
       }
     }
   }
@@ -239,11 +219,67 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
     for (const auto& link : {first, second})
       if (!urdf->getLink(link))
         throw std::invalid_argument("SRDF: disable_collisions names the link '" + link + "', not in the robot");
+  cell->robot_link_bodies_ = cell->bodies_.size();
   cell->home_ = Eigen::VectorXd::Zero(cell->joint_names_.size());
-  for (std::size_t a = 0; a < cell->arms_.size(); ++a)
+  for (std::size_t a = 0; a < cell->arms_->size(); ++a)
     for (std::size_t j = 0; j < cell->config_.arms[a].home.size(); ++j)
       cell->home_[cell->joint_offsets_[a] + j] = cell->config_.arms[a].home[j];
   cell->certifyNeverTouchingPairs();
+  return cell;
+}
+
+RobotBody CellModel::makeBody(int arm_index, int link_index, const std::string& name, const Shape& shape,
+                              const Eigen::Isometry3d& local) const {
+  const ArmModel& arm = (*arms_)[arm_index];
+  RobotBody body;
+  body.link = name;
+  body.arm = arm_index;
+  body.link_index = link_index;
+  body.shape = shape;
+  const std::string err = shape.validate();
+  if (!err.empty()) throw std::invalid_argument(name + ": " + err);
+  body.local = local;
+  body.extent = local.translation().norm() + shape.boundingRadius();
+  body.own_axis_reach = body.extent;
+  if (arm.lastJointBefore(link_index) >= 0) {
+    // Distance to the own joint's axis: the bounding capsule's end points (the distance to a line is convex along a
+    // segment) plus its radius; for boxes and meshes the bounding sphere.
+    const auto [point, dir] = arm.ownAxis(link_index);
+    auto from_axis = [&, point = point, dir = dir](const Eigen::Vector3d& p) { return (p - point).cross(dir).norm(); };
+    const BoundingCapsule cap = BoundingCapsule::of(shape);
+    const Eigen::Vector3d half = local.linear().col(2) * cap.half_length;
+    body.own_axis_reach = cap.has_capsule
+        ? std::max(from_axis(local.translation() - half), from_axis(local.translation() + half)) + cap.radius
+        : from_axis(local.translation()) + shape.boundingRadius();
+  }
+  return body;
+}
+
+std::shared_ptr<const CellModel> CellModel::withAttached(const std::vector<AttachedObject>& objects) const {
+  std::shared_ptr<CellModel> cell(new CellModel(*this));
+  cell->bodies_.resize(robot_link_bodies_);
+  cell->attached_ = objects;
+  for (const auto& o : objects) {
+    auto it = carriers_.find(o.link);
+    if (it == carriers_.end()) throw std::invalid_argument("attached object '" + o.name + "': no arm link " + o.link);
+    if (o.name.empty()) throw std::invalid_argument("an attached object needs a name");
+    for (const auto& other : objects)
+      if (&other != &o && other.name == o.name)
+        throw std::invalid_argument("attached object '" + o.name + "' is attached twice");
+    for (const auto& body : cell->bodies_)
+      if (body.link == o.name && !body.attached)
+        throw std::invalid_argument("attached object '" + o.name + "' is named like a robot link");
+    if (!o.pose.matrix().allFinite()) throw std::invalid_argument("attached object '" + o.name + "': pose is not finite");
+    for (const auto& touch : o.touch_links)
+      if (!carriers_.count(touch))
+        throw std::invalid_argument("attached object '" + o.name + "': touch link " + touch + " is no arm link");
+    const Carrier& carrier = it->second;
+    RobotBody body = cell->makeBody(carrier.arm, carrier.link_index, o.name, o.shape, carrier.in_carrier * o.pose);
+    body.attached = true;
+    body.touch_links = o.touch_links;
+    body.touch_links.push_back(o.link);
+    cell->bodies_.push_back(body);
+  }
   return cell;
 }
 
@@ -256,7 +292,7 @@ void CellModel::certifyNeverTouchingPairs() {
   for (std::size_t a = 0; a < bodies_.size(); ++a) {
     for (std::size_t b = a + 1; b < bodies_.size(); ++b) {
       if (bodies_[a].arm != bodies_[b].arm) continue;
-      const ArmModel& arm = arms_[bodies_[a].arm];
+      const ArmModel& arm = (*arms_)[bodies_[a].arm];
       const int ja = arm.lastJointBefore(bodies_[a].link_index), jb = arm.lastJointBefore(bodies_[b].link_index);
       if (std::abs(ja - jb) != 2) continue;
       if (ja < jb ? certifyNeverTouch(a, b) : certifyNeverTouch(b, a)) never_touch_.emplace_back(a, b);
@@ -275,7 +311,7 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
   const RobotBody& bo = bodies_[outer];
   const BoundingCapsule ci = BoundingCapsule::of(bi.shape), co = BoundingCapsule::of(bo.shape);
   if (!ci.has_capsule || !co.has_capsule) return false;
-  const ArmModel& arm = arms_[bo.arm];
+  const ArmModel& arm = (*arms_)[bo.arm];
   const int j2 = arm.lastJointBefore(bo.link_index), j1 = j2 - 1;
 
   std::ostringstream key;
@@ -342,8 +378,8 @@ std::shared_ptr<const CellModel> CellModel::loadFiles(const std::string& urdf_pa
 }
 
 int CellModel::armIndex(const std::string& name) const {
-  for (std::size_t a = 0; a < arms_.size(); ++a)
-    if (arms_[a].name() == name) return static_cast<int>(a);
+  for (std::size_t a = 0; a < arms_->size(); ++a)
+    if ((*arms_)[a].name() == name) return static_cast<int>(a);
   return -1;
 }
 
@@ -351,7 +387,7 @@ int CellModel::requireArm(const std::string& name) const {
   int a = armIndex(name);
   if (a >= 0) return a;
   std::string known;
-  for (const auto& arm : arms_) known += (known.empty() ? "" : ", ") + arm.name();
+  for (const auto& arm : *arms_) known += (known.empty() ? "" : ", ") + arm.name();
   throw std::invalid_argument("unknown arm '" + name + "' (known: " + known + ")");
 }
 
@@ -376,8 +412,8 @@ std::string CellModel::validateState(const double* q, std::size_t n) const {
 }
 
 bool CellModel::withinLimits(const double* q) const {
-  for (std::size_t a = 0; a < arms_.size(); ++a)
-    if (!arms_[a].withinLimits(q + joint_offsets_[a])) return false;
+  for (std::size_t a = 0; a < arms_->size(); ++a)
+    if (!(*arms_)[a].withinLimits(q + joint_offsets_[a])) return false;
   return true;
 }
 

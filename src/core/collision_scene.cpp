@@ -126,6 +126,13 @@ const std::string& CollisionScene::bodyName(std::uint32_t id) const {
   return id < robot_count_ ? model_->bodies()[id].link : objects_[id - robot_count_].name;
 }
 
+// An attached object may touch its own link and its touch links (the bodies riding on those links too).
+bool CollisionScene::touches(const RobotBody& attached, const RobotBody& other) const {
+  if (!attached.attached) return false;
+  if (other.arm == attached.arm && other.link_index == attached.link_index && !other.attached) return true;
+  return std::find(attached.touch_links.begin(), attached.touch_links.end(), other.link) != attached.touch_links.end();
+}
+
 bool CollisionScene::disabledInSrdf(const std::string& a, const std::string& b) const {
   for (const auto& [first, second] : model_->srdf().disabled_collisions)
     if ((first == a && second == b) || (first == b && second == a)) return true;
@@ -259,16 +266,22 @@ void CollisionScene::buildRobotPairs() {
         allow(a, b, "disabled in the SRDF");
         continue;
       }
+      if (touches(bodies[a], bodies[b]) || touches(bodies[b], bodies[a])) {
+        allow(a, b, "attached, may touch");
+        continue;
+      }
+      // An attached object is no housing designed around its neighbours: beyond its touch links it is checked.
+      const bool carried = bodies[a].attached || bodies[b].attached;
       const int joints_between = same_arm ? std::abs(ja - jb) : (ja < 0 && jb < 0 ? 0 : -1);
-      if (joints_between == 0) {
+      if (joints_between == 0) {  // rigid together (an attached object too): touching is the grip itself
         allow(a, b, fixedTouching(a, b) ? "fixed, touching" : "fixed, apart");
         continue;
       }
-      if (joints_between == 1) {  // parent and child around one joint: their housings meet by design
+      if (joints_between == 1 && !carried) {  // parent and child around one joint: their housings meet by design
         allow(a, b, "adjacent");
         continue;
       }
-      if (joints_between == 2 && model_->neverTouch(a, b)) {
+      if (joints_between == 2 && !carried && model_->neverTouch(a, b)) {
         allow(a, b, "never touch (certified)");
         continue;
       }
@@ -409,6 +422,26 @@ void CollisionScene::removeObject(const std::string& name) {
 }
 
 std::vector<EnvironmentObject> CollisionScene::objects() const { return objects_; }
+
+void CollisionScene::setObjects(const std::vector<EnvironmentObject>& wanted) {
+  std::vector<std::string> drop;
+  for (const auto& have : objects_) {
+    bool keep = false;
+    for (const auto& w : wanted) keep = keep || (w.name == have.name && w.shape.sameGeometry(have.shape));
+    if (!keep) drop.push_back(have.name);
+  }
+  for (const auto& name : drop) removeObject(name);
+  for (const auto& w : wanted) {
+    bool present = false;
+    for (const auto& have : objects_) {
+      if (have.name != w.name) continue;
+      present = true;
+      if (!have.pose.isApprox(w.pose, 1e-12)) moveObject(w.name, w.pose);
+      break;
+    }
+    if (!present) addObject(w);
+  }
+}
 
 std::string CollisionScene::placementError(const Eigen::Vector3d& p) const {
   const auto why = [&](const std::string& what) {  // formatted only for a rejection: most goals pass

@@ -26,6 +26,21 @@ def load_for_node(node, config=None):
         raise SystemExit(f"{node}: cell configuration {path!r}: {e}") from None
 
 
+def _pose(pose):
+    return np.eye(4) if pose is None else np.asarray(pose, dtype=float)
+
+
+def _mesh_arrays(vertices, triangles):
+    """A mesh's vertices (N x 3) flattened and its triangles (M x 3) as a list of indices, for the core."""
+    vertices = np.zeros((0, 3)) if vertices is None else np.asarray(vertices, dtype=float)
+    triangles = np.zeros((0, 3), dtype=np.int64) if triangles is None else np.asarray(triangles)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise ValueError(f"mesh vertices must be N x 3, got shape {vertices.shape}")
+    if triangles.size and (triangles.ndim != 2 or triangles.shape[1] != 3 or triangles.min() < 0):
+        raise ValueError(f"mesh triangles must be M x 3 non-negative indices, got shape {triangles.shape}")
+    return vertices.ravel(), [int(i) for i in triangles.ravel()]
+
+
 class Cell:
     """One cell: its arms, their joints, and the collision scene that judges states.
 
@@ -57,6 +72,8 @@ class Cell:
         and time margin; environment edits made since loading are not copied."""
         out = Cell(self.config, self.config_text, self.urdf, backend or self.backend, self.srdf)
         out.padding, out.motion_clearance, out.time_margin = self.padding, self.motion_clearance, self.time_margin
+        if self.attached_objects():
+            out.set_attached(self.attached_objects())  # part of the robot, not of the environment
         return out
 
     @property
@@ -205,15 +222,46 @@ class Cell:
         """Adds an obstacle at a 4x4 pose: box [x, y, z], sphere [r], cylinder or capsule [r, length], or a mesh —
         the STL, DAE or OBJ file `mesh` (a path, file:// or package://), or `vertices` (N x 3, the object's frame)
         and `triangles` (M x 3 indices) — with dimensions its scale [x, y, z] (or [])."""
-        vertices = np.zeros((0, 3)) if vertices is None else np.asarray(vertices, dtype=float)
-        triangles = np.zeros((0, 3), dtype=np.int64) if triangles is None else np.asarray(triangles)
-        if vertices.ndim != 2 or vertices.shape[1] != 3:
-            raise ValueError(f"mesh vertices must be N x 3, got shape {vertices.shape}")
-        if triangles.size and (triangles.ndim != 2 or triangles.shape[1] != 3 or triangles.min() < 0):
-            raise ValueError(f"mesh triangles must be M x 3 non-negative indices, got shape {triangles.shape}")
-        self._scene.add_object(name, shape_type, [float(d) for d in dimensions],
-                               np.eye(4) if pose is None else np.asarray(pose, dtype=float), str(mesh or ""),
-                               vertices.ravel(), [int(i) for i in triangles.ravel()])
+        self._scene.add_object(name, shape_type, [float(d) for d in dimensions], _pose(pose), str(mesh or ""),
+                               *_mesh_arrays(vertices, triangles))
+
+    # --- attached objects: part of an arm ----------------------------------------------------------------
+    def attach_object(self, name, link, shape_type, dimensions, pose=None, touch_links=(), mesh="", vertices=None,
+                      triangles=None):
+        """Attaches an object (shapes as add_object) to an arm link at a 4x4 pose in the link's frame: from now on
+        it is part of that arm for every check, plan and rework. It may touch its own link and `touch_links` (e.g.
+        the gripper's fingers). Attaching a name that is attached already moves it."""
+        if name in {o["name"] for o in self.objects()}:
+            raise ValueError(f"{name!r} names an environment object; remove it first")
+        entry = {"name": name, "link": link, "type": shape_type, "dimensions": dimensions, "pose": pose,
+                 "mesh": mesh, "vertices": vertices, "triangles": triangles, "touch_links": touch_links}
+        self.set_attached([a for a in self.attached_objects() if a["name"] != name] + [entry])
+
+    def detach_object(self, name):
+        """Detaches (and forgets) an attached object."""
+        kept = [a for a in self.attached_objects() if a["name"] != name]
+        if len(kept) == len(self.attached_objects()):
+            raise ValueError(f"no attached object named {name!r}")
+        self.set_attached(kept)
+
+    def attached_objects(self):
+        """[{name, link, type, dimensions, pose (in the link's frame), touch_links, (mesh, vertices, triangles)}]."""
+        return self._scene.attached()
+
+    def attached_poses(self, q):
+        """{attached object name: 4x4 world pose} at the full-cell state q."""
+        return self._scene.attached_poses(np.asarray(q, dtype=float))
+
+    def set_attached(self, objects):
+        """Exactly these attached objects (dicts as attached_objects gives); a bad one changes nothing."""
+        entries = []
+        for o in objects:
+            vertex_array, triangle_list = _mesh_arrays(o.get("vertices"), o.get("triangles"))
+            entries.append({"name": o["name"], "link": o["link"], "type": o["type"],
+                            "dimensions": [float(d) for d in o["dimensions"]], "pose": _pose(o.get("pose")),
+                            "mesh": str(o.get("mesh") or ""), "vertices": vertex_array, "triangles": triangle_list,
+                            "touch_links": [str(t) for t in o.get("touch_links", ())]})
+        self._scene.set_attached(entries)
 
     def move_object(self, name, pose):
         self._scene.move_object(name, np.asarray(pose, dtype=float))

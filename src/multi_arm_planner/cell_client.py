@@ -325,6 +325,20 @@ class CellClient:
         return self._rospy.ServiceProxy(self.ns + "apply_environment", ApplyEnvironment)(objects=list(objects),
                                                                                           replace=bool(replace))
 
+    def attach_object(self, operation, name, link="", kind="", dimensions=(), pose=None, touch_links=(), timeout=10.0,
+                      **mesh):
+        """Attaches (link, kind, dimensions, 4x4 pose in the link's frame, touch_links; a mesh also `mesh` or
+        `vertices` and `triangles`) or detaches (name only) an object through the cell's attach_object service;
+        returns its response (success, error, attached)."""
+        from .environment_mirror import object_msg
+        from .msg import AttachedObject
+        from .srv import AttachObject
+
+        msg = AttachedObject(link=link, object=object_msg(name, kind, dimensions, pose, **mesh),
+                             touch_links=list(touch_links))
+        self._rospy.wait_for_service(self.ns + "attach_object", timeout=timeout)
+        return self._rospy.ServiceProxy(self.ns + "attach_object", AttachObject)(operation=operation, object=msg)
+
     def publish(self, msg):
         """Publishes a GoalPose on goal_pose, as `rostopic pub` does: no id comes back (see `received`)."""
         self._goal_pub.publish(msg)

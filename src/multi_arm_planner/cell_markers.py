@@ -42,7 +42,7 @@ from visualization_msgs.msg import Marker
 
 from . import goal_events as ev
 from .cell import load_for_node
-from .environment_mirror import apply_environment, objects_from_msg
+from .environment_mirror import apply_environment, attached_from_msg, objects_from_msg
 from .goal_input import matrix_from_pose, quaternion_from_matrix
 from .trajectory import Trajectory
 
@@ -59,6 +59,7 @@ ARM_COLOURS = [(0.0, 0.8, 1.0), (1.0, 0.6, 0.0), (0.5, 0.9, 0.3), (0.7, 0.5, 1.0
 REWORKED_COLOUR = (1.0, 0.0, 1.0)
 CONTACT_COLOUR = (1.0, 0.0, 0.0)
 ENVIRONMENT_COLOUR = (0.72, 0.55, 0.35)  # tan: apart from the robot's grey and every marker colour
+ATTACHED_COLOUR = (0.95, 0.6, 0.1)  # orange: carried fruit and tools
 OUTCOME_COLOURS = {"open": (0.95, 0.95, 0.95), "reached": (0.2, 0.85, 0.2), "rejected": (0.9, 0.1, 0.1),
                    "discarded": (0.6, 0.15, 0.1), "cleared": (0.5, 0.5, 0.5), "expired": (0.55, 0.35, 0.85)}
 UNKNOWN_OUTCOME_COLOUR = (0.5, 0.5, 0.5)
@@ -102,6 +103,7 @@ class CellMarkers:
         self.frame = str(cell.config.get("frame", "world"))
         self.version = 1  # grows with every change of the picture
         self._environment = []  # [(Marker type, scale, 4x4, points)] of the latest Environment message
+        self._attached = []  # [(link, (Marker type, scale, 4x4 in the link's frame, points))]: tf moves them
         self._seen = set()  # ids of every goal seen (drawn or not)
         self._goals = collections.OrderedDict()  # id -> _Goal, oldest first
         self._outcomes = {}  # id -> outcome, for drawn goals
@@ -118,10 +120,14 @@ class CellMarkers:
         first: a bad object changes nothing)."""
         objects = objects_from_msg(msg)
         shapes = [m for o in objects for m in shape_markers(o.type, o.dimensions, o.pose, o.vertices, o.triangles)]
+        attached = attached_from_msg(msg)
+        carried = [(a["link"], m) for a in attached
+                   for m in shape_markers(a["type"], a["dimensions"], a["pose"], a["vertices"], a["triangles"])]
         cell = self.cell.copy()
-        apply_environment(cell, objects)  # raises ValueError on a shape the collision scene refuses
+        apply_environment(cell, objects, attached)  # ValueError on a shape the scene refuses
         self.cell = cell
         self._environment = shapes
+        self._attached = carried
         self.version += 1
 
     # --- goals ----------------------------------------------------------------------------------------------
@@ -228,6 +234,12 @@ class CellMarkers:
         out = [clear]
         for k, (kind, scale, pose, points) in enumerate(self._environment):
             m = self._marker("environment", k, kind, Vector3(*scale), ENVIRONMENT_COLOUR, points)
+            m.pose.position = Point(*(float(v) for v in pose[:3, 3]))
+            m.pose.orientation = Quaternion(*quaternion_from_matrix(pose[:3, :3]))
+            out.append(m)
+        for k, (link, (kind, scale, pose, points)) in enumerate(self._attached):
+            m = self._marker("attached", k, kind, Vector3(*scale), ATTACHED_COLOUR, points)
+            m.header.frame_id = link
             m.pose.position = Point(*(float(v) for v in pose[:3, 3]))
             m.pose.orientation = Quaternion(*quaternion_from_matrix(pose[:3, :3]))
             out.append(m)

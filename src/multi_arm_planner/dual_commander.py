@@ -106,12 +106,12 @@ class DualCommander:
         self.commander.stop()
         self._event_queue.put(None)
 
-    def _on_environment(self, objects, version):
+    def _on_environment(self, objects, version, attached):
         """A new environment from state_validity_server: plans from now on use a fresh cell holding it (plans under
         way keep theirs), and a plan made against the old one is re-checked before it is committed."""
         cell, placement = self.cell.copy(), self.cell.copy()
-        apply_environment(cell, objects)
-        apply_environment(placement, objects)
+        apply_environment(cell, objects, attached)
+        apply_environment(placement, objects, attached)
         self.commander.environment_changed(cell)
         self._placement = placement.placement_error
 

@@ -15,15 +15,36 @@ EnvironmentEntry = collections.namedtuple("EnvironmentEntry", "name type dimensi
                                           defaults=("", None, None))
 
 
+def entry_from_msg(o):
+    """The EnvironmentEntry of one EnvironmentObject message."""
+    vertices = np.array([(v.x, v.y, v.z) for v in o.vertices], dtype=float).reshape(-1, 3) if o.vertices else None
+    triangles = np.asarray(o.triangles, dtype=np.uint32).reshape(-1, 3) if o.triangles else None
+    return EnvironmentEntry(o.name, o.type, list(o.dimensions), matrix_from_pose(o.pose), o.mesh, vertices, triangles)
+
+
 def objects_from_msg(msg):
     """[EnvironmentEntry] of an Environment message."""
+    return [entry_from_msg(o) for o in msg.objects]
+
+
+def attached_from_msg(msg):
+    """The attached objects of an Environment message, as Cell.set_attached takes them."""
     out = []
-    for o in msg.objects:
-        vertices = np.array([(v.x, v.y, v.z) for v in o.vertices], dtype=float).reshape(-1, 3) if o.vertices else None
-        triangles = np.asarray(o.triangles, dtype=np.uint32).reshape(-1, 3) if o.triangles else None
-        out.append(EnvironmentEntry(o.name, o.type, list(o.dimensions), matrix_from_pose(o.pose), o.mesh, vertices,
-                                    triangles))
+    for a in msg.attached:
+        o = entry_from_msg(a.object)
+        out.append({"name": o.name, "link": a.link, "type": o.type, "dimensions": o.dimensions, "pose": o.pose,
+                    "mesh": o.mesh, "vertices": o.vertices, "triangles": o.triangles,
+                    "touch_links": list(a.touch_links)})
     return out
+
+
+def _same_attached(have, want):
+    def key(o):
+        mesh = o.get("vertices")
+        return (o["name"], o["link"], o["type"], [round(float(d), 12) for d in o["dimensions"]],
+                np.round(np.asarray(o["pose"], dtype=float), 12).tolist(), sorted(o.get("touch_links", ())),
+                None if mesh is None else np.asarray(mesh).tolist())
+    return sorted(map(key, have), key=repr) == sorted(map(key, want), key=repr)
 
 
 def object_msg(name, kind="", dimensions=(), pose=None, mesh="", vertices=None, triangles=None):
@@ -54,17 +75,20 @@ def _same_shape(have, want):
             and np.array_equal(have["triangles"], want.triangles))
 
 
-def apply_environment(cell, objects):
+def apply_environment(cell, objects, attached=None):
     """Makes `cell` hold exactly `objects` (EnvironmentEntry, or (name, type, dimensions, 4x4) tuples): removes the
-    others, adds the new, replaces those whose shape changed and moves those whose pose did. Returns the names that
-    changed."""
+    others, adds the new, replaces those whose shape changed and moves those whose pose did; and, unless None,
+    exactly the `attached` objects (attached_from_msg). Returns the names that changed."""
+    changed = []
+    if attached is not None and not _same_attached(cell.attached_objects(), attached):
+        cell.set_attached(attached)
+        changed += [a["name"] for a in attached] or ["attached objects"]
     wanted = {}
     for entry in objects:
         entry = EnvironmentEntry(*entry)
         wanted[entry.name] = entry._replace(dimensions=[float(d) for d in entry.dimensions],
                                             pose=np.asarray(entry.pose, dtype=float))
     have = {o["name"]: o for o in cell.objects()}
-    changed = []
     for name in have:
         if name not in wanted:
             cell.remove_object(name)
@@ -85,7 +109,7 @@ def apply_environment(cell, objects):
 
 
 class EnvironmentMirror:
-    """Calls on_change(objects, version) for every new environment version on the `environment` topic."""
+    """Calls on_change(objects, version, attached) for every new environment version on the `environment` topic."""
 
     def __init__(self, on_change, log=None, topic="environment"):
         import rospy
@@ -101,7 +125,7 @@ class EnvironmentMirror:
         if msg.version == self.version:
             return
         try:
-            self._on_change(objects_from_msg(msg), msg.version)
+            self._on_change(objects_from_msg(msg), msg.version, attached_from_msg(msg))
         except ValueError as e:  # a malformed object must not stop the mirror: keep the last good environment
             self._log("error", f"cannot mirror environment version {msg.version}: {e}")
             return

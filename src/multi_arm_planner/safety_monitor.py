@@ -331,9 +331,9 @@ class SafetyMonitorNode:
     def _now(self):
         return self._rospy.Time.now().to_sec()
 
-    def _on_environment(self, objects, version):
-        with self._lock:  # the monitor judges with the same environment as every other caller
-            apply_environment(self.monitor.cell, objects)
+    def _on_environment(self, objects, version, attached):
+        with self._lock:  # the monitor judges with the same environment (and attached objects) as every caller
+            apply_environment(self.monitor.cell, objects, attached)
 
     def _on_joint_state(self, msg):
         t = msg.header.stamp.to_sec() or self._now()

@@ -118,6 +118,19 @@ EnvironmentObject objectToMsg(const core::EnvironmentObject& object) {
   return msg;
 }
 
+core::AttachedObject attachedFromMsg(const AttachedObject& msg) {
+  const core::EnvironmentObject object = objectFromMsg(msg.object);
+  return {object.name, msg.link, object.shape, object.pose, msg.touch_links};
+}
+
+AttachedObject attachedToMsg(const core::AttachedObject& attached) {
+  AttachedObject msg;
+  msg.link = attached.link;
+  msg.object = objectToMsg({attached.name, attached.shape, attached.pose});
+  msg.touch_links = attached.touch_links;
+  return msg;
+}
+
 Contact contactToMsg(const core::Contact& c) {
   Contact msg;
   msg.body_a = c.body_a;
@@ -202,29 +215,6 @@ trajectory_msgs::JointTrajectory trajectoryToMsg(const core::Trajectory& traj, c
     p.time_from_start = ros::Duration(traj.timeFromStart(k));
   }
   return msg;
-}
-
-void applyEnvironment(core::CollisionScene& scene, const std::vector<core::EnvironmentObject>& wanted) {
-  const auto same_shape = [](const core::EnvironmentObject& a, const core::EnvironmentObject& b) {
-    return a.shape.sameGeometry(b.shape);
-  };
-  std::vector<std::string> drop;
-  for (const auto& have : scene.objects()) {
-    bool keep = false;
-    for (const auto& w : wanted) keep = keep || (w.name == have.name && same_shape(w, have));
-    if (!keep) drop.push_back(have.name);
-  }
-  for (const auto& name : drop) scene.removeObject(name);
-  for (const auto& w : wanted) {
-    bool present = false;
-    for (const auto& have : scene.objects()) {
-      if (have.name != w.name) continue;
-      present = true;
-      if (!have.pose.isApprox(w.pose, 1e-12)) scene.moveObject(w.name, w.pose);
-      break;
-    }
-    if (!present) scene.addObject(w);
-  }
 }
 
 }  // namespace multi_arm_planner

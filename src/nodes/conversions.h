@@ -4,6 +4,7 @@
 #include <ros/node_handle.h>
 #include <geometry_msgs/Pose.h>
 #include <geometry_msgs/PoseStamped.h>
+#include <multi_arm_planner/AttachedObject.h>
 #include <multi_arm_planner/Contact.h>
 #include <multi_arm_planner/EnvironmentObject.h>
 #include <trajectory_msgs/JointTrajectory.h>
@@ -48,6 +49,8 @@ geometry_msgs::Pose poseToMsg(const Eigen::Isometry3d& pose);
 
 core::EnvironmentObject objectFromMsg(const EnvironmentObject& msg);
 EnvironmentObject objectToMsg(const core::EnvironmentObject& object);
+core::AttachedObject attachedFromMsg(const AttachedObject& msg);
+AttachedObject attachedToMsg(const core::AttachedObject& attached);
 Contact contactToMsg(const core::Contact& contact);
 
 /// A JointTrajectory of exactly one arm of the cell (its joints once each, in any order) as a core trajectory in
@@ -59,10 +62,5 @@ core::Trajectory trajectoryFromMsg(const trajectory_msgs::JointTrajectory& msg, 
 /// point with positions, velocities, accelerations and time_from_start. Throws when the start time cannot be a
 /// ros::Time (negative or beyond 2^32 s).
 trajectory_msgs::JointTrajectory trajectoryToMsg(const core::Trajectory& trajectory, const core::ArmModel& arm);
-
-/// Makes `scene` hold exactly `wanted`, diffed by name: kept objects are moved (not re-added: the configuration's
-/// objects the arms stand on keep their "mounted" status), objects whose shape changed are replaced, the others
-/// added or removed. The nodes that keep a scene of the cell's environment (a mirror, a restart) all use it.
-void applyEnvironment(core::CollisionScene& scene, const std::vector<core::EnvironmentObject>& wanted);
 
 }  // namespace multi_arm_planner

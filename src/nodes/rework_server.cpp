@@ -48,6 +48,8 @@ class ReworkServer {
   ReworkServer(ros::NodeHandle& nh, std::shared_ptr<const core::CellModel> model, const std::string& backend,
                double time_margin)
       : model_(model),
+        base_model_(model),
+        backend_(backend),
         scene_(std::make_unique<core::CollisionScene>(model, core::makeBackend(backend))),
         // Until the first message arrives the scene holds the configuration's environment, which is what
         // state_validity_server starts with too (same configuration, same version).
@@ -58,15 +60,26 @@ class ReworkServer {
   }
 
  private:
-  // Replaces the scene's objects with the received list (applyEnvironment), on a copy, so a bad message leaves the
-  // mirror as it was.
+  // Replaces the scene's objects with the received list (setObjects), on a copy, so a bad message leaves the
+  // mirror as it was; attached objects (part of the arms) give a new model and scene.
   void onEnvironment(const Environment::ConstPtr& msg) {
     if (msg->version == environment_version_) return;
     try {
       std::vector<core::EnvironmentObject> wanted;
       for (const auto& o : msg->objects) wanted.push_back(objectFromMsg(o));
-      auto next = scene_->clone();
-      applyEnvironment(*next, wanted);
+      std::vector<core::AttachedObject> attached;
+      for (const auto& a : msg->attached) attached.push_back(attachedFromMsg(a));
+      auto model = model_;
+      std::unique_ptr<core::CollisionScene> next;
+      if (attached.empty() && model_->attached().empty()) {
+        next = scene_->clone();
+      } else {
+        model = base_model_->withAttached(attached);
+        next = std::make_unique<core::CollisionScene>(model, core::makeBackend(backend_));
+        next->setTimeMargin(scene_->timeMargin());
+      }
+      next->setObjects(wanted);
+      model_ = model;
       scene_ = std::move(next);
       environment_version_ = msg->version;
       ROS_INFO_STREAM("rework_server: environment version " << environment_version_ << ", " << msg->objects.size()
@@ -177,6 +190,8 @@ class ReworkServer {
   }
 
   std::shared_ptr<const core::CellModel> model_;
+  std::shared_ptr<const core::CellModel> base_model_;  // without attached objects
+  std::string backend_;
   std::unique_ptr<core::CollisionScene> scene_;  // the mirrored environment; each request checks against a copy
   std::uint64_t environment_version_;
   ros::Subscriber environment_sub_;

@@ -6,6 +6,7 @@
 #include <visualization_msgs/MarkerArray.h>
 
 #include <multi_arm_planner/ApplyEnvironment.h>
+#include <multi_arm_planner/AttachObject.h>
 #include <multi_arm_planner/CheckStateValidity.h>
 #include <multi_arm_planner/CheckStates.h>
 #include <multi_arm_planner/ComputeFK.h>
@@ -26,7 +27,7 @@ class StateValidityServer {
  public:
   StateValidityServer(ros::NodeHandle& nh, ros::NodeHandle& pnh, std::shared_ptr<const core::CellModel> model,
                       const std::string& backend)
-      : model_(model), scene_(model, core::makeBackend(backend)), order_(*model), pnh_(pnh) {
+      : model_(model), base_model_(model), backend_(backend), scene_(std::make_unique<core::CollisionScene>(model, core::makeBackend(backend))), order_(*model), pnh_(pnh) {
     restoreEnvironment();
     services_.push_back(nh.advertiseService("check_state_validity", &StateValidityServer::checkState, this));
     services_.push_back(nh.advertiseService("check_states", &StateValidityServer::checkStates, this));
@@ -34,6 +35,7 @@ class StateValidityServer {
     services_.push_back(nh.advertiseService("compute_ik", &StateValidityServer::computeIk, this));
     services_.push_back(nh.advertiseService("edit_environment", &StateValidityServer::editEnvironment, this));
     services_.push_back(nh.advertiseService("apply_environment", &StateValidityServer::applyObjects, this));
+    services_.push_back(nh.advertiseService("attach_object", &StateValidityServer::attachObject, this));
     // Latched: a node that starts later (e.g. rework_server) gets the current environment at once.
     environment_pub_ = nh.advertise<Environment>("environment", 1, true);
     contacts_pub_ = pnh.advertise<visualization_msgs::MarkerArray>("contacts", 1, true);
@@ -45,8 +47,8 @@ class StateValidityServer {
     try {
       order_.toCellOrder(req.joint_names, req.positions, state_);
       if (state_.size() != model_->numJoints()) throw std::invalid_argument("expected exactly one state");
-      const core::StateCheck check = scene_.check(state_.data());
-      const core::Clearance clear = scene_.clearance(state_.data());
+      const core::StateCheck check = scene_->check(state_.data());
+      const core::Clearance clear = scene_->clearance(state_.data());
       res.valid = check.valid;
       res.within_limits = check.within_limits;
       for (const auto& c : check.contacts) res.contacts.push_back(contactToMsg(c));
@@ -95,7 +97,7 @@ class StateValidityServer {
       order_.toCellOrder(req.joint_names, req.positions, state_);
       const std::size_t count = state_.size() / model_->numJoints();
       std::vector<std::uint8_t> valid(count);
-      scene_.checkMany(state_.data(), count, valid.data());
+      scene_->checkMany(state_.data(), count, valid.data());
       res.valid.assign(valid.begin(), valid.end());
     } catch (const std::exception& e) {
       res.error = e.what();
@@ -144,11 +146,11 @@ class StateValidityServer {
   bool editEnvironment(EditEnvironment::Request& req, EditEnvironment::Response& res) {
     try {
       if (req.operation == EditEnvironment::Request::ADD) {
-        scene_.addObject(objectFromMsg(req.object));
+        scene_->addObject(objectFromMsg(req.object));
       } else if (req.operation == EditEnvironment::Request::MOVE) {
-        scene_.moveObject(req.object.name, poseFromMsg(req.object.pose));
+        scene_->moveObject(req.object.name, poseFromMsg(req.object.pose));
       } else if (req.operation == EditEnvironment::Request::REMOVE) {
-        scene_.removeObject(req.object.name);
+        scene_->removeObject(req.object.name);
       } else {
         throw std::invalid_argument("operation must be add, move or remove, got '" + req.operation + "'");
       }
@@ -160,7 +162,7 @@ class StateValidityServer {
       res.success = false;
       res.error = e.what();
     }
-    for (const auto& o : scene_.objects()) res.objects.push_back(objectToMsg(o));
+    for (const auto& o : scene_->objects()) res.objects.push_back(objectToMsg(o));
     return true;
   }
 
@@ -179,9 +181,9 @@ class StateValidityServer {
       for (const auto& o : req.objects) scene.addObject(objectFromMsg(o));
     };
     try {
-      core::CollisionScene trial(scene_);
+      core::CollisionScene trial(*scene_);
       apply(trial);
-      apply(scene_);
+      apply(*scene_);
       res.success = true;
       ROS_INFO_STREAM("environment: applied " << req.objects.size() << " objects" << (req.replace ? ", replacing" : ""));
       saveEnvironment();
@@ -190,8 +192,48 @@ class StateValidityServer {
       res.success = false;
       res.error = e.what();
     }
-    for (const auto& o : scene_.objects()) res.objects.push_back(objectToMsg(o));
+    for (const auto& o : scene_->objects()) res.objects.push_back(objectToMsg(o));
     return true;
+  }
+
+  bool attachObject(AttachObject::Request& req, AttachObject::Response& res) {
+    try {
+      std::vector<core::AttachedObject> attached = model_->attached();
+      const std::string& name = req.object.object.name;
+      auto same = [&](const core::AttachedObject& a) { return a.name == name; };
+      const bool known = std::any_of(attached.begin(), attached.end(), same);
+      if (req.operation == AttachObject::Request::ATTACH) {
+        for (const auto& o : scene_->objects())
+          if (o.name == name) throw std::invalid_argument("'" + name + "' names an environment object; remove it first");
+        attached.erase(std::remove_if(attached.begin(), attached.end(), same), attached.end());
+        attached.push_back(attachedFromMsg(req.object));
+      } else if (req.operation == AttachObject::Request::DETACH) {
+        if (!known) throw std::invalid_argument("no attached object named '" + name + "'");
+        attached.erase(std::remove_if(attached.begin(), attached.end(), same), attached.end());
+      } else {
+        throw std::invalid_argument("operation must be attach or detach, got '" + req.operation + "'");
+      }
+      setAttached(attached);
+      res.success = true;
+      ROS_INFO_STREAM("attached objects: " << req.operation << " " << name);
+      saveEnvironment();
+      publishEnvironment();
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.error = e.what();
+    }
+    for (const auto& a : model_->attached()) res.attached.push_back(attachedToMsg(a));
+    return true;
+  }
+
+  // A new model with exactly these objects attached, and a scene over it holding the same environment.
+  void setAttached(const std::vector<core::AttachedObject>& attached) {
+    auto model = base_model_->withAttached(attached);
+    auto scene = std::make_unique<core::CollisionScene>(model, core::makeBackend(backend_));
+    scene->setObjects(scene_->objects());
+    version_base_ += scene_->version() + 1;
+    model_ = model;
+    scene_ = std::move(scene);
   }
 
   // The environment outlives a restart of this node: every edit is kept on the parameter server (~environment, a
@@ -201,7 +243,7 @@ class StateValidityServer {
     XmlRpc::XmlRpcValue list;
     list.setSize(0);
     int i = 0;
-    for (const auto& o : scene_.objects()) {
+    for (const auto& o : scene_->objects()) {
       const EnvironmentObject m = objectToMsg(o);
       XmlRpc::XmlRpcValue entry, dims, pose;
       entry["name"] = m.name;
@@ -267,7 +309,7 @@ class StateValidityServer {
         }
         objects.push_back(objectFromMsg(m));
       }
-      applyEnvironment(scene_, objects);
+      scene_->setObjects(objects);
       ROS_INFO_STREAM("state_validity_server: environment of " << objects.size()
                                                                << " objects taken up from ~environment");
     } catch (const XmlRpc::XmlRpcException& e) {  // a wrong type somewhere in the list (not a std::exception)
@@ -281,13 +323,17 @@ class StateValidityServer {
     Environment msg;
     msg.header.stamp = ros::Time::now();
     msg.header.frame_id = model_->config().frame;
-    msg.version = scene_.version();
-    for (const auto& o : scene_.objects()) msg.objects.push_back(objectToMsg(o));
+    msg.version = version_base_ + scene_->version();
+    for (const auto& o : scene_->objects()) msg.objects.push_back(objectToMsg(o));
+    for (const auto& a : model_->attached()) msg.attached.push_back(attachedToMsg(a));
     environment_pub_.publish(msg);
   }
 
   std::shared_ptr<const core::CellModel> model_;
-  core::CollisionScene scene_;
+  std::shared_ptr<const core::CellModel> base_model_;  // the robot without attached objects
+  std::string backend_;
+  std::unique_ptr<core::CollisionScene> scene_;
+  std::uint64_t version_base_ = 0;  // versions of the scenes replaced by attachments: published versions only grow
   JointOrder order_;
   std::vector<double> state_;
   std::vector<ros::ServiceServer> services_;

@@ -122,6 +122,29 @@ def test_round_objects_have_rviz_scales_and_a_capsule_has_its_end_spheres(marker
     np.testing.assert_allclose(ends, [[0.1, 0.4, 0.8], [0.1, 0.8, 0.8]], atol=1e-12)  # +-0.2 m along world y
 
 
+def test_a_mesh_is_its_triangles_and_an_attached_object_rides_on_its_link(cell, markers):
+    from geometry_msgs.msg import Point
+
+    from multi_arm_planner.msg import AttachedObject
+
+    tetra = EnvironmentObject(name="tetra", type="mesh", pose=pose_of(translated([0.0, 0.6, 0.3])),
+                              vertices=[Point(0, 0, 0), Point(0.1, 0, 0), Point(0, 0.1, 0), Point(0, 0, 0.1)],
+                              triangles=[0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3])
+    msg = env_msg(default_environment(cell))
+    msg.objects.append(tetra)
+    msg.attached = [AttachedObject(link="left_tool0", object=EnvironmentObject(
+        name="fruit", type="sphere", dimensions=[0.04], pose=pose_of(translated([0.0, 0.0, 0.05]))))]
+    markers.on_environment(msg)
+    mesh = list(of(markers.markers(), "environment").values())[-1]
+    assert mesh.type == Marker.TRIANGLE_LIST and len(mesh.points) == 12
+    assert [mesh.points[3].x, mesh.points[3].y, mesh.points[3].z] == pytest.approx([0.0, 0.0, 0.0])
+    fruit, = of(markers.markers(), "attached").values()
+    assert fruit.header.frame_id == "left_tool0" and fruit.type == Marker.SPHERE
+    assert scale(fruit) == pytest.approx([0.08, 0.08, 0.08])
+    assert fruit.pose.position.z == pytest.approx(0.05)
+    assert [a["name"] for a in markers.cell.attached_objects()] == ["fruit"]
+
+
 def test_every_edit_replaces_the_drawn_environment(cell, markers):
     canopy = ("canopy", "box", [0.4, 0.3, 0.02], translated([0.0, 0.6, 1.0]))
     markers.on_environment(env_msg(default_environment(cell) + [canopy], version=2))

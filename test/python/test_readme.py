@@ -171,7 +171,7 @@ def one_line(command):
 # ---- static checks ------------------------------------------------------------------------------------------------
 def test_the_readme_has_the_blocks_this_test_runs():
     infos = collections.Counter(b.info for b in blocks())
-    assert infos["bash"] >= 8 and infos["console"] >= 3 and infos["python"] == 2 and infos["yaml"] >= 1
+    assert infos["bash"] >= 8 and infos["console"] >= 3 and infos["python"] == 3 and infos["yaml"] >= 1
     assert set(infos) <= {"bash", "console", "python", "yaml", "text"}, infos
     setup = [one_line(c) for c in commands(blocks_of("bash")[0].text) if c.split()[0] in ("export", "source")]
     assert setup == ["export PATH=/usr/bin:$PATH", "source .ws/devel/setup.bash"]
@@ -380,7 +380,7 @@ LIVE_PYTHON = "# with the cell running"
 
 
 def test_the_python_example_runs():
-    (block,) = [b for b in blocks_of("python") if not b.text.startswith(LIVE_PYTHON)]
+    block = [b for b in blocks_of("python") if not b.text.startswith(LIVE_PYTHON)][0]
     checks = """
 assert cell.arms == ["left_arm", "right_arm"] and len(cell.joint_names) == 12
 assert cell.check(cell.home) and not cell.check(q) and len(valid) == 1000
@@ -389,6 +389,18 @@ assert abs(cell.clearance(cell.home)["arm_arm"] - 0.318) < 5e-4
 import numpy as np
 assert np.allclose(cell.ik("right_arm", pose, seed=goal)[0], goal, atol=1e-6)
 assert res.success and res.reason == "" and res.trajectory.duration > 0, res.reason
+print("example ok")
+"""
+    proc = subprocess.run([PYTHON, "-c", block.text + checks], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0 and "example ok" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_the_robot_files_example_runs():
+    (block,) = [b for b in blocks_of("python") if "plan_arm" in b.text]
+    checks = """
+assert cell.joint_names == Cell.load().joint_names and "shelf_bottom" in [o["name"] for o in cell.objects()]
+assert [a["name"] for a in cell.attached_objects()] == ["fruit"]
+assert plan.success and plan.trajectory.duration > 0 and cell.check_limits("left_arm", plan.trajectory) == ""
 print("example ok")
 """
     proc = subprocess.run([PYTHON, "-c", block.text + checks], capture_output=True, text=True, timeout=120, cwd=ROOT)

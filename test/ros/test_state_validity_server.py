@@ -18,7 +18,9 @@ from geometry_msgs.msg import Point, Pose, PoseStamped
 from multi_arm_planner.msg import EnvironmentObject
 from multi_arm_planner.srv import (ApplyEnvironment, CheckStates, CheckStatesRequest, CheckStateValidity,
                                    CheckStateValidityRequest, ComputeFK, ComputeFKRequest, ComputeIK, ComputeIKRequest,
-                                   EditEnvironment, EditEnvironmentRequest, LoadScene)
+                                   EditEnvironment, EditEnvironmentRequest, LoadScene, AttachObject,
+                                   AttachObjectRequest)
+from multi_arm_planner.msg import AttachedObject, Environment
 from visualization_msgs.msg import Marker, MarkerArray
 
 NS = "/two_arms/"
@@ -78,7 +80,7 @@ class TestStateValidityServer(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("test_state_validity_server", anonymous=True)
         names = ["check_state_validity", "check_states", "compute_fk", "compute_ik", "edit_environment",
-                 "apply_environment", "load_scene"]
+                 "apply_environment", "load_scene", "attach_object"]
         for n in names:
             rospy.wait_for_service(NS + n, timeout=SERVICE_TIMEOUT)
         cls.check = rospy.ServiceProxy(NS + "check_state_validity", CheckStateValidity)
@@ -88,6 +90,7 @@ class TestStateValidityServer(unittest.TestCase):
         cls.edit = rospy.ServiceProxy(NS + "edit_environment", EditEnvironment)
         cls.apply = rospy.ServiceProxy(NS + "apply_environment", ApplyEnvironment)
         cls.load_scene = rospy.ServiceProxy(NS + "load_scene", LoadScene)
+        cls.attach = rospy.ServiceProxy(NS + "attach_object", AttachObject)
 
     # ---- helpers ----
     def call_check(self, positions, names=None):
@@ -384,6 +387,43 @@ class TestStateValidityServer(unittest.TestCase):
             self.assertEqual(self.object_names(self.current_objects()), before)
         finally:
             self.apply(objects=[], replace=True)
+
+    def test_attach_object_makes_it_part_of_the_arm(self):
+        """A 0.3 m rod on the left tool, pointing at a sphere 0.25 m beyond the tool: home collides only with it
+        attached; the environment topic carries it; detached, home is free again. Bad requests change nothing."""
+        tool = self.call_fk("left_arm", HOME_ARM).pose.pose
+        rod = AttachedObject(link="left_tool0", object=make_object("rod", "cylinder", [0.01, 0.3],
+                                                                   make_pose(0.0, 0.0, 0.15)))
+        # tool0's z axis at home points along world +y (the contract's tool pose: rotation -pi/2 about x).
+        ahead = make_pose(tool.position.x, tool.position.y + 0.25, tool.position.z)
+        try:
+            self.assertTrue(self.call_edit(EditEnvironmentRequest.ADD, make_object("target", "sphere", [0.02],
+                                                                                   ahead)).success)
+            self.assert_home_valid()
+            res = self.attach(operation=AttachObjectRequest.ATTACH, object=rod)
+            self.assertTrue(res.success, res.error)
+            self.assertEqual([a.object.name for a in res.attached], ["rod"])
+            chk = self.call_check(HOME)
+            self.assertFalse(chk.valid)
+            self.assertEqual({frozenset((c.body_a, c.body_b)) for c in chk.contacts}, {frozenset(("rod", "target"))})
+            published = rospy.wait_for_message(NS + "environment", Environment, timeout=5.0)
+            self.assertEqual([a.object.name for a in published.attached], ["rod"])
+            for bad, why in ((AttachedObject(link="nowhere", object=rod.object), "no arm link"),
+                             (AttachedObject(link="left_tool0", object=make_object("rod", "sphere", [-1.0])),
+                              "radius")):
+                res = self.attach(operation=AttachObjectRequest.ATTACH, object=bad)
+                self.assertFalse(res.success)
+                self.assertIn(why, res.error)
+                self.assertEqual([a.object.name for a in res.attached], ["rod"])
+            res = self.attach(operation="glue", object=rod)
+            self.assertFalse(res.success)
+            res = self.attach(operation=AttachObjectRequest.DETACH, object=rod)
+            self.assertTrue(res.success, res.error)
+            self.assertEqual(list(res.attached), [])
+            self.assert_home_valid()
+        finally:
+            self.attach(operation=AttachObjectRequest.DETACH, object=rod)
+            self.call_edit(EditEnvironmentRequest.REMOVE, make_object("target", "", []))
 
     # ---- malformed requests: an error string, never a crash; the server keeps answering ----
     def test_malformed_check_state_validity(self):
