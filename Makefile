@@ -38,6 +38,7 @@ demo: build
 
 bench: build bench-baseline
 	$(SOURCE) && $(PYTHON) bench/state_check_benchmark
+	$(SOURCE) && $(PYTHON) bench/mesh_benchmark
 	$(SOURCE) && $(PYTHON) bench/rework_benchmark
 	$(SOURCE) && $(BASELINE_VENV)/bin/python bench/motion_benchmark
 	$(SOURCE) && $(PYTHON) bench/e2e_benchmark

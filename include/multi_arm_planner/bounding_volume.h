@@ -9,13 +9,16 @@
 
 namespace multi_arm_planner::core {
 
-/// \brief A capsule around a shape: the segment from -half_length to +half_length along the shape's local z,
-/// swept by radius. Exact for spheres and capsules, encloses cylinders; boxes get none (has_capsule false).
+/// \brief A capsule around a shape: the segment from -half_length to +half_length along the local z of `pose` (in
+/// the shape's frame: the identity but for meshes), swept by radius. Exact for spheres and capsules, encloses
+/// cylinders and meshes (Mesh::bounding_capsule); boxes get none (has_capsule false).
 struct BoundingCapsule {
   bool has_capsule = false;
   double half_length = 0.0;
   double radius = 0.0;
   bool is_cylinder = false;  ///< the shape is the cylinder of this radius and half length, not the capsule
+  bool offset = false;       ///< pose is not the identity
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   static BoundingCapsule of(const Shape& shape);
 };
 

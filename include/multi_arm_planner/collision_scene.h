@@ -207,8 +207,7 @@ class CollisionScene {
   std::vector<std::vector<JointMotion>> motion_;  // per robot body
   std::vector<double> body_radius_;          // per body id
   std::vector<BoundingCapsule> capsule_;     // per body id
-  std::vector<Eigen::Vector3d> box_half_;    // per body id (boxes, meshes' vertex boxes)
-  std::vector<Eigen::Vector3d> box_centre_;  // per body id: the box's centre in the shape's frame (meshes only)
+  std::vector<Eigen::Vector3d> box_half_;    // per body id (boxes only)
   double padding_ = 0.0;
   double motion_clearance_ = 0.001;
   double time_margin_ = 0.0;

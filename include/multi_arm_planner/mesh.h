@@ -5,11 +5,21 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
 
 namespace multi_arm_planner::core {
+
+/// \brief A capsule (radius, straight length along its local z, pose in the points' frame) containing every point,
+/// along their principal axis; its caps just reach the outermost points.
+struct Capsule {
+  double radius = 0.0;
+  double length = 0.0;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+};
+Capsule boundingCapsule(const std::vector<Eigen::Vector3d>& points);
 
 /// \brief An immutable triangle mesh in its own frame, shared by every shape and backend that uses it.
 struct Mesh {
@@ -22,6 +32,8 @@ struct Mesh {
   /// Every vertex lies on one side of every triangle's plane: the mesh is its own convex hull, so backends may
   /// treat it as a solid convex polytope.
   bool convex = false;
+  /// The capsule around its vertices (boundingCapsule): the cheap bound ahead of the narrow phase.
+  Capsule bounding_capsule;
 
   /// \brief Validates (at least one triangle, finite vertices, indices in range, no degenerate box) and computes
   /// the bounds. Throws std::invalid_argument saying what is wrong.
@@ -31,6 +43,11 @@ struct Mesh {
   /// \brief True when p lies strictly inside the closed surface (ray parity; meaningless for an open surface).
   bool contains(const Eigen::Vector3d& p) const;
 };
+
+/// \brief A few capsules whose union contains every triangle of the mesh (each triangle wholly in one: a capsule
+/// is convex), the mesh cut into slabs across its principal axis where that gives less volume (a T-shaped link:
+/// one capsule per bar). Conservative for every check made on the mesh's triangles.
+std::vector<Capsule> boundingCapsules(const Mesh& mesh);
 
 /// \brief The local file behind a mesh resource: an absolute path, a file:// URI, or package://<pkg>/<path> found
 /// through ROS_PACKAGE_PATH (read from the environment, no ROS library). Throws std::invalid_argument.

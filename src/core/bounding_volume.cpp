@@ -19,6 +19,11 @@ BoundingCapsule BoundingCapsule::of(const Shape& shape) {
       break;
     case Shape::Type::Box:
       break;
+    case Shape::Type::Mesh: {
+      const Capsule& m = shape.mesh->bounding_capsule;
+      c = {true, 0.5 * m.length, m.radius, false, true, m.pose};
+      break;
+    }
   }
   return c;
 }

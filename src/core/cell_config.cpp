@@ -149,7 +149,10 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
     if (c["default_acceleration_limit"])
       cfg.default_acceleration_limit = number(c["default_acceleration_limit"], "collision.default_acceleration_limit");
     if (c["default_jerk_limit"]) cfg.default_jerk_limit = number(c["default_jerk_limit"], "collision.default_jerk_limit");
+    if (c["mesh_approximation"]) cfg.mesh_approximation = c["mesh_approximation"].as<std::string>();
   }
+  if (cfg.mesh_approximation != "none" && cfg.mesh_approximation != "capsules")
+    throw configError("collision.mesh_approximation", "must be none or capsules, got '" + cfg.mesh_approximation + "'");
   if (cfg.padding < 0.0) throw configError("collision.padding", "must be >= 0");
   if (cfg.motion_clearance <= 0.0) throw configError("collision.motion_clearance", "must be > 0");
   if (!(cfg.time_margin >= 0.0) || !std::isfinite(cfg.time_margin))

@@ -190,9 +190,18 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
       // A gripper's links off the chain ride on the chain link they hang from (held joints at heldValue).
       for (const RigidPart& part : rigidParts(carrier, chain_joints)) {
         cell->carriers_[part.link->name] = {arm_index, static_cast<int>(l), part.in_carrier};
-        for (const auto& c : part.link->collision_array)
-          cell->bodies_.push_back(cell->makeBody(arm_index, static_cast<int>(l), part.link->name,
-                                                 toShape(*c, part.link->name), part.in_carrier * toEigen(c->origin)));
+        for (const auto& c : part.link->collision_array) {
+          const Shape shape = toShape(*c, part.link->name);
+          const Eigen::Isometry3d local = part.in_carrier * toEigen(c->origin);
+          if (shape.type != Shape::Type::Mesh || config.mesh_approximation == "none") {
+            cell->bodies_.push_back(cell->makeBody(arm_index, static_cast<int>(l), part.link->name, shape, local));
+            continue;
+          }
+          for (const Capsule& capsule : boundingCapsules(*shape.mesh))
+            cell->bodies_.push_back(cell->makeBody(arm_index, static_cast<int>(l), part.link->name,
+                                                   Shape::capsule(capsule.radius, capsule.length),
+                                                   local * capsule.pose));
+        }
       }
     }
   }
@@ -247,9 +256,10 @@ RobotBody CellModel::makeBody(int arm_index, int link_index, const std::string& 
     const auto [point, dir] = arm.ownAxis(link_index);
     auto from_axis = [&, point = point, dir = dir](const Eigen::Vector3d& p) { return (p - point).cross(dir).norm(); };
     const BoundingCapsule cap = BoundingCapsule::of(shape);
-    const Eigen::Vector3d half = local.linear().col(2) * cap.half_length;
+    const Eigen::Isometry3d at = local * cap.pose;
+    const Eigen::Vector3d half = at.linear().col(2) * cap.half_length;
     body.own_axis_reach = cap.has_capsule
-        ? std::max(from_axis(local.translation() - half), from_axis(local.translation() + half)) + cap.radius
+        ? std::max(from_axis(at.translation() - half), from_axis(at.translation() + half)) + cap.radius
         : from_axis(local.translation()) + shape.boundingRadius();
   }
   return body;
@@ -316,8 +326,9 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
 
   std::ostringstream key;
   key.precision(17);
-  key << arm.chainSignature(bi.link_index, bo.link_index) << '|' << bi.local.matrix() << ci.half_length << ' '
-      << ci.radius << '|' << bo.local.matrix() << co.half_length << ' ' << co.radius;
+  const Eigen::Isometry3d inner_capsule = bi.local * ci.pose, outer_capsule = bo.local * co.pose;
+  key << arm.chainSignature(bi.link_index, bo.link_index) << '|' << inner_capsule.matrix() << ci.half_length << ' '
+      << ci.radius << '|' << outer_capsule.matrix() << co.half_length << ' ' << co.radius;
   static std::mutex cache_mutex;
   static std::map<std::string, bool> cache;
   {
@@ -340,9 +351,9 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
       q[j1] = std::min(l1.upper, l1.lower + i * step);
       for (int k = 0; k <= n2; ++k) {
         q[j2] = std::min(l2.upper, l2.lower + k * step);
-        const Eigen::Isometry3d po = arm.relativeLinkPose(bi.link_index, bo.link_index, q.data()) * bo.local;
-        const Eigen::Vector3d zi = bi.local.linear().col(2) * ci.half_length, zo = po.linear().col(2) * co.half_length;
-        const Eigen::Vector3d c = bi.local.translation();
+        const Eigen::Isometry3d po = arm.relativeLinkPose(bi.link_index, bo.link_index, q.data()) * outer_capsule;
+        const Eigen::Vector3d zi = inner_capsule.linear().col(2) * ci.half_length, zo = po.linear().col(2) * co.half_length;
+        const Eigen::Vector3d c = inner_capsule.translation();
         closest = std::min(closest, segmentDistance(c - zi, c + zi, po.translation() - zo, po.translation() + zo) -
                                         ci.radius - co.radius);
         if (closest <= 0.0) break;

@@ -104,7 +104,6 @@ CollisionScene::CollisionScene(const CollisionScene& o)
       body_radius_(o.body_radius_),
       capsule_(o.capsule_),
       box_half_(o.box_half_),
-      box_centre_(o.box_centre_),
       padding_(o.padding_),
       motion_clearance_(o.motion_clearance_),
       time_margin_(o.time_margin_),
@@ -167,10 +166,15 @@ void CollisionScene::placeBodies(const double* q) const {
 }
 
 void CollisionScene::placeCapsule(std::size_t id) const {
-  if (!capsule_[id].has_capsule) return;
-  const Eigen::Vector3d half = pose_[id].linear().col(2) * capsule_[id].half_length;
-  seg0_[id] = pose_[id].translation() - half;
-  seg1_[id] = pose_[id].translation() + half;
+  const BoundingCapsule& capsule = capsule_[id];
+  if (!capsule.has_capsule) return;
+  Eigen::Vector3d centre = pose_[id].translation(), axis = pose_[id].linear().col(2);
+  if (capsule.offset) {  // a mesh's capsule sits where its vertices are
+    centre = pose_[id] * capsule.pose.translation();
+    axis = pose_[id].linear() * capsule.pose.linear().col(2);
+  }
+  seg0_[id] = centre - axis * capsule.half_length;
+  seg1_[id] = centre + axis * capsule.half_length;
 }
 
 void CollisionScene::setBodyGeometry(std::size_t id, const Shape& shape) {
@@ -180,26 +184,21 @@ void CollisionScene::setBodyGeometry(std::size_t id, const Shape& shape) {
     body_radius_.resize(id + 1);
     capsule_.resize(id + 1);
     box_half_.resize(id + 1);
-    box_centre_.resize(id + 1);
   }
   body_radius_[id] = shape.boundingRadius();
   capsule_[id] = BoundingCapsule::of(shape);
-  // A mesh is bounded by the box of its vertices (not necessarily centred on its origin).
-  const bool mesh = shape.type == Shape::Type::Mesh;
-  box_half_[id] = mesh ? Eigen::Vector3d(0.5 * (shape.mesh->aabb_max - shape.mesh->aabb_min)) : 0.5 * shape.box_size;
-  box_centre_[id] = mesh ? Eigen::Vector3d(0.5 * (shape.mesh->aabb_max + shape.mesh->aabb_min))
-                         : Eigen::Vector3d::Zero();
+  box_half_[id] = 0.5 * shape.box_size;
 }
 
 double CollisionScene::lowerBound(const Pair& p, double enough) const {
   const BoundingCapsule &ca = capsule_[p.a], &cb = capsule_[p.b];
   if (ca.has_capsule && cb.has_capsule)
     return segmentDistance(seg0_[p.a], seg1_[p.a], seg0_[p.b], seg1_[p.b]) - ca.radius - cb.radius;
-  // A box (or a mesh's box) against a capsule: the capsule's segment against the box, less its radius; box against
-  // box: the other's centre, less its bounding radius.
+  // A box against a capsule (or a mesh's capsule): the capsule's segment against the box, less its radius; box
+  // against box: the other's centre, less its bounding radius.
   const bool a_is_box = !ca.has_capsule;
   const std::uint32_t box = a_is_box ? p.a : p.b, other = a_is_box ? p.b : p.a;
-  const Eigen::Isometry3d to_box = Eigen::Translation3d(-box_centre_[box]) * pose_[box].inverse();
+  const Eigen::Isometry3d to_box = pose_[box].inverse();
   const double coarse = pointBoxDistance(to_box * pose_[other].translation(), box_half_[box]) - body_radius_[other];
   if (coarse >= enough || !capsule_[other].has_capsule) return coarse;  // the exact segment only when it matters
   return segmentBoxDistance(to_box * seg0_[other], to_box * seg1_[other], box_half_[box]) - capsule_[other].radius;
@@ -226,7 +225,7 @@ bool CollisionScene::fixedTouching(std::size_t a, std::size_t b) const {
 CollisionScene::Pair CollisionScene::makePair(std::size_t a, std::size_t b, PairKind kind) const {
   Pair p{static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), kind, body_radius_[a] + body_radius_[b], {}};
   // A capsule or sphere (a segment swept by a radius) against a primitive: lowerBound measures that shape itself
-  // (a mesh only by its box).
+  // (a mesh only by its bounding capsule).
   auto round = [&](std::size_t id) { return capsule_[id].has_capsule && !capsule_[id].is_cylinder; };
   auto mesh = [&](std::size_t id) { return shapeOf(id).type == Shape::Type::Mesh; };
   p.exact_bound = (round(a) || round(b)) && !mesh(a) && !mesh(b);
@@ -412,7 +411,6 @@ void CollisionScene::removeObject(const std::string& name) {
     body_radius_.pop_back();
     capsule_.pop_back();
     box_half_.pop_back();
-    box_centre_.pop_back();
     pose_.pop_back();
     ++version_;
     rebuildEnvironmentPairs();

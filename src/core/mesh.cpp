@@ -4,11 +4,14 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <regex>
@@ -123,6 +126,7 @@ std::shared_ptr<const Mesh> Mesh::make(std::vector<Eigen::Vector3d> vertices,
   if ((extent.array() <= 0.0).count() > 1)
     throw std::invalid_argument(where + ": is flat in more than one direction (a line or a point)");
   mesh->convex = isConvex(*mesh);
+  mesh->bounding_capsule = boundingCapsule(mesh->vertices);
   return mesh;
 }
 
@@ -139,6 +143,71 @@ bool Mesh::contains(const Eigen::Vector3d& p) const {
     inside_votes += crossings % 2;
   }
   return inside_votes >= 2;
+}
+
+Capsule boundingCapsule(const std::vector<Eigen::Vector3d>& points) {
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& v : points) centroid += v;
+  centroid /= static_cast<double>(points.size());
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (const auto& v : points) covariance += (v - centroid) * (v - centroid).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(covariance);
+  const Eigen::Vector3d axis = eigen.eigenvectors().col(2).normalized();  // the largest spread
+  double radius = 0.0;
+  for (const auto& v : points) radius = std::max(radius, (v - centroid - axis * axis.dot(v - centroid)).norm());
+  // The segment [lo, hi] on the axis: a point at axial t and distance d from the axis lies within the radius of the
+  // segment when the segment reaches t -+ sqrt(r^2 - d^2).
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const auto& v : points) {
+    const double t = axis.dot(v - centroid), d = (v - centroid - axis * t).norm();
+    const double reach = std::sqrt(std::max(0.0, radius * radius - d * d));
+    lo = std::min(lo, t + reach);
+    hi = std::max(hi, t - reach);
+  }
+  if (lo > hi) {  // short: a sphere about the middle of the two, grown to reach every point
+    lo = hi = 0.5 * (lo + hi);
+    radius = 0.0;
+    for (const auto& v : points) radius = std::max(radius, (v - centroid - axis * lo).norm());
+  }
+  Capsule c;
+  c.radius = radius * (1.0 + 1e-9) + 1e-12;  // rounding must not leave a point a hair outside
+  c.length = hi - lo;
+  c.pose.linear() = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
+  c.pose.translation() = centroid + axis * (0.5 * (lo + hi));
+  return c;
+}
+
+std::vector<Capsule> boundingCapsules(const Mesh& mesh) {
+  constexpr int kMostSlabs = 6;
+  auto volume = [](const Capsule& c) { return M_PI * c.radius * c.radius * (c.length + 4.0 / 3.0 * c.radius); };
+  const Capsule whole = boundingCapsule(mesh.vertices);
+  const Eigen::Vector3d axis = whole.pose.linear().col(2), centre = whole.pose.translation();
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const auto& v : mesh.vertices) lo = std::min(lo, axis.dot(v - centre)), hi = std::max(hi, axis.dot(v - centre));
+  std::vector<Capsule> best{whole};
+  double best_volume = volume(whole);
+  for (int slabs = 2; slabs <= kMostSlabs; ++slabs) {
+    // Each triangle goes to the slab of its centroid, and that slab's capsule takes all three of its corners.
+    std::vector<std::vector<Eigen::Vector3d>> points(slabs);
+    for (const auto& t : mesh.triangles) {
+      const Eigen::Vector3d centroid = (mesh.vertices[t[0]] + mesh.vertices[t[1]] + mesh.vertices[t[2]]) / 3.0;
+      const int slab = std::clamp(static_cast<int>((axis.dot(centroid - centre) - lo) / (hi - lo) * slabs), 0,
+                                  slabs - 1);
+      for (auto i : t) points[slab].push_back(mesh.vertices[i]);
+    }
+    std::vector<Capsule> capsules;
+    double total = 0.0;
+    for (const auto& p : points) {
+      if (p.empty()) continue;
+      capsules.push_back(boundingCapsule(p));
+      total += volume(capsules.back());
+    }
+    if (total * (1.0 + 0.1 * (slabs - 1)) < best_volume) {  // each capsule more costs a pair check
+      best = capsules;
+      best_volume = total * (1.0 + 0.1 * (slabs - 1));
+    }
+  }
+  return best;
 }
 
 std::string resolveMeshResource(const std::string& resource) {

@@ -555,7 +555,11 @@ class SimControllerNode:
         rospy = self._rospy
         period = int(round(1e9 / self.rate))
         tick = rospy.Time.now().to_nsec()
+        launcher = os.getppid()
         while not rospy.is_shutdown():
+            if os.getppid() != launcher:  # killed outright, the launcher could not stop us: do not run on orphaned
+                rospy.signal_shutdown("the process that launched this controller is gone")
+                break
             now = rospy.Time.now().to_nsec()
             if now < tick - 2 * period or now - tick > self.MAX_CATCH_UP * 1e9:
                 tick = now  # the clock jumped (backwards, or a long stall): restart the grid

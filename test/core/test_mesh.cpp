@@ -156,6 +156,55 @@ TEST(Mesh, ContainsExactlyThePointsInsideTheBox) {
   }
 }
 
+// The approximation's capsule contains every point and its surface touches the outermost ones.
+TEST(Mesh, BoundingCapsuleContainsThePointsAndTouchesThem) {
+  std::mt19937 rng(21);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::Vector3d spread(0.3 * std::abs(n(rng)) + 0.01, 0.1 * std::abs(n(rng)) + 0.01, 0.05);
+    const Eigen::Isometry3d placed = randomPose(rng, 0.5);
+    std::vector<Eigen::Vector3d> v;
+    for (int i = 0; i < 60; ++i) v.push_back(placed * Eigen::Vector3d(n(rng), n(rng), n(rng)).cwiseProduct(spread));
+    const Capsule c = boundingCapsule(v);
+    const Eigen::Vector3d a = c.pose * Eigen::Vector3d(0, 0, -0.5 * c.length);
+    const Eigen::Vector3d b = c.pose * Eigen::Vector3d(0, 0, 0.5 * c.length);
+    double outermost = 0.0;
+    for (const auto& p : v) {
+      const double d = segmentDistance(p, p, a, b);
+      EXPECT_LE(d, c.radius) << "trial " << trial;
+      outermost = std::max(outermost, d);
+    }
+    EXPECT_GT(outermost, c.radius - 1e-6) << "trial " << trial;
+  }
+}
+
+// A T of two boxes: more than one capsule, and every point of every triangle (corners and dense samples inside it)
+// lies in one of them.
+TEST(Mesh, BoundingCapsulesContainEveryTriangle) {
+  std::vector<Eigen::Vector3d> v;
+  Triangles t;
+  boxMesh(Eigen::Vector3d(0, 0, 0.2), Eigen::Vector3d(0.03, 0.03, 0.2), v, t);  // the stem
+  boxMesh(Eigen::Vector3d(0, 0, 0.0), Eigen::Vector3d(0.03, 0.1, 0.03), v, t);  // the bar across its foot
+  const auto mesh = Mesh::make(v, t);
+  const std::vector<Capsule> capsules = boundingCapsules(*mesh);
+  EXPECT_GT(capsules.size(), 1u);
+  auto inside_one = [&](const Eigen::Vector3d& p) {
+    for (const auto& c : capsules) {
+      const Eigen::Vector3d a = c.pose * Eigen::Vector3d(0, 0, -0.5 * c.length);
+      const Eigen::Vector3d b = c.pose * Eigen::Vector3d(0, 0, 0.5 * c.length);
+      if (segmentDistance(p, p, a, b) <= c.radius) return true;
+    }
+    return false;
+  };
+  for (const auto& tri : mesh->triangles)
+    for (double u = 0.0; u <= 1.0; u += 0.1)
+      for (double w = 0.0; u + w <= 1.0 + 1e-12; w += 0.1) {
+        const Eigen::Vector3d p = mesh->vertices[tri[0]] + u * (mesh->vertices[tri[1]] - mesh->vertices[tri[0]]) +
+                                  w * (mesh->vertices[tri[2]] - mesh->vertices[tri[0]]);
+        EXPECT_TRUE(inside_one(p)) << p.transpose();
+      }
+}
+
 // A convex mesh is the solid polytope in both backends: distances and verdicts equal the box's own.
 TEST(MeshBackends, ConvexMeshMatchesTheExactBoxDistance) {
   std::vector<Eigen::Vector3d> v;

@@ -209,6 +209,30 @@ def test_the_shipped_mesh_cell_is_the_default_cell_in_meshes():
     assert free > 50
 
 
+def mesh_cell_text(approximation):
+    with open(os.path.join(cell_config.PACKAGE_DIR, "config", "two_arms_meshes.yaml")) as f:
+        text = f.read()
+    return text.replace("collision:\n", f"collision:\n  mesh_approximation: {approximation}\n")
+
+
+def test_the_capsule_approximation_is_conservative_and_all_capsules():
+    """collision.mesh_approximation: capsules: every robot body a capsule containing its mesh, so every state the
+    approximated cell finds free is free with the meshes, and most free states stay free."""
+    meshes = Cell.from_text(mesh_cell_text("none"))
+    capsules = Cell.from_text(mesh_cell_text("capsules"))
+    rng = np.random.default_rng(9)
+    free = both = 0
+    for _ in range(400):
+        q = meshes.home + rng.normal(0.0, 0.8, len(meshes.home))
+        if capsules.check(q):
+            both += 1
+            assert meshes.check(q), q
+        free += meshes.check(q)
+    assert both > 0.5 * free > 20
+    with pytest.raises(ValueError, match="must be none or capsules"):
+        Cell.from_text(mesh_cell_text("spheres"))
+
+
 def test_the_shipped_mesh_cell_files_are_what_make_mesh_cell_writes(tmp_path):
     subprocess.run([os.path.join(cell_config.PACKAGE_DIR, "tools", "make_mesh_cell"), "--into", str(tmp_path)],
                    check=True, timeout=60)
