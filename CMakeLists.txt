@@ -106,7 +106,8 @@ target_link_libraries(rework_benchmark_cpp multi_arm_planner_core multi_arm_plan
 # Plain install(): catkin_install_python would also put relays into devel/lib, and since the workspace lives
 # inside the package, rosrun would then find every script twice.
 install(PROGRAMS scripts/generate_urdf scripts/sim_controller scripts/sim_controllers scripts/safety_monitor scripts/dual_commander
-  scripts/cell_markers scripts/test_suite scripts/load_scene scripts/scene_loader scripts/plan_arm DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  scripts/cell_markers scripts/test_suite scripts/load_scene scripts/scene_loader scripts/plan_arm
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS multi_arm_planner_core multi_arm_planner_collision state_validity_server rework_server
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}

@@ -1,7 +1,8 @@
 # The default cell driven by a URDF file with mesh collision geometry (urdf/two_arms_meshes.urdf, written by
 # tools/make_mesh_cell: each UR5 link's primitives tessellated into an STL that contains them) and its SRDF
 # (adjacent links disabled, a named home). This is how a cell is set up from a robot's own URDF: name the file,
-# then each arm by its base and tool links. Launch: roslaunch multi_arm_planner two_arms.launch config:=config/two_arms_meshes.yaml
+# then each arm by its base and tool links. Launch:
+#   roslaunch multi_arm_planner two_arms.launch config:=config/two_arms_meshes.yaml
 name: two_arms_meshes
 frame: world
 urdf: urdf/two_arms_meshes.urdf   # relative paths are taken from the package directory

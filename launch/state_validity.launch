@@ -10,13 +10,15 @@
   <group ns="$(arg ns)">
     <param name="robot_description" command="$(find multi_arm_planner)/scripts/generate_urdf $(arg config)"/>
     <!-- MoveIt's name; empty when the configuration names no SRDF -->
-    <param name="robot_description_semantic" command="$(find multi_arm_planner)/scripts/generate_urdf --srdf $(arg config)"/>
+    <param name="robot_description_semantic"
+           command="$(find multi_arm_planner)/scripts/generate_urdf --srdf $(arg config)"/>
     <param name="cell_config" textfile="$(arg config)"/>
     <node pkg="multi_arm_planner" type="state_validity_server" name="state_validity_server" output="screen"
           required="$(arg required)">
       <param name="backend" value="$(arg backend)"/>
       <!-- Launching the cell starts from the configuration's environment; a restarted node keeps the edits. -->
       <param name="environment" value=""/>
+      <param name="attached" value=""/>
     </node>
     <!-- OMPL rework of one arm's move around the others' trajectories (service rework); mirrors the environment
          from state_validity_server's latched topic environment. -->

@@ -33,8 +33,8 @@ struct CellConfig {
   double time_margin = 0.05;
   double default_acceleration_limit = 5.0;  ///< rad/s^2, for joints without an explicit limit.
   double default_jerk_limit = 50.0;         ///< rad/s^3, for joints without an explicit limit.
-  /// "none": robot meshes are checked as meshes; "capsules": each is replaced by a capsule that contains it
-  /// (conservative and much cheaper, as VAMP's spherized models; certified never-touch pairs become possible).
+  /// "none": robot meshes are checked as meshes; "capsules": each is replaced by a few capsules whose union holds
+  /// its every triangle (conservative for the mesh checks, and much cheaper, as VAMP's spherized models).
   std::string mesh_approximation = "none";
 };
 

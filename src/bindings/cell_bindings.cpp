@@ -132,6 +132,11 @@ void defineCell(py::module_& m) {
         for (std::size_t l = 0; l < poses.size(); ++l) d[py::str(am.linkNames()[l])] = toArray(poses[l]);
         return d;
       }, py::arg("arm"), py::arg("q"))
+      .def("body_arms", [](PyScene& s) {
+        py::dict d;
+        for (const auto& body : s.model().bodies()) d[py::str(body.link)] = s.model().arms()[body.arm].name();
+        return d;
+      }, "{robot body (link or attached object) name: its arm's name}")
       .def("attached_poses", [](PyScene& s, const Array& q) {
         const double* state = s.state(q);
         py::dict d;

@@ -118,7 +118,9 @@ CellConfig parseCellConfig(const std::string& yaml_text) {
     const std::string own = a["urdf"] ? arm.prefix : "";
     if (a["base_link"]) arm.base_link = own + a["base_link"].as<std::string>();
     if (a["tool_link"]) arm.tool_link = own + a["tool_link"].as<std::string>();
-    if (a["group"]) arm.group = a["group"].as<std::string>();
+    // An arm's own SRDF has its states moved to the arm's group (urdf_generator.generate_srdf); `group` then names
+    // the group in that file.
+    if (a["group"] && !a["srdf"]) arm.group = a["group"].as<std::string>();
     if (arm.prefix.empty() && arm.base_link.empty())
       throw configError(where, "needs 'prefix' (a model's arm) or 'base_link' (an arm of the cell's URDF)");
     if (a["home"].IsScalar()) arm.home_state = a["home"].as<std::string>();

@@ -82,8 +82,9 @@ namespace {
 // The pose of a joint's child in its parent's frame at joint value `value` (0 for a fixed joint).
 Eigen::Isometry3d jointTransform(const urdf::Joint& joint, double value) {
   Eigen::Isometry3d t = toEigen(joint.parent_to_joint_origin_transform);
-  const Eigen::Vector3d axis(joint.axis.x, joint.axis.y, joint.axis.z);
-  if (joint.type == urdf::Joint::REVOLUTE || joint.type == urdf::Joint::CONTINUOUS) t.rotate(Eigen::AngleAxisd(value, axis));
+  const Eigen::Vector3d axis = Eigen::Vector3d(joint.axis.x, joint.axis.y, joint.axis.z).normalized();
+  if (joint.type == urdf::Joint::REVOLUTE || joint.type == urdf::Joint::CONTINUOUS)
+    t.rotate(Eigen::AngleAxisd(value, axis));
   if (joint.type == urdf::Joint::PRISMATIC) t.translate(value * axis);
   return t;
 }
@@ -172,7 +173,8 @@ std::shared_ptr<const CellModel> CellModel::load(const std::string& urdf_xml, co
       for (const auto& joint : arm.jointNames()) {
         auto it = state->joints.find(joint);
         if (it == state->joints.end())
-          throw std::invalid_argument("arm " + arm.name() + ": group_state '" + state->name + "' has no joint " + joint);
+          throw std::invalid_argument("arm " + arm.name() + ": group_state '" + state->name + "' has no joint " +
+                                      joint);
         arm_cfg.home.push_back(it->second);
       }
     }
@@ -252,7 +254,7 @@ RobotBody CellModel::makeBody(int arm_index, int link_index, const std::string& 
   body.own_axis_reach = body.extent;
   if (arm.lastJointBefore(link_index) >= 0) {
     // Distance to the own joint's axis: the bounding capsule's end points (the distance to a line is convex along a
-    // segment) plus its radius; for boxes and meshes the bounding sphere.
+    // segment) plus its radius (a mesh's capsule encloses it); for boxes the bounding sphere.
     const auto [point, dir] = arm.ownAxis(link_index);
     auto from_axis = [&, point = point, dir = dir](const Eigen::Vector3d& p) { return (p - point).cross(dir).norm(); };
     const BoundingCapsule cap = BoundingCapsule::of(shape);
@@ -276,10 +278,13 @@ std::shared_ptr<const CellModel> CellModel::withAttached(const std::vector<Attac
     for (const auto& other : objects)
       if (&other != &o && other.name == o.name)
         throw std::invalid_argument("attached object '" + o.name + "' is attached twice");
-    for (const auto& body : cell->bodies_)
-      if (body.link == o.name && !body.attached)
-        throw std::invalid_argument("attached object '" + o.name + "' is named like a robot link");
-    if (!o.pose.matrix().allFinite()) throw std::invalid_argument("attached object '" + o.name + "': pose is not finite");
+    if (carriers_.count(o.name))
+      throw std::invalid_argument("attached object '" + o.name + "' is named like a robot link");
+    for (const auto& object : config_.environment)
+      if (object.name == o.name)
+        throw std::invalid_argument("attached object '" + o.name + "' is named like an environment object");
+    if (!o.pose.matrix().allFinite())
+      throw std::invalid_argument("attached object '" + o.name + "': pose is not finite");
     for (const auto& touch : o.touch_links)
       if (!carriers_.count(touch))
         throw std::invalid_argument("attached object '" + o.name + "': touch link " + touch + " is no arm link");
@@ -327,8 +332,13 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
   std::ostringstream key;
   key.precision(17);
   const Eigen::Isometry3d inner_capsule = bi.local * ci.pose, outer_capsule = bo.local * co.pose;
+  const double reach = arm.motionBound(bo.link_index, j1, bo.extent) + arm.motionBound(bo.link_index, j2, bo.extent);
+  const JointLimits& l1 = arm.limits()[j1];
+  const JointLimits& l2 = arm.limits()[j2];
+  // Everything the answer depends on: the chain, both capsules, how fast the outer body moves, the joints' ranges.
   key << arm.chainSignature(bi.link_index, bo.link_index) << '|' << inner_capsule.matrix() << ci.half_length << ' '
-      << ci.radius << '|' << outer_capsule.matrix() << co.half_length << ' ' << co.radius;
+      << ci.radius << '|' << outer_capsule.matrix() << co.half_length << ' ' << co.radius << '|' << reach << ' '
+      << l1.lower << ' ' << l1.upper << ' ' << l2.lower << ' ' << l2.upper;
   static std::mutex cache_mutex;
   static std::map<std::string, bool> cache;
   {
@@ -337,10 +347,7 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
     if (it != cache.end()) return it->second;
   }
 
-  const double reach = arm.motionBound(bo.link_index, j1, bo.extent) + arm.motionBound(bo.link_index, j2, bo.extent);
   Eigen::VectorXd q = home_.segment(joint_offsets_[bo.arm], arm.numJoints());
-  const JointLimits& l1 = arm.limits()[j1];
-  const JointLimits& l2 = arm.limits()[j2];
   bool certified = false;
   for (double step = kCertifyStep;;) {
     const double slack = reach * step / 2.0;
@@ -352,7 +359,8 @@ bool CellModel::certifyNeverTouch(std::size_t inner, std::size_t outer) const {
       for (int k = 0; k <= n2; ++k) {
         q[j2] = std::min(l2.upper, l2.lower + k * step);
         const Eigen::Isometry3d po = arm.relativeLinkPose(bi.link_index, bo.link_index, q.data()) * outer_capsule;
-        const Eigen::Vector3d zi = inner_capsule.linear().col(2) * ci.half_length, zo = po.linear().col(2) * co.half_length;
+        const Eigen::Vector3d zi = inner_capsule.linear().col(2) * ci.half_length;
+        const Eigen::Vector3d zo = po.linear().col(2) * co.half_length;
         const Eigen::Vector3d c = inner_capsule.translation();
         closest = std::min(closest, segmentDistance(c - zi, c + zi, po.translation() - zo, po.translation() + zo) -
                                         ci.radius - co.radius);

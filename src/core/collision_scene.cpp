@@ -125,11 +125,10 @@ const std::string& CollisionScene::bodyName(std::uint32_t id) const {
   return id < robot_count_ ? model_->bodies()[id].link : objects_[id - robot_count_].name;
 }
 
-// An attached object may touch its own link and its touch links (the bodies riding on those links too).
+// An attached object may touch its touch links (its own link and what rides on it are "same link" already).
 bool CollisionScene::touches(const RobotBody& attached, const RobotBody& other) const {
-  if (!attached.attached) return false;
-  if (other.arm == attached.arm && other.link_index == attached.link_index && !other.attached) return true;
-  return std::find(attached.touch_links.begin(), attached.touch_links.end(), other.link) != attached.touch_links.end();
+  return attached.attached &&
+         std::find(attached.touch_links.begin(), attached.touch_links.end(), other.link) != attached.touch_links.end();
 }
 
 bool CollisionScene::disabledInSrdf(const std::string& a, const std::string& b) const {

@@ -133,7 +133,8 @@ Shape Shape::fromDimensions(const std::string& type, const std::vector<double>& 
 }
 
 Shape Shape::fromDescription(const std::string& type, const std::vector<double>& dimensions, const std::string& mesh,
-                             const std::vector<Eigen::Vector3d>& vertices, const std::vector<std::uint32_t>& triangles) {
+                             const std::vector<Eigen::Vector3d>& vertices,
+                             const std::vector<std::uint32_t>& triangles) {
   if (parseType(type) != Type::Mesh) {
     if (!mesh.empty() || !vertices.empty() || !triangles.empty())
       throw std::invalid_argument("a " + type + " takes no mesh, vertices or triangles");
@@ -156,7 +157,8 @@ Shape Shape::fromDescription(const std::string& type, const std::vector<double>&
   std::vector<Eigen::Vector3d> scaled;
   for (const auto& v : vertices) scaled.push_back(v.cwiseProduct(scale));
   std::vector<std::array<std::uint32_t, 3>> corners;
-  for (std::size_t i = 0; i < triangles.size(); i += 3) corners.push_back({triangles[i], triangles[i + 1], triangles[i + 2]});
+  for (std::size_t i = 0; i < triangles.size(); i += 3)
+    corners.push_back({triangles[i], triangles[i + 1], triangles[i + 2]});
   return ofMesh(Mesh::make(std::move(scaled), std::move(corners), mesh));
 }
 

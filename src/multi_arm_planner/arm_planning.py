@@ -22,15 +22,11 @@ import yaml
 
 from . import cell_config
 from .cell import Cell
+from . import scene_import
 from .demo_scenario import PLANNERS, _vector as vector, pose_matrix
 from .goal_input import UNIT_TOLERANCE, _matrix as quaternion_pose
 from .state_checker import StateChecker
 from .trajectory import Trajectory
-
-try:  # written alongside this module; requests without a `scene:` do not need it
-    from . import scene_import
-except ImportError:
-    scene_import = None
 
 # Trajectories this much shorter than the one that stops at every waypoint are worth their certification.
 SHORTER_BY = 1e-6  # s
@@ -209,8 +205,6 @@ def load_request(path):
     here = os.path.dirname(os.path.abspath(path))
     cell = Cell.load(os.path.join(here, request.get("config", cell_config.DEFAULT_CONFIG)))
     if "scene" in request:
-        if scene_import is None:
-            raise ValueError("scene: multi_arm_planner.scene_import is not available")
         scene_import.apply_to_cell(cell, scene_import.load_scene_file(os.path.join(here, request["scene"])))
     for k, entry in enumerate(request.get("objects") or []):
         if not isinstance(entry, dict) or not {"name", "type", "dimensions", "xyz"} <= set(entry):

@@ -84,11 +84,9 @@ class Cell:
         return list(self._scene.arm_joint_names(arm))
 
     def arm_of_body(self, body):
-        """The arm whose link `body` (a contact's body name) is, or None for an environment object: the arm whose
-        link prefix (the configuration's `prefix`) is the longest that starts the name."""
-        arms = [(a.get("prefix", ""), a["name"]) for a in self.config["arms"]
-                if body.startswith(a.get("prefix", ""))]
-        return max(arms, key=lambda pa: len(pa[0]))[1] if arms else None
+        """The arm whose link (or attached object) `body` (a contact's body name) is, or None for an environment
+        object."""
+        return self._scene.body_arms().get(body)
 
     def arm_slice(self, arm):
         """The slice of a full-cell state that holds `arm`'s joints."""

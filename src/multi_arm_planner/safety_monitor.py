@@ -332,8 +332,10 @@ class SafetyMonitorNode:
         return self._rospy.Time.now().to_sec()
 
     def _on_environment(self, objects, version, attached):
+        cell = self.monitor.cell.copy()  # tried on a copy: a bad message leaves the monitor's world as it was
+        apply_environment(cell, objects, attached)
         with self._lock:  # the monitor judges with the same environment (and attached objects) as every caller
-            apply_environment(self.monitor.cell, objects, attached)
+            self.monitor.cell = cell
 
     def _on_joint_state(self, msg):
         t = msg.header.stamp.to_sec() or self._now()

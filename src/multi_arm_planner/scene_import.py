@@ -421,42 +421,28 @@ def load_scene_file(path, format="", frame="world"):
 
 
 # --- applying ------------------------------------------------------------------------------------------------------
-def _add(cell, name, kind, dimensions, pose, vertices=None, triangles=None):
-    if kind == "mesh":
-        cell.add_object(name, kind, dimensions, pose, vertices=vertices, triangles=triangles)
-    else:
-        cell.add_object(name, kind, dimensions, pose)
-
-
-def _restore(cell, before, untouched):
-    """Makes the cell hold `before` (its objects() list) again, when its first `untouched` objects were neither
-    removed nor replaced since. The core keeps objects in the order they were added, so every later one is removed
-    and `before`'s from there on are added back in order."""
-    for o in cell.objects()[untouched:]:
-        cell.remove_object(o["name"])
-    for o in before[untouched:]:
-        _add(cell, o["name"], o["type"], o["dimensions"], o["pose"], o.get("vertices"), o.get("triangles"))
-
-
 def apply_to_cell(cell, objects, replace=False):
-    """Adds the SceneObjects to an in-process Cell, all or nothing: an object whose name exists replaces it; with
-    replace, every object added at run time (not the configuration's own) is removed first. Returns cell.objects();
-    when the cell refuses an object, the cell is left as it was and SceneImportError says which and why."""
-    before = cell.objects()
+    """Adds the SceneObjects to an in-process Cell, all or nothing: an object whose name exists replaces it (one of
+    the same shape is only moved, so a configured object keeps its standing); with replace, every object added at
+    run time (not the configuration's own) is removed first. Tried on a copy of the cell first: when the cell refuses
+    an object, it is left as it was and SceneImportError says which and why. Returns cell.objects()."""
+    from .environment_mirror import EnvironmentEntry, apply_environment
+
     own = set(cell.configured_objects())
     incoming = {o.name for o in objects}
-    removed = [i for i, old in enumerate(before) if old["name"] in incoming or (replace and old["name"] not in own)]
-    name = ""
-    try:
-        for i in removed:
-            name = before[i]["name"]
-            cell.remove_object(name)
-        for o in objects:
-            name = o.name
-            _add(cell, o.name, o.type, o.dimensions, o.pose, o.vertices, o.triangles)
-    except ValueError as e:
-        _restore(cell, before, removed[0] if removed else len(before))
-        raise SceneImportError(f"object {name!r}: {e} (nothing was changed)") from None
+    wanted = [EnvironmentEntry(o["name"], o["type"], o["dimensions"], o["pose"], o.get("mesh", ""),
+                               o.get("vertices"), o.get("triangles"))
+              for o in cell.objects() if o["name"] not in incoming and not (replace and o["name"] not in own)]
+    trial = cell.copy()
+    apply_environment(trial, wanted)  # what the cell holds already: valid
+    for o in objects:
+        wanted = [w for w in wanted if w.name != o.name]
+        wanted.append(EnvironmentEntry(o.name, o.type, o.dimensions, o.pose, "", o.vertices, o.triangles))
+        try:
+            apply_environment(trial, wanted)
+        except ValueError as e:
+            raise SceneImportError(f"object {o.name!r}: {e} (nothing was changed)") from None
+    apply_environment(cell, wanted)
     return cell.objects()
 
 

@@ -122,7 +122,8 @@ def generate(cfg):
 
 def generate_srdf(cfg):
     """The SRDF text of a parsed cell configuration ('' when it has none): the cell's own SRDF, or the arms' own
-    SRDFs with their links and joints prefixed and each group_state moved to the arm's group (its name)."""
+    SRDFs with their links and joints prefixed and each group_state (of the arm's `group`, if it names one) moved to
+    the arm's own group (its name)."""
     if "srdf" in cfg:
         with open(cfg["srdf"]) as f:
             return f.read()
@@ -136,7 +137,10 @@ def generate_srdf(cfg):
                 for key in ("link1", "link2"):
                     element.set(key, prefix + element.get(key, ""))
             elif element.tag == "group_state":
-                element.set("group", arm.get("group", arm["name"]))
+                # The arm's own file names its groups its way: with `group`, only that group's states are the arm's.
+                if "group" in arm and element.get("group") != arm["group"]:
+                    continue
+                element.set("group", arm["name"])
                 for joint in element.findall("joint"):
                     joint.set("name", prefix + joint.get("name", ""))
             else:
@@ -144,4 +148,5 @@ def generate_srdf(cfg):
             parts.append("  " + ET.tostring(element, encoding="unicode").strip())
     if not parts:
         return ""
-    return f'<?xml version="1.0"?>\n<robot name={quoteattr(cfg.get("name", "cell"))}>\n' + "\n".join(parts) + "\n</robot>\n"
+    head = f'<?xml version="1.0"?>\n<robot name={quoteattr(cfg.get("name", "cell"))}>\n'
+    return head + "\n".join(parts) + "\n</robot>\n"

@@ -27,7 +27,12 @@ class StateValidityServer {
  public:
   StateValidityServer(ros::NodeHandle& nh, ros::NodeHandle& pnh, std::shared_ptr<const core::CellModel> model,
                       const std::string& backend)
-      : model_(model), base_model_(model), backend_(backend), scene_(std::make_unique<core::CollisionScene>(model, core::makeBackend(backend))), order_(*model), pnh_(pnh) {
+      : model_(model),
+        base_model_(model),
+        backend_(backend),
+        scene_(std::make_unique<core::CollisionScene>(model, core::makeBackend(backend))),
+        order_(*model),
+        pnh_(pnh) {
     restoreEnvironment();
     services_.push_back(nh.advertiseService("check_state_validity", &StateValidityServer::checkState, this));
     services_.push_back(nh.advertiseService("check_states", &StateValidityServer::checkStates, this));
@@ -168,24 +173,27 @@ class StateValidityServer {
 
   // All or nothing: the edits are tried on a copy of the scene first, so a bad object leaves the world untouched.
   bool applyObjects(ApplyEnvironment::Request& req, ApplyEnvironment::Response& res) {
+    // The objects kept, then the new ones; setObjects only moves an object whose shape is unchanged, so a
+    // configured object sent again keeps its standing (a base mounted on it stays exempt).
     auto apply = [&](core::CollisionScene& scene) {
-      std::vector<std::string> drop;
+      std::vector<core::EnvironmentObject> wanted;
       for (const auto& have : scene.objects()) {
         bool from_config = false;
         for (const auto& c : model_->config().environment) from_config = from_config || c.name == have.name;
         bool replaced = false;
         for (const auto& o : req.objects) replaced = replaced || o.name == have.name;
-        if (replaced || (req.replace && !from_config)) drop.push_back(have.name);
+        if (!replaced && !(req.replace && !from_config)) wanted.push_back(have);
       }
-      for (const auto& name : drop) scene.removeObject(name);
-      for (const auto& o : req.objects) scene.addObject(objectFromMsg(o));
+      for (const auto& o : req.objects) wanted.push_back(objectFromMsg(o));
+      scene.setObjects(wanted);
     };
     try {
       core::CollisionScene trial(*scene_);
       apply(trial);
       apply(*scene_);
       res.success = true;
-      ROS_INFO_STREAM("environment: applied " << req.objects.size() << " objects" << (req.replace ? ", replacing" : ""));
+      ROS_INFO_STREAM("environment: applied " << req.objects.size() << " objects"
+                                               << (req.replace ? ", replacing" : ""));
       saveEnvironment();
       publishEnvironment();
     } catch (const std::exception& e) {
@@ -204,7 +212,8 @@ class StateValidityServer {
       const bool known = std::any_of(attached.begin(), attached.end(), same);
       if (req.operation == AttachObject::Request::ATTACH) {
         for (const auto& o : scene_->objects())
-          if (o.name == name) throw std::invalid_argument("'" + name + "' names an environment object; remove it first");
+          if (o.name == name)
+            throw std::invalid_argument("'" + name + "' names an environment object; remove it first");
         attached.erase(std::remove_if(attached.begin(), attached.end(), same), attached.end());
         attached.push_back(attachedFromMsg(req.object));
       } else if (req.operation == AttachObject::Request::DETACH) {
@@ -236,43 +245,84 @@ class StateValidityServer {
     scene_ = std::move(scene);
   }
 
-  // The environment outlives a restart of this node: every edit is kept on the parameter server (~environment, a
-  // list of {name, type, dimensions, pose: [x, y, z, qx, qy, qz, qw]}), and a restarted node takes it up again.
-  // state_validity.launch sets it to "" so that launching the cell starts from the configuration.
-  void saveEnvironment() {
-    XmlRpc::XmlRpcValue list;
-    list.setSize(0);
-    int i = 0;
-    for (const auto& o : scene_->objects()) {
-      const EnvironmentObject m = objectToMsg(o);
-      XmlRpc::XmlRpcValue entry, dims, pose;
-      entry["name"] = m.name;
-      entry["type"] = m.type;
-      dims.setSize(static_cast<int>(m.dimensions.size()));
-      for (std::size_t k = 0; k < m.dimensions.size(); ++k) dims[static_cast<int>(k)] = m.dimensions[k];
-      entry["dimensions"] = dims;
-      const double p[7] = {m.pose.position.x,    m.pose.position.y,    m.pose.position.z,   m.pose.orientation.x,
-                           m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w};
-      pose.setSize(7);
-      for (int k = 0; k < 7; ++k) pose[k] = p[k];
-      entry["pose"] = pose;
-      if (!m.vertices.empty()) {
-        XmlRpc::XmlRpcValue vertices, triangles;
-        vertices.setSize(static_cast<int>(3 * m.vertices.size()));
-        for (std::size_t k = 0; k < m.vertices.size(); ++k) {
-          vertices[static_cast<int>(3 * k)] = m.vertices[k].x;
-          vertices[static_cast<int>(3 * k + 1)] = m.vertices[k].y;
-          vertices[static_cast<int>(3 * k + 2)] = m.vertices[k].z;
-        }
-        triangles.setSize(static_cast<int>(m.triangles.size()));
-        for (std::size_t k = 0; k < m.triangles.size(); ++k) triangles[static_cast<int>(k)] = int(m.triangles[k]);
-        entry["mesh"] = m.mesh;
-        entry["vertices"] = vertices;
-        entry["triangles"] = triangles;
+  // One object as a parameter entry {name, type, dimensions, pose: [x, y, z, qx, qy, qz, qw], and for a mesh
+  // mesh, vertices (flat), triangles}, and back.
+  static XmlRpc::XmlRpcValue objectParam(const EnvironmentObject& m) {
+    XmlRpc::XmlRpcValue entry, dims, pose;
+    entry["name"] = m.name;
+    entry["type"] = m.type;
+    dims.setSize(static_cast<int>(m.dimensions.size()));
+    for (std::size_t k = 0; k < m.dimensions.size(); ++k) dims[static_cast<int>(k)] = m.dimensions[k];
+    entry["dimensions"] = dims;
+    const double p[7] = {m.pose.position.x,    m.pose.position.y,    m.pose.position.z,   m.pose.orientation.x,
+                         m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w};
+    pose.setSize(7);
+    for (int k = 0; k < 7; ++k) pose[k] = p[k];
+    entry["pose"] = pose;
+    if (!m.vertices.empty()) {
+      XmlRpc::XmlRpcValue vertices, triangles;
+      vertices.setSize(static_cast<int>(3 * m.vertices.size()));
+      for (std::size_t k = 0; k < m.vertices.size(); ++k) {
+        vertices[static_cast<int>(3 * k)] = m.vertices[k].x;
+        vertices[static_cast<int>(3 * k + 1)] = m.vertices[k].y;
+        vertices[static_cast<int>(3 * k + 2)] = m.vertices[k].z;
       }
-      list[i++] = entry;
+      triangles.setSize(static_cast<int>(m.triangles.size()));
+      for (std::size_t k = 0; k < m.triangles.size(); ++k) triangles[static_cast<int>(k)] = int(m.triangles[k]);
+      entry["mesh"] = m.mesh;
+      entry["vertices"] = vertices;
+      entry["triangles"] = triangles;
     }
-    pnh_.setParam("environment", list);
+    return entry;
+  }
+
+  static EnvironmentObject objectFromParam(XmlRpc::XmlRpcValue& entry) {
+    EnvironmentObject m;
+    m.name = static_cast<std::string>(entry["name"]);
+    m.type = static_cast<std::string>(entry["type"]);
+    for (int k = 0; k < entry["dimensions"].size(); ++k) m.dimensions.push_back(number(entry["dimensions"][k]));
+    XmlRpc::XmlRpcValue& p = entry["pose"];
+    if (p.size() != 7) throw std::invalid_argument("pose must be [x, y, z, qx, qy, qz, qw]");
+    m.pose.position.x = number(p[0]), m.pose.position.y = number(p[1]), m.pose.position.z = number(p[2]);
+    m.pose.orientation.x = number(p[3]), m.pose.orientation.y = number(p[4]);
+    m.pose.orientation.z = number(p[5]), m.pose.orientation.w = number(p[6]);
+    if (entry.hasMember("vertices")) {
+      m.mesh = static_cast<std::string>(entry["mesh"]);
+      XmlRpc::XmlRpcValue& v = entry["vertices"];
+      for (int k = 0; k + 2 < v.size(); k += 3) {
+        geometry_msgs::Point corner;
+        corner.x = number(v[k]), corner.y = number(v[k + 1]), corner.z = number(v[k + 2]);
+        m.vertices.push_back(corner);
+      }
+      for (int k = 0; k < entry["triangles"].size(); ++k)
+        m.triangles.push_back(static_cast<std::uint32_t>(static_cast<int>(entry["triangles"][k])));
+    }
+    return m;
+  }
+
+  // The environment and the attached objects outlive a restart of this node: every edit is kept on the parameter
+  // server (~environment: a list of objectParam entries; ~attached: {link, touch_links, object}), and a restarted
+  // node takes them up again. state_validity.launch sets both to "" so that launching the cell starts from the
+  // configuration.
+  void saveEnvironment() {
+    XmlRpc::XmlRpcValue objects, attached;
+    objects.setSize(0);
+    attached.setSize(0);
+    int i = 0;
+    for (const auto& o : scene_->objects()) objects[i++] = objectParam(objectToMsg(o));
+    i = 0;
+    for (const auto& a : model_->attached()) {
+      const AttachedObject m = attachedToMsg(a);
+      XmlRpc::XmlRpcValue entry, touch;
+      entry["link"] = m.link;
+      touch.setSize(static_cast<int>(m.touch_links.size()));
+      for (std::size_t k = 0; k < m.touch_links.size(); ++k) touch[static_cast<int>(k)] = m.touch_links[k];
+      entry["touch_links"] = touch;
+      entry["object"] = objectParam(m.object);
+      attached[i++] = entry;
+    }
+    pnh_.setParam("environment", objects);
+    pnh_.setParam("attached", attached);
   }
 
   static double number(XmlRpc::XmlRpcValue& v) {
@@ -282,40 +332,31 @@ class StateValidityServer {
   }
 
   void restoreEnvironment() {
-    XmlRpc::XmlRpcValue list;
-    if (!pnh_.getParam("environment", list) || list.getType() != XmlRpc::XmlRpcValue::TypeArray) return;
+    XmlRpc::XmlRpcValue list, attached;
     try {
-      std::vector<core::EnvironmentObject> objects;
-      for (int i = 0; i < list.size(); ++i) {
-        EnvironmentObject m;
-        m.name = static_cast<std::string>(list[i]["name"]);
-        m.type = static_cast<std::string>(list[i]["type"]);
-        for (int k = 0; k < list[i]["dimensions"].size(); ++k) m.dimensions.push_back(number(list[i]["dimensions"][k]));
-        XmlRpc::XmlRpcValue& p = list[i]["pose"];
-        if (p.size() != 7) throw std::invalid_argument("pose must be [x, y, z, qx, qy, qz, qw]");
-        m.pose.position.x = number(p[0]), m.pose.position.y = number(p[1]), m.pose.position.z = number(p[2]);
-        m.pose.orientation.x = number(p[3]), m.pose.orientation.y = number(p[4]);
-        m.pose.orientation.z = number(p[5]), m.pose.orientation.w = number(p[6]);
-        if (list[i].hasMember("vertices")) {
-          m.mesh = static_cast<std::string>(list[i]["mesh"]);
-          XmlRpc::XmlRpcValue& v = list[i]["vertices"];
-          for (int k = 0; k + 2 < v.size(); k += 3) {
-            geometry_msgs::Point corner;
-            corner.x = number(v[k]), corner.y = number(v[k + 1]), corner.z = number(v[k + 2]);
-            m.vertices.push_back(corner);
-          }
-          for (int k = 0; k < list[i]["triangles"].size(); ++k)
-            m.triangles.push_back(static_cast<std::uint32_t>(static_cast<int>(list[i]["triangles"][k])));
+      if (pnh_.getParam("attached", attached) && attached.getType() == XmlRpc::XmlRpcValue::TypeArray) {
+        std::vector<core::AttachedObject> objects;
+        for (int i = 0; i < attached.size(); ++i) {
+          AttachedObject m;
+          m.link = static_cast<std::string>(attached[i]["link"]);
+          for (int k = 0; k < attached[i]["touch_links"].size(); ++k)
+            m.touch_links.push_back(static_cast<std::string>(attached[i]["touch_links"][k]));
+          m.object = objectFromParam(attached[i]["object"]);
+          objects.push_back(attachedFromMsg(m));
         }
-        objects.push_back(objectFromMsg(m));
+        setAttached(objects);
+        ROS_INFO_STREAM("state_validity_server: " << objects.size() << " attached objects taken up from ~attached");
       }
+      if (!pnh_.getParam("environment", list) || list.getType() != XmlRpc::XmlRpcValue::TypeArray) return;
+      std::vector<core::EnvironmentObject> objects;
+      for (int i = 0; i < list.size(); ++i) objects.push_back(objectFromMsg(objectFromParam(list[i])));
       scene_->setObjects(objects);
       ROS_INFO_STREAM("state_validity_server: environment of " << objects.size()
                                                                << " objects taken up from ~environment");
     } catch (const XmlRpc::XmlRpcException& e) {  // a wrong type somewhere in the list (not a std::exception)
-      throw std::runtime_error("~environment is malformed: " + e.getMessage());
+      throw std::runtime_error("~environment or ~attached is malformed: " + e.getMessage());
     } catch (const std::exception& e) {
-      throw std::runtime_error(std::string("~environment is malformed: ") + e.what());
+      throw std::runtime_error(std::string("~environment or ~attached is malformed: ") + e.what());
     }
   }
 

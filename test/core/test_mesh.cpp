@@ -20,7 +20,8 @@ namespace fs = std::filesystem;
 using Triangles = std::vector<std::array<std::uint32_t, 3>>;
 
 // The 8 corners of a box centred at `centre` with half extents `half`, and its 12 outward triangles.
-void boxMesh(const Eigen::Vector3d& centre, const Eigen::Vector3d& half, std::vector<Eigen::Vector3d>& v, Triangles& t) {
+void boxMesh(const Eigen::Vector3d& centre, const Eigen::Vector3d& half, std::vector<Eigen::Vector3d>& v,
+             Triangles& t) {
   const auto o = static_cast<std::uint32_t>(v.size());
   for (int i = 0; i < 8; ++i)
     v.push_back(centre + Eigen::Vector3d(i & 1 ? half.x() : -half.x(), i & 2 ? half.y() : -half.y(),
@@ -121,7 +122,8 @@ TEST(Mesh, ResourcesResolveByPathFileUriAndPackage) {
   writeStl(file, v, t);
   const char* saved = std::getenv("ROS_PACKAGE_PATH");
   const std::string restore = saved ? saved : "";
-  ::setenv("ROS_PACKAGE_PATH", (dir / "nothing_here").string().append(":").append((dir / "ws" / "src").string()).c_str(), 1);
+  const std::string search = (dir / "nothing_here").string() + ":" + (dir / "ws" / "src").string();
+  ::setenv("ROS_PACKAGE_PATH", search.c_str(), 1);
   EXPECT_EQ(resolveMeshResource("package://my_robot/meshes/link.stl"), file.string());
   ::setenv("ROS_PACKAGE_PATH", restore.c_str(), 1);
   EXPECT_EQ(resolveMeshResource("file://" + file.string()), file.string());

@@ -269,13 +269,6 @@ def test_load_request_loads_a_scene_file_relative_to_the_request(tmp_path):
     np.testing.assert_allclose(crate["pose"], translation([0.25, 0.0, 0.625]), atol=1e-12)
 
 
-def test_a_scene_needs_scene_import(tmp_path, monkeypatch):
-    monkeypatch.setattr(arm_planning, "scene_import", None)  # as before multi_arm_planner.scene_import existed
-    with pytest.raises(ValueError, match="scene_import is not available"):
-        arm_planning.load_request(write_request(tmp_path, {"arm": ARM, "start": [0] * 6, "goal": [0] * 6,
-                                                           "scene": "crate.scene"}))
-
-
 def run_plan_arm(*args):
     return subprocess.run([sys.executable, str(ROOT / "scripts" / "plan_arm"), *map(str, args)],
                           capture_output=True, text=True, timeout=60)

@@ -65,7 +65,8 @@ ARM_SRDF = """\
 <?xml version="1.0"?>
 <robot name="boom_arm">
   <group name="manipulator"><chain base_link="base" tip_link="flange"/></group>
-  <group_state name="ready" group="manipulator"><joint name="a" value="0.25"/><joint name="b" value="-0.5"/></group_state>
+  <group_state name="ready" group="manipulator"><joint name="a" value="0.25"/><joint name="b" value="-0.5"/>
+  </group_state>
   <disable_collisions link1="base" link2="column" reason="Adjacent"/>
   <disable_collisions link1="column" link2="boom" reason="Adjacent"/>
 </robot>
@@ -146,6 +147,16 @@ def test_the_boom_mesh_and_the_gripper_fingers_are_the_arms_geometry(arm_files):
         probe.remove_object(name)
         probe.add_object(name, "sphere", [0.02 + free_gap / 2], tr(*centre))
         assert not probe.check(q), name
+
+
+def test_an_arms_own_srdf_group_picks_its_states(arm_files):
+    """A gripper group's state of the same name comes first in the file: `group` picks the arm's."""
+    (arm_files / "boom_arm.srdf").write_text(ARM_SRDF.replace(
+        '<group_state name="ready"', '<group_state name="ready" group="gripper"><joint name="finger_slide" '
+        'value="0.01"/></group_state>\n  <group_state name="ready"', 1))
+    text = two_boom_arms(arm_files).replace("tool_link: flange, home: ready", "tool_link: flange, home: ready, "
+                                            "group: manipulator")
+    np.testing.assert_allclose(Cell.from_text(text).home, [0.25, -0.5, 0.0, 0.0])
 
 
 def test_one_urdf_with_both_arms_named_by_links(arm_files, tmp_path):

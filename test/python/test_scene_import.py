@@ -398,25 +398,17 @@ def test_apply_to_cell_replace_keeps_only_the_configurations_objects():
 @pytest.mark.parametrize("replace", [False, True])
 @pytest.mark.parametrize("held", [["old", "shelf_top", "last"],  # a scene object's name amid the cell's
                                   ["old", "last", "shelf_bottom"]])  # the scene's first object's name, last
-def test_apply_to_cell_is_all_or_nothing(monkeypatch, replace, held):
+def test_apply_to_cell_is_all_or_nothing(replace, held):
+    """The third object is one the core refuses (a negative radius, past the parser): nothing changes, though the
+    first two would have replaced objects the cell holds."""
     cell = Cell.load()
     for i, name in enumerate(held):
         cell.add_object(name, "sphere", [0.1], pose([0, 1, i]))
     before = environment(cell)
     objects = load_scene_file(str(SCENES / "shelf.scene"))
-    add = cell.add_object
-    calls = []
-
-    def add_failing_third(*args, **kwargs):
-        calls.append(args[0])
-        if len(calls) == 3:
-            raise ValueError("refused by the test")
-        return add(*args, **kwargs)
-
-    monkeypatch.setattr(cell, "add_object", add_failing_third)
-    with pytest.raises(SceneImportError, match="'side_left': refused by the test"):
+    objects[2] = SceneObject(objects[2].name, "sphere", [-0.1], objects[2].pose)
+    with pytest.raises(SceneImportError, match=f"'{objects[2].name}': .*radius"):
         apply_to_cell(cell, objects, replace=replace)
-    assert calls[:3] == ["shelf_bottom", "shelf_top", "side_left"]
     assert environment(cell) == before
 
 

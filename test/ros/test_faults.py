@@ -29,9 +29,9 @@ from actionlib_msgs.msg import GoalStatus
 from geometry_msgs.msg import Point, Pose, Quaternion
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from multi_arm_planner.msg import (Environment, EnvironmentObject, FollowJointTrajectoryAction,
+from multi_arm_planner.msg import (AttachedObject, Environment, EnvironmentObject, FollowJointTrajectoryAction,
                                    FollowJointTrajectoryGoal)
-from multi_arm_planner.srv import CheckStateValidity, EditEnvironment
+from multi_arm_planner.srv import AttachObject, CheckStateValidity, EditEnvironment
 
 from test_two_arms import A_R, C_CUT, CELL, H, L_FRONT, LONG_FROM, LONG_TO, NS, CellTestCase, arm_status, describe
 
@@ -167,6 +167,11 @@ class TestFaults(CellTestCase):
                                  pose=Pose(position=Point(0.0, -1.5, 0.5), orientation=Quaternion(0, 0, 0, 1)))
         edit = rospy.ServiceProxy(NS + "edit_environment", EditEnvironment)
         self.assertTrue(edit(operation="add", object=post).success)
+        fruit = AttachedObject(link="right_tool0", object=EnvironmentObject(
+            name="fruit", type="sphere", dimensions=[0.03], pose=Pose(position=Point(0.0, 0.0, 0.05),
+                                                                      orientation=Quaternion(0, 0, 0, 1))))
+        attach = rospy.ServiceProxy(NS + "attach_object", AttachObject)
+        self.assertTrue(attach(operation="attach", object=fruit).success)
         rosnode.kill_nodes([NS + "state_validity_server", NS + "rework_server"])
         time.sleep(1.0)
         # While the servers are down the commander goes on checking in-process: nothing goes unchecked.
@@ -178,6 +183,8 @@ class TestFaults(CellTestCase):
         # The restarted server took up the edited environment, and says so on its latched topic.
         environment = rospy.wait_for_message(NS + "environment", Environment, timeout=10.0)
         self.assertIn("post", [o.name for o in environment.objects])
+        self.assertEqual([a.object.name for a in environment.attached], ["fruit"])  # the arm still carries it
+        self.assertTrue(attach(operation="detach", object=fruit).success)
         check = rospy.ServiceProxy(NS + "check_state_validity", CheckStateValidity)
         answer = check(joint_names=list(CELL.joint_names), positions=list(CELL.home))
         self.assertTrue(answer.valid and answer.error == "", answer)
