@@ -148,8 +148,26 @@ class StateValidityServer {
     return true;
   }
 
-  bool editEnvironment(EditEnvironment::Request& req, EditEnvironment::Response& res) {
+  // An environment edit (it returns what it did, or throws): saved and published when it succeeds; the answer says
+  // how it went and holds the whole environment.
+  template <class Response, class Edit>
+  bool editAndAnswer(Response& res, const Edit& edit) {
     try {
+      const std::string done = edit();
+      res.success = true;
+      ROS_INFO_STREAM("environment: " << done);
+      saveEnvironment();
+      publishEnvironment();
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.error = e.what();
+    }
+    for (const auto& o : scene_->objects()) res.objects.push_back(objectToMsg(o));
+    return true;
+  }
+
+  bool editEnvironment(EditEnvironment::Request& req, EditEnvironment::Response& res) {
+    return editAndAnswer(res, [&] {
       if (req.operation == EditEnvironment::Request::ADD) {
         scene_->addObject(objectFromMsg(req.object));
       } else if (req.operation == EditEnvironment::Request::MOVE) {
@@ -159,16 +177,8 @@ class StateValidityServer {
       } else {
         throw std::invalid_argument("operation must be add, move or remove, got '" + req.operation + "'");
       }
-      res.success = true;
-      ROS_INFO_STREAM("environment: " << req.operation << " " << req.object.name);
-      saveEnvironment();
-      publishEnvironment();
-    } catch (const std::exception& e) {
-      res.success = false;
-      res.error = e.what();
-    }
-    for (const auto& o : scene_->objects()) res.objects.push_back(objectToMsg(o));
-    return true;
+      return req.operation + " " + req.object.name;
+    });
   }
 
   // All or nothing: the edits are tried on a copy of the scene first, so a bad object leaves the world untouched.
@@ -187,21 +197,12 @@ class StateValidityServer {
       for (const auto& o : req.objects) wanted.push_back(objectFromMsg(o));
       scene.setObjects(wanted);
     };
-    try {
+    return editAndAnswer(res, [&] {
       core::CollisionScene trial(*scene_);
       apply(trial);
       apply(*scene_);
-      res.success = true;
-      ROS_INFO_STREAM("environment: applied " << req.objects.size() << " objects"
-                                               << (req.replace ? ", replacing" : ""));
-      saveEnvironment();
-      publishEnvironment();
-    } catch (const std::exception& e) {
-      res.success = false;
-      res.error = e.what();
-    }
-    for (const auto& o : scene_->objects()) res.objects.push_back(objectToMsg(o));
-    return true;
+      return "applied " + std::to_string(req.objects.size()) + " objects" + (req.replace ? ", replacing" : "");
+    });
   }
 
   bool attachObject(AttachObject::Request& req, AttachObject::Response& res) {
