@@ -26,6 +26,9 @@
        [t - time_margin, t + time_margin]); an arm further behind its plan makes the commander protect the others.
        '': the configuration's collision.time_margin -->
   <arg name="time_margin" default=""/>
+  <!-- false: robot_description (and robot_description_semantic) are set already, as given; the configuration says
+       urdf: robot_description -->
+  <arg name="load_robot_description" default="true"/>
 
   <!-- Set to its default so rospy caches it: unset, every rospy log line asks the master (ros/ros_comm#2337). -->
   <param name="/rosout_disable_topics_generation" value="false"/>
@@ -35,6 +38,7 @@
     <arg name="ns" value="$(arg ns)"/>
     <arg name="backend" value="$(arg backend)"/>
     <arg name="time_margin" value="$(arg time_margin)"/>
+    <arg name="load_robot_description" value="$(arg load_robot_description)"/>
   </include>
   <include if="$(arg sim)" file="$(find multi_arm_planner)/launch/sim_controllers.launch">
     <arg name="config" value="$(arg config_path)"/>

@@ -7,10 +7,14 @@
   <arg name="backend" default="fcl"/>   <!-- fcl or bullet -->
   <arg name="required" default="true"/>  <!-- false: the launch survives a server's restart (fault tests) -->
   <arg name="time_margin" default=""/>  <!-- s of timing error Rework certifies against ('': the configuration's) -->
+  <!-- false: robot_description (and robot_description_semantic) are already set, as given (e.g. from xacro), and
+       the configuration says urdf: robot_description -->
+  <arg name="load_robot_description" default="true"/>
   <group ns="$(arg ns)">
-    <param name="robot_description" command="$(find multi_arm_planner)/scripts/generate_urdf $(arg config)"/>
+    <param if="$(arg load_robot_description)" name="robot_description"
+           command="$(find multi_arm_planner)/scripts/generate_urdf $(arg config)"/>
     <!-- MoveIt's name; empty when the configuration names no SRDF -->
-    <param name="robot_description_semantic"
+    <param if="$(arg load_robot_description)" name="robot_description_semantic"
            command="$(find multi_arm_planner)/scripts/generate_urdf --srdf $(arg config)"/>
     <param name="cell_config" textfile="$(arg config)"/>
     <node pkg="multi_arm_planner" type="state_validity_server" name="state_validity_server" output="screen"

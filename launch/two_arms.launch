@@ -13,6 +13,7 @@
   <arg name="rviz" default="false"/>
   <arg name="make_way" default="true"/>
   <arg name="time_margin" default=""/>
+  <arg name="load_robot_description" default="true"/>
   <include file="$(find multi_arm_planner)/launch/cell.launch" pass_all_args="true">
     <arg name="ns" value="two_arms"/>
   </include>

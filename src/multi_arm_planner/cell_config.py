@@ -13,6 +13,7 @@ import yaml
 PACKAGE_DIR = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 DEFAULT_CONFIG = os.path.join(PACKAGE_DIR, "config", "two_arms.yaml")
 MODELS_DIR = os.path.join(PACKAGE_DIR, "config", "models")
+PARAMETER_URDF, PARAMETER_SRDF = "robot_description", "robot_description_semantic"
 
 
 class CellConfigError(ValueError):
@@ -92,9 +93,11 @@ def parse(text):
     arms = cfg.get("arms")
     if not isinstance(arms, list) or not arms:
         raise CellConfigError("cell configuration needs a non-empty 'arms' list")
-    if "urdf" in cfg:
+    # The word robot_description (robot_description_semantic): the description already on the parameter server, as
+    # given (urdf_generator reads it).
+    if "urdf" in cfg and cfg["urdf"] != PARAMETER_URDF:
         cfg["urdf"] = resolve_path(cfg["urdf"], "urdf")
-    if "srdf" in cfg:
+    if "srdf" in cfg and cfg["srdf"] != PARAMETER_SRDF:
         cfg["srdf"] = resolve_path(cfg["srdf"], "srdf")
     names, prefixes = set(), set()
     for i, arm in enumerate(arms):
@@ -123,7 +126,8 @@ def parse(text):
             raise CellConfigError(f"{where}: arm names and prefixes must be unique")
         names.add(arm["name"])
         prefixes.add(arm["prefix"])
-        if isinstance(arm["home"], str) and "srdf" not in cfg and "srdf" not in arm:
+        semantic = "srdf" in cfg or "srdf" in arm or cfg.get("urdf") == PARAMETER_URDF  # robot_description_semantic
+        if isinstance(arm["home"], str) and not semantic:
             raise CellConfigError(f"{where}.home: {arm['home']!r} names a group_state, but there is no 'srdf'")
         for key in ("urdf", "srdf"):
             if key in arm:

@@ -82,9 +82,25 @@ def _prefixed_arm(arm, frame):
     return ["  " + ET.tostring(e, encoding="unicode").strip() for e in kept] + ["  " + mount]
 
 
+def _parameter(name, required):
+    """A description on the parameter server (relative names in the node's namespace), as given."""
+    import rospy
+
+    try:
+        return rospy.get_param(name) if required else rospy.get_param(name, "")
+    except KeyError:
+        raise cell_config.CellConfigError(f"urdf: the configuration takes the robot from the parameter "
+                                          f"{rospy.resolve_name(name)}, which is not set") from None
+    except OSError as e:  # no master to ask
+        raise cell_config.CellConfigError(f"urdf: {name} is read from the ROS parameter server: {e}") from None
+
+
 def generate(cfg):
-    """Returns the URDF text for a parsed cell configuration: the cell's own URDF file when it names one (mesh
-    paths made absolute), else the arms' models and own URDFs mounted at their base poses."""
+    """Returns the URDF text for a parsed cell configuration: the robot_description parameter as given when the
+    configuration says `urdf: robot_description`, the cell's own URDF file when it names one (mesh paths made
+    absolute), else the arms' models and own URDFs mounted at their base poses."""
+    if cfg.get("urdf") == cell_config.PARAMETER_URDF:
+        return _parameter(cell_config.PARAMETER_URDF, required=True)
     if "urdf" in cfg:
         robot = _read_xml(cfg["urdf"], "URDF")
         _absolute_meshes(robot, os.path.dirname(cfg["urdf"]))
@@ -124,6 +140,9 @@ def generate_srdf(cfg):
     """The SRDF text of a parsed cell configuration ('' when it has none): the cell's own SRDF, or the arms' own
     SRDFs with their links and joints prefixed and each group_state (of the arm's `group`, if it names one) moved to
     the arm's own group (its name)."""
+    if cfg.get("srdf") == cell_config.PARAMETER_SRDF or (cfg.get("urdf") == cell_config.PARAMETER_URDF
+                                                         and "srdf" not in cfg):
+        return _parameter(cell_config.PARAMETER_SRDF, required="srdf" in cfg)
     if "srdf" in cfg:
         with open(cfg["srdf"]) as f:
             return f.read()

@@ -193,6 +193,16 @@ def test_configuration_errors_say_what_is_wrong(arm_files, broken, message):
         cell_config.parse(text)
 
 
+def test_a_robot_taken_from_the_parameter_server_needs_it_there(monkeypatch):
+    """urdf: robot_description reads the parameter as given; without it (here no ROS master at all) a clear error."""
+    monkeypatch.setenv("ROS_MASTER_URI", "http://127.0.0.1:9")  # nothing listens there
+    text = "urdf: robot_description\narms:\n  - {name: a, base_link: a_base_link, home: [0, 0, 0, 0, 0, 0]}\n"
+    cfg = cell_config.parse(text)
+    assert cfg["urdf"] == "robot_description"
+    with pytest.raises(CellConfigError, match="robot_description"):
+        urdf_generator.generate(cfg)
+
+
 def test_a_relative_mesh_path_without_a_base_is_refused(tmp_path):
     urdf = ARM_URDF.replace('<robot name="boom_arm">', '<robot name="cell"><link name="world"/><joint name="m" '
                             'type="fixed"><parent link="world"/><child link="base"/></joint>', 1)
