@@ -419,6 +419,8 @@ class Commander:
             snapshot = {n: g.motion() for n, g in self.groups.items() if n != arm}
             version = self._version
             start, free_at = group.horizon()
+            if goal is not None:  # what a refusal of this attempt waits to see change (_retry)
+                goal.planned_against = self._motions_record(now)
         earliest = None if free_at is None else free_at + self.pipeline_gap()
         result = self.planner.plan(arm, start, target, snapshot, now=now, min_estimate=min_estimate,
                                    earliest_start=earliest)
@@ -816,9 +818,10 @@ class Commander:
                     record = {"rests": {o: self.groups[o].horizon()[0] for o in others},
                               "busy": [o for o in others if not self._idle(o)], "until": float("inf")}
                 else:
-                    ends = [m.end_time for m in (g.motion() for g in self.groups.values())
-                            if isinstance(m, Trajectory) and m.end_time > now]
-                    record = {"arms": dict(self._arm_version), "until": min(ends) if ends else float("inf")}
+                    # As the attempt found the cell: a motion that ended, or one committed, while it planned makes
+                    # the goal ready at once (a slow plan may outlast the motion it was refused for).
+                    record = goal.planned_against or self._motions_record(now)
+                goal.planned_against = None
                 goal.waiting_for[goal.arm] = dict(record, environment=self._environment_version)
         if code == "goal_blocked" and not goal.assign_to and result is not None and result.blockers and \
                 all(not self._idle(b) and b in self._may_take(goal) for b in result.blockers):
@@ -831,6 +834,13 @@ class Commander:
         else:
             self.finish(goal, goal.outcome or ev.DISCARDED, goal.reason,
                         code="queue_full" if goal.outcome == ev.REJECTED else "retries_exhausted")
+
+    def _motions_record(self, now):
+        """Every arm's motion version and when the first motion under way at `now` ends: what a refused goal waits
+        to see change (_ready)."""
+        ends = [m.end_time for m in (g.motion() for g in self.groups.values())
+                if isinstance(m, Trajectory) and m.end_time > now]
+        return {"arms": dict(self._arm_version), "until": min(ends) if ends else float("inf")}
 
     def _requeue(self, goal, put=True):
         if put and not self.queue.put(goal):

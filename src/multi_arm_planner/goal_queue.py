@@ -27,6 +27,7 @@ class Goal:
         self.reason_code = ""  # why the last attempt failed, machine-readable
         self.waiting_for = {}  # arm -> what must change before that arm tries it again (Commander._ready)
         self.min_estimate = 0.0  # seconds the next attempt's planning estimate gets at least (a rework ran out)
+        self.planned_against = None  # the cell's motions as its current planning attempt found them (Commander)
         self.make_way_tries = 0  # make-way moves home for it that failed to be planned
         self.planning_started = 0.0
         self.msg = None        # the GoalPose as received

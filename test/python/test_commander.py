@@ -164,6 +164,24 @@ def test_a_rework_that_ran_out_of_its_estimate_is_tried_again_at_once_one_given_
     assert estimates == [0.0, 0.2] and not outcomes and goal in cmd.queue.snapshot()
 
 
+def test_a_goal_refused_after_a_motion_ended_during_its_planning_is_ready_at_once(setup):
+    """A slow attempt (a mesh cell's Rework) outlasts the left arm's motion it was refused for: what it waits to see
+    change is the cell as the attempt found it, so the goal is ready at once, not discarded as nothing will move."""
+    cell, cmd, outcomes = setup
+    cmd.make_way = False
+
+    def plan_while_the_left_motion_ends(arm, start, target, committed, now=None, min_estimate=0.0,
+                                        earliest_start=None):
+        cmd._arm_version["left_arm"] += 1  # the motion the attempt planned around ended meanwhile
+        return PlanResult(None, 0.0, "rework failed: no path (test)", 1, cmd.planner.budget, 0.01,
+                          error="rework_failed")
+    cmd.planner.plan = plan_while_the_left_motion_ends
+    goal = cmd.submit(cell.fk("right_arm", [0.8, -1.2, 1.0, -0.8, 1.2, 0.0]), "right_arm", 3)
+    assert cmd.queue.remove(goal)
+    cmd.dispatch(goal, "right_arm")
+    assert cmd._ready(goal, "right_arm") and not outcomes and goal in cmd.queue.snapshot()
+
+
 def test_clear_empties_the_queue(setup):
     cell, cmd, outcomes = setup
     for _ in range(3):
