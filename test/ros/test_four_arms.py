@@ -52,11 +52,17 @@ class TestFourArms(unittest.TestCase):
                                    str(SEED), "--report", report_path], text=True, stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, timeout=240)
             print(proc.stdout)
-            self.assertEqual(proc.returncode, 0, proc.stdout[-3000:])
-            with open(report_path) as f:
-                report = json.load(f)
+            report = None
+            if os.path.exists(report_path):
+                with open(report_path) as f:
+                    report = json.load(f)
+        # what failed leads the message: a CI page shows only its start
+        failed = [f"{t['name']}: " + "; ".join(c["text"] for c in t["checks"] if not c["ok"])
+                  for t in (report or {"tests": []})["tests"] if not t["passed"]]
+        self.assertEqual(proc.returncode, 0, "\n".join(failed) + "\n" + proc.stdout[-3000:])
+        self.assertIsNotNone(report, proc.stdout[-3000:])
         tests = report["tests"]
-        self.assertTrue(all(t["passed"] for t in tests), [t["name"] for t in tests if not t["passed"]])
+        self.assertEqual(failed, [])
         goals = [g for t in tests for g in t["goals"]]
         self.assertEqual({g["arm"] for g in goals}, set(ARMS))
         for g in goals:  # the witness saw each goal end as the suite reported
