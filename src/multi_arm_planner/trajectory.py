@@ -4,6 +4,8 @@ Points carry positions, velocities and accelerations; between points the motion 
 them (what ROS's joint_trajectory_controller does with such points). Times are relative to `start_time`, an
 absolute time on the cell's clock. ROS-free, except `to_msg` / `from_msg`, which import trajectory_msgs lazily."""
 
+import math
+
 import numpy as np
 
 from . import _core
@@ -162,21 +164,28 @@ class Trajectory:
         same instant T later at q + v T / 2, with the shortest T that keeps each joint within its acceleration
         limit (`max_acceleration`, per joint; the acceleration of a quintic from speed v to rest scales as 1 / T).
         An arm at rest stays where it is (a one-point trajectory). The simulated controllers stop so; the commander
-        certifies these stops before it stops an arm to protect another."""
+        certifies these stops before it stops an arm to protect another. An arm whose own acceleration is beyond
+        the limit (a goal that reached its controller after its start, bridged from rest as JTC bridges it) has no
+        such stop: it still stops, along the shortest of those that exceed the limit least — a cancel always
+        stops the arm."""
         q, v, a = (np.asarray(x, dtype=float) for x in state)
         limit = np.asarray(max_acceleration, dtype=float)
         if not (np.abs(v).max(initial=0.0) > 1e-9 or np.abs(a).max(initial=0.0) > 1e-9):
             return cls(joint_names, [0.0], [q], t)
         duration = max(float(np.max(np.abs(v) / limit)), 1e-3)
         zero = np.zeros_like(q)
+        least, least_ratio = None, math.inf
         for _ in range(30):
             stop = cls(joint_names, [0.0, duration], [q, q + v * duration / 2], t, [v, zero], [a, zero])
             _, _, acc = stop.states(t + np.linspace(0.0, duration, 257))
             ratio = float(np.max(np.abs(acc) / limit))
             if ratio <= 1.0:
                 return stop
+            if ratio > 0.99 * least_ratio:  # longer stops no longer help: the starting acceleration binds
+                break
+            least, least_ratio = stop, ratio
             duration *= min(ratio, 2.0) * 1.01
-        raise ValueError(f"no stop within the acceleration limits from accelerations {a.tolist()}")
+        return least
 
     def followed_by(self, new, at):
         """What joint_trajectory_controller executes when, running this trajectory, it accepts `new` at absolute

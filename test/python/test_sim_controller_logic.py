@@ -197,6 +197,23 @@ def test_cancel_stops_the_arm_decelerating_within_its_limits(cell, sim, home):
     assert np.allclose(travelled, v0 * (travelled @ v0) / (v0 @ v0), atol=1e-6)  # along v0
 
 
+def test_cancel_stops_an_arm_bridged_beyond_its_limits_to_a_goal_that_came_late(cell, sim, home):
+    # A goal reaching the controller 0.09 s after its start (a loaded machine) is bridged from rest, as JTC does,
+    # to its first point after the switch, within milliseconds: accelerations far beyond the limit. A cancel then
+    # (the commander stopping the late arm) must still stop the arm; it once raised and left the arm running.
+    msg = cell.time_parameterize(ARM, [home, home + OFFSET], start_time=1.0).to_msg()
+    sim.accept("A", goal_of(msg), 1.09)
+    sim.step(1.09 + DT)  # within the bridge, 10 ms long
+    assert np.any(np.abs(sim.acceleration) > 1.5 * sim.max_acceleration), sim.acceleration
+    assert sim.cancel("A") and sim.active_handle is None
+    times, q = stepped(sim, 1.09 + DT, 3.0, 1e-3)
+    v = np.gradient(q, 1e-3, axis=0)
+    np.testing.assert_array_equal(q[-1], q[-2])
+    np.testing.assert_array_equal(sim.velocity, np.zeros(6))
+    assert times[np.flatnonzero(np.abs(v).max(axis=1) > 1e-6)[-1]] < 1.6  # at rest soon, not at the goal's end
+    assert np.abs(q[-1] - (home + OFFSET)).max() > 0.3  # stopped on its way, far from where the goal goes
+
+
 def test_cancel_with_stop_deceleration_0_stops_the_arm_where_it_is(cell, home):
     sim = SimController(cell, ARM, stop_deceleration=0.0)
     first_motion(cell, sim, home)
