@@ -65,6 +65,7 @@ add_library(multi_arm_planner_core
   src/core/trajectory.cpp
   src/core/state_checker.cpp
   src/core/naive_planner.cpp
+  src/core/path_quickening.cpp
   src/core/rework/rework.cpp
   src/core/rework/birrt_star.cpp)
 target_include_directories(multi_arm_planner_core PUBLIC include ${EIGEN3_INCLUDE_DIR}

@@ -1,4 +1,5 @@
 #include "multi_arm_planner/naive_planner.h"
+#include "multi_arm_planner/path_quickening.h"
 #include "multi_arm_planner/whole_motion_validator.h"
 
 #include <ompl/base/MotionValidator.h>
@@ -12,6 +13,8 @@
 #include <ompl/util/Console.h>
 
 #include <chrono>
+#include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace multi_arm_planner::core {
@@ -37,6 +40,9 @@ struct ArmSpace {
     return scene.isSegmentValid(full_a.data(), full_b.data());
   }
 };
+
+constexpr int kDetourRuns = 8;             // path searches for one detour at most
+constexpr double kDetourRefineTime = 0.05;  // s for the searches after the first
 
 class ArmMotionValidator : public WholeMotionValidator {
  public:
@@ -140,24 +146,36 @@ NaivePlanResult naivePlan(const CollisionScene& scene_in, const NaivePlanRequest
       for (std::size_t j = 0; j < arm.numJoints(); ++j) goal[j] = q[j];
       goals->addState(goal);
     }
-    auto pdef = std::make_shared<ob::ProblemDefinition>(si);
-    pdef->addStartState(start);
-    pdef->setGoal(goals);
-    auto planner = std::make_shared<og::RRTConnect>(si);
-    planner->setProblemDefinition(pdef);
-    planner->setup();
-    if (planner->solve(ob::timedPlannerTerminationCondition(std::max(0.0, seconds))) !=
-        ob::PlannerStatus::EXACT_SOLUTION)
-      return false;
-    og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
-    og::PathSimplifier simplifier(si);
-    simplifier.reduceVertices(path);
-    simplifier.shortcutPath(path);
-    out.waypoints.clear();
-    for (std::size_t i = 0; i < path.getStateCount(); ++i) {
-      const double* v = path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values;
-      out.waypoints.emplace_back(Eigen::Map<const Eigen::VectorXd>(v, arm.numJoints()));
+    // Several runs, each path shortcut and pulled taut, the one whose motion is quickest kept: from run to run a
+    // detour's duration varies by a third (the harvest canopy: 2.4-3.4 s), and a run takes milliseconds. The
+    // first run may take all of `seconds`.
+    const double searched = elapsed();
+    double quickest = std::numeric_limits<double>::infinity();
+    for (int run = 0; run < kDetourRuns; ++run) {
+      const double slice = (run == 0 ? seconds : std::min(seconds, kDetourRefineTime)) - (elapsed() - searched);
+      if (slice <= 0.0) break;
+      auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+      pdef->addStartState(start);
+      pdef->setGoal(goals);
+      auto planner = std::make_shared<og::RRTConnect>(si);
+      planner->setProblemDefinition(pdef);
+      planner->setup();
+      if (planner->solve(ob::timedPlannerTerminationCondition(slice)) != ob::PlannerStatus::EXACT_SOLUTION) break;
+      og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
+      og::PathSimplifier simplifier(si);
+      simplifier.reduceVertices(path);
+      simplifier.shortcutPath(path);
+      const double duration = quickenPath(path, arm.limits());
+      if (duration < quickest) {
+        quickest = duration;
+        out.waypoints.clear();
+        for (std::size_t i = 0; i < path.getStateCount(); ++i)
+          out.waypoints.emplace_back(
+              Eigen::Map<const Eigen::VectorXd>(path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values,
+                                                arm.numJoints()));
+      }
     }
+    if (!std::isfinite(quickest)) return false;
     out.goal = out.waypoints.back();
     return true;
   };

@@ -493,6 +493,42 @@ def test_naive_plan_reaches_the_fk_pose_of_random_valid_states(cell):
         assert res.planning_time >= 0.0
 
 
+# A right-arm goal whose straight move from home sweeps the wrist through a post (a sphere put where the wrist is
+# half-way): the naive plan must go round it.
+AROUND_POST = np.array([-2.354, -1.763, 1.762, -0.336, -1.218, 0.0])
+POST_AT = [0.356, -0.212, 0.815]
+
+
+def test_naive_plan_round_a_post_is_certified_and_nearly_as_quick_as_the_best_single_detour(cell):
+    c = cell.copy()
+    c.add_object("post", "sphere", [0.06], translation(POST_AT))
+    assert not c.check_segment(full(H, H), full(H, AROUND_POST))
+    # Oracle: the quickest of 3000 one-waypoint detours (waypoints drawn round the middle of the straight move),
+    # each move checked free by check_segment with the left arm at home, timed at rest at the waypoint.
+    rng = np.random.default_rng(0)
+    middle, oracle = 0.5 * (H + AROUND_POST), math.inf
+    for _ in range(3000):
+        via = middle + rng.normal(0.0, 0.4, 6)
+        if not c.check(full(H, via)):
+            continue
+        d = c.time_parameterize("right_arm", [H, via, AROUND_POST]).duration
+        if d < oracle and c.check_segment(full(H, H), full(H, via)) and c.check_segment(full(H, via),
+                                                                                          full(H, AROUND_POST)):
+            oracle = d
+    durations = []
+    for _ in range(5):
+        res = c.naive_plan("right_arm", H, AROUND_POST, 0.0, 1.0)
+        assert res.success and not res.straight, res.reason
+        rests = res.trajectory.positions[res.trajectory.rest_points()]
+        np.testing.assert_allclose(rests[-1], AROUND_POST, atol=1e-12)
+        for a, b in zip(rests[:-1], rests[1:]):
+            assert c.check_segment(full(H, a), full(H, b))
+        assert c.check_limits("right_arm", res.trajectory) == ""
+        durations.append(res.trajectory.duration)
+    # One RRT-Connect path, shortcut, took a median 1.4x the oracle; the quickest of several, pulled taut, 1.05x.
+    assert np.median(durations) <= 1.15 * oracle, (durations, oracle)
+
+
 def test_naive_plan_unreachable_pose(cell):
     res = cell.naive_plan("right_arm", H, translation([0.25 + 2.0, 0.0, 0.5]))
     assert not res.success
