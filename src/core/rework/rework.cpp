@@ -2,7 +2,6 @@
 // motions are directed in time, a validity checker and a motion validator over the StateChecker, a goal region
 // "this configuration at any time", and the paper's influential-joints sampler.
 #include "multi_arm_planner/rework/rework.h"
-#include "multi_arm_planner/path_quickening.h"
 
 #include <ompl/base/MotionValidator.h>
 #include <ompl/base/ProblemDefinition.h>
@@ -352,7 +351,6 @@ ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequ
           og::PathSimplifier simplifier(si);
           simplifier.reduceVertices(path);
           simplifier.shortcutPath(path);
-          quickenPath(path, arm.limits());
         }
         std::vector<Eigen::VectorXd> waypoints;
         for (std::size_t i = 0; i < path.getStateCount(); ++i)
