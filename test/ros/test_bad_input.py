@@ -196,20 +196,24 @@ class TestBadInput(CellTestCase):
         self.assert_no_collisions()
 
     def test_5_goal_waiting_past_goal_timeout_expires(self):
-        # The left arm is kept busy with long moves (priority 5), two always waiting behind the one under way, so
-        # none waits long and a refused one (retried after a pause) still has another to stand in for it; the
-        # priority-0 goal behind them waits until it expires, never taken.
+        # The left arm is kept busy (priority 5), three goals always waiting uncommitted: each is replaced once it
+        # is committed, which with pipelining is while the arm still runs the one before. The moves are short (the
+        # pose of LONG_TO is reached nearest by turning the wrist 0.28 rad), so a replacement sent only once the
+        # arm had started a goal came late twice in four runs, and the priority-0 goal was taken. It must wait
+        # behind them until it expires, never taken; none of them waits long.
         self.prepare_long_move()
         moves = [self.start_long_move()]  # to LONG_TO
         targets = itertools.cycle([LONG_FROM, LONG_TO])
-        waiting = [self.send_q("left_arm", next(targets), priority=5) for _ in range(2)]
+        waiting = [self.send_q("left_arm", next(targets), priority=5) for _ in range(3)]
         before = self.counters()
         t_sent = now()
         victim = self.send_q("left_arm", LEFT_SIDE["a"], priority=0)
         while self.client.outcome(victim) is None and now() - t_sent < GOAL_TIMEOUT + 10.0:
-            self.wait_busy("left_arm", waiting[0], timeout=10.0)
-            moves.append(waiting.pop(0))
-            waiting.append(self.send_q("left_arm", next(targets), priority=5))
+            for goal in [g for g in waiting if self.client.committed(g)]:
+                waiting.remove(goal)
+                moves.append(goal)
+                waiting.append(self.send_q("left_arm", next(targets), priority=5))
+            time.sleep(0.01)
         out = self.wait_outcome(victim, 3.0)
         waited = out.header.stamp.to_sec() - t_sent
         self.assertEqual((out.event, out.reason_code), ("expired", "timeout"), describe(out))
