@@ -38,6 +38,7 @@ PERMANENT_ERRORS = ("unreachable", "outside_limits", "goal_in_collision")
 # Refusals caused by another arm being in the way: retried once something about the other arms changes.
 BLOCKED_ERRORS = ("goal_blocked", "rework_failed", "rest_blocked", "start_blocked")
 HOME_TOLERANCE = 1e-3  # rad: an arm this close to home is home
+KEEP_IN_TIME_TRIES = 3  # checks of a start moved later, each later by twice what the check before took
 WATCH_PERIOD = 0.02    # s between checks of the executing arms' progress
 PIPELINE = 2           # committed motions an arm may have: the one it executes and the next
 MAKE_WAY_TRIES = 3     # planning attempts of a make-way move home that failed for its timing
@@ -464,24 +465,33 @@ class Commander:
         """Under the commit lock: the goal must reach the controller before the trajectory starts (a late goal is
         spliced from where the arm is, which is not what was checked), so a start too soon moves later — as a new
         Trajectory: the one announced stays as it was; a moved start — or `recheck` (something was committed since
-        the plan was checked) — is checked again against the others' committed motions. The trajectory to execute,
-        or None when it no longer holds."""
+        the plan was checked) — is checked again against the others' committed motions. The check takes time too
+        (a mesh cell's, with both arms planning on two cores: 0.2 s, and a start so set was 0.04 s past at commit):
+        a start it leaves too soon moves later by twice what it took, checked again. The trajectory to execute, or
+        None when it no longer holds."""
         now = self.clock()
         soonest = now + self.delivery.bound()
-        checked = trajectory
-        if trajectory.start_time < soonest:
-            trajectory = trajectory.progressed(0.0, soonest)
-            # The arm waits at the start meanwhile, longer than planned: that wait is checked too.
-            held = Trajectory(trajectory.joint_names, [0.0], [trajectory.positions[0]], now)
-            checked = concatenate([held, trajectory])
-            recheck = True
-        if not recheck:
-            return trajectory
-        committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
-        checker = self.planner.collision_checker(arm, committed)
-        free = checker.is_trajectory_valid(arm, checked) and \
-            self.planner.rest_is_free(checker, arm, trajectory, committed)
-        return trajectory if free else None
+        for _ in range(KEEP_IN_TIME_TRIES):
+            checked = trajectory
+            if trajectory.start_time < soonest:
+                trajectory = trajectory.progressed(0.0, soonest)
+                # The arm waits at the start meanwhile, longer than planned: that wait is checked too.
+                held = Trajectory(trajectory.joint_names, [0.0], [trajectory.positions[0]], now)
+                checked = concatenate([held, trajectory])
+                recheck = True
+            if not recheck:
+                return trajectory
+            committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
+            checker = self.planner.collision_checker(arm, committed)
+            free = checker.is_trajectory_valid(arm, checked) and \
+                self.planner.rest_is_free(checker, arm, trajectory, committed)
+            if not free:
+                return None
+            took, now = self.clock() - now, self.clock()
+            if trajectory.start_time >= now + self.delivery.bound():
+                return trajectory
+            soonest = now + self.delivery.bound() + 2.0 * took
+        return None
 
     # --- execution ----------------------------------------------------------------------------------------
     def _execute(self, arm):

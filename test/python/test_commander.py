@@ -139,6 +139,43 @@ def test_a_plan_that_overran_its_estimate_starts_later_instead_of_being_made_aga
     np.testing.assert_allclose(committed.trajectory.positions, overran[0].positions)
 
 
+def test_a_start_moved_later_leaves_room_for_its_own_check(setup):
+    # A start that must move later is checked again; in a mesh cell with both arms planning that check took 0.2 s,
+    # and the start it had set was past when the plan was committed (the goal then reached its controller late,
+    # was bridged beyond the velocity limit and failed).
+    cell, cmd, outcomes = setup
+    plan, checker_of = cmd.planner.plan, cmd.planner.collision_checker
+    late = []
+
+    def late_plan(*args, **kwargs):
+        result = plan(*args, **kwargs)
+        if result.trajectory is not None and not late:
+            result.trajectory.start_time = cmd.clock() - 0.1
+            result = result._replace(to_wait=-0.2)
+            late.append(result.trajectory)
+        return result
+
+    class SlowChecker:
+        def __init__(self, checker):
+            self.checker = checker
+
+        def is_trajectory_valid(self, arm, trajectory):
+            time.sleep(0.2)
+            return self.checker.is_trajectory_valid(arm, trajectory)
+
+        def __getattr__(self, name):
+            return getattr(self.checker, name)
+
+    cmd.planner.plan = late_plan
+    cmd.planner.collision_checker = lambda *args, **kwargs: SlowChecker(checker_of(*args, **kwargs))
+    cmd.start()
+    goal = cmd.submit(front_centre(), "", 0)
+    assert wait_for(outcomes, 1) and outcomes[0].outcome == "reached", outcomes[0].reason
+    committed = next(e for e in cmd.events if e.goal_id == goal.id and e.event == "committed")
+    assert committed.reason_code == "overrun"
+    assert committed.start_time >= committed.stamp + cmd.delivery.bound(), (committed.start_time, committed.stamp)
+
+
 def test_a_rework_that_ran_out_of_its_estimate_is_tried_again_at_once_one_given_the_budget_waits(setup):
     cell, cmd, outcomes = setup
     cmd.make_way = False
