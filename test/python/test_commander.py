@@ -114,12 +114,12 @@ def test_every_goal_ends_in_one_outcome(setup):
     assert by_id[goals[4].id].outcome == "rejected" and "unknown arm" in by_id[goals[4].id].reason
 
 
-def test_a_plan_that_overran_its_estimate_starts_later_instead_of_being_made_again(setup):
-    cell, cmd, outcomes = setup
-    plan = cmd.planner.plan
-    overran = []
+def overrun_first_plan(cmd):
+    """Makes the commander's first plan come back as if planning had taken 0.2 s longer than estimated (its start
+    is past); returns the list that will hold that plan's trajectory."""
+    plan, overran = cmd.planner.plan, []
 
-    def late_plan(*args, **kwargs):  # as if planning had taken 0.2 s longer than estimated: its start is past
+    def late_plan(*args, **kwargs):
         result = plan(*args, **kwargs)
         if result.trajectory is not None and not overran:
             result.trajectory.start_time = cmd.clock() - 0.1
@@ -127,6 +127,12 @@ def test_a_plan_that_overran_its_estimate_starts_later_instead_of_being_made_aga
             overran.append(result.trajectory)
         return result
     cmd.planner.plan = late_plan
+    return overran
+
+
+def test_a_plan_that_overran_its_estimate_starts_later_instead_of_being_made_again(setup):
+    cell, cmd, outcomes = setup
+    overran = overrun_first_plan(cmd)
     cmd.start()
     goal = cmd.submit(front_centre(), "", 0)
     assert wait_for(outcomes, 1) and outcomes[0].outcome == "reached", outcomes[0].reason
@@ -144,16 +150,8 @@ def test_a_start_moved_later_leaves_room_for_its_own_check(setup):
     # and the start it had set was past when the plan was committed (the goal then reached its controller late,
     # was bridged beyond the velocity limit and failed).
     cell, cmd, outcomes = setup
-    plan, checker_of = cmd.planner.plan, cmd.planner.collision_checker
-    late = []
-
-    def late_plan(*args, **kwargs):
-        result = plan(*args, **kwargs)
-        if result.trajectory is not None and not late:
-            result.trajectory.start_time = cmd.clock() - 0.1
-            result = result._replace(to_wait=-0.2)
-            late.append(result.trajectory)
-        return result
+    overrun_first_plan(cmd)
+    checker_of = cmd.planner.collision_checker
 
     class SlowChecker:
         def __init__(self, checker):
@@ -166,7 +164,6 @@ def test_a_start_moved_later_leaves_room_for_its_own_check(setup):
         def __getattr__(self, name):
             return getattr(self.checker, name)
 
-    cmd.planner.plan = late_plan
     cmd.planner.collision_checker = lambda *args, **kwargs: SlowChecker(checker_of(*args, **kwargs))
     cmd.start()
     goal = cmd.submit(front_centre(), "", 0)
