@@ -77,6 +77,8 @@ Behaviour, after ros_controllers' joint_trajectory_controller (JTC):
 import collections
 import math
 import os
+import signal
+import threading
 
 import numpy as np
 
@@ -556,7 +558,17 @@ class SimControllerNode:
         period = int(round(1e9 / self.rate))
         tick = rospy.Time.now().to_nsec()
         launcher = os.getppid()
+        # rospy's SIGINT/SIGTERM handler shuts the node down from inside whatever the main thread is doing; at
+        # 125 Hz that is often a publish holding its connection's lock, which the shutdown then waits for: nodes
+        # hung so after test runs, orphaned. Here a signal only sets a flag, and the loop shuts down between cycles.
+        signalled = []
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(number, lambda received, _frame: signalled.append(received))
         while not rospy.is_shutdown():
+            if signalled:
+                rospy.signal_shutdown(f"signal {signal.Signals(signalled[0]).name}")
+                break
             if os.getppid() != launcher:  # killed outright, the launcher could not stop us: do not run on orphaned
                 rospy.signal_shutdown("the process that launched this controller is gone")
                 break
