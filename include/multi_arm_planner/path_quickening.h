@@ -15,7 +15,4 @@ namespace multi_arm_planner::core {
 /// shorten a path in joint space, not its duration. Returns the duration of the path at rest at every waypoint.
 double quickenPath(ompl::geometric::PathGeometric& path, const std::vector<JointLimits>& limits, int rounds = 4);
 
-/// \brief The duration of the path at rest at every waypoint, each move the SCurve.
-double restToRestDuration(const ompl::geometric::PathGeometric& path, const std::vector<JointLimits>& limits);
-
 }  // namespace multi_arm_planner::core

@@ -22,16 +22,16 @@ double moveDuration(const Eigen::VectorXd& from, const Eigen::VectorXd& to, cons
   return SCurve::minimumDuration(dq.data(), limits);
 }
 
-}  // namespace
-
-double restToRestDuration(const ompl::geometric::PathGeometric& path, const std::vector<JointLimits>& limits) {
-  const std::size_t dof = limits.size();
+// The duration of the path at rest at every waypoint, each move the SCurve.
+double restToRestDuration(ompl::geometric::PathGeometric& path, const std::vector<JointLimits>& limits) {
   double duration = 0.0;
   for (std::size_t i = 1; i < path.getStateCount(); ++i)
-    duration += moveDuration(joints(const_cast<ob::State*>(path.getState(i - 1)), dof),
-                             joints(const_cast<ob::State*>(path.getState(i)), dof), limits);
+    duration += moveDuration(joints(path.getState(i - 1), limits.size()), joints(path.getState(i), limits.size()),
+                             limits);
   return duration;
 }
+
+}  // namespace
 
 double quickenPath(ompl::geometric::PathGeometric& path, const std::vector<JointLimits>& limits, int rounds) {
   const ob::SpaceInformationPtr& si = path.getSpaceInformation();

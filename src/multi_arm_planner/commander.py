@@ -487,7 +487,8 @@ class Commander:
                 self.planner.rest_is_free(checker, arm, trajectory, committed)
             if not free:
                 return None
-            took, now = self.clock() - now, self.clock()
+            checked_at = self.clock()
+            took, now = checked_at - now, checked_at
             if trajectory.start_time >= now + self.delivery.bound():
                 return trajectory
             soonest = now + self.delivery.bound() + 2.0 * took
