@@ -184,6 +184,38 @@ TEST_P(ReworkTest, InfluentialSamplerAroundAMovingArm) {
 
 INSTANTIATE_TEST_SUITE_P(Planners, ReworkTest, ::testing::Values("rrt", "rrt_star", "birrt", "birrt_star"));
 
+// The first planner run samples within half a radian of the box the start and the goal span, and each run after it
+// twice as far. Behind a wall from the arm's base to above its reach the arm must fold back past the wall's end or
+// lift over it: every detour leaves that first box by radians, so only the growing box finds one.
+TEST(Rework, FindsADetourFarOutsideTheBoxOfTheStartAndTheGoal) {
+  CollisionScene scene(test::defaultCell(), makeFclBackend());
+  Eigen::Isometry3d wall_pose = Eigen::Isometry3d::Identity();
+  wall_pose.translation() = Eigen::Vector3d(0.72, 0.0, 0.35);
+  scene.addObject({"wall", Shape::box(0.5, 0.02, 0.7), wall_pose});
+  StateChecker checker(scene);
+  ReworkRequest req;
+  req.arm = kRight;
+  req.from.resize(6);
+  req.from << 0.352, 0.131, -1.651, 1.261, 1.635, 1.621;  // the tool low on one side of the wall
+  req.to.resize(6);
+  req.to << -1.265, 0.012, -1.911, 1.733, 0.32, -0.705;  // and on the other
+  req.budget = kBudget;
+  const Eigen::ArrayXd low = req.from.cwiseMin(req.to).array(), high = req.from.cwiseMax(req.to).array();
+  for (const char* planner : {"birrt", "birrt_star"}) {
+    req.planner = parseReworkPlanner(planner);
+    const ReworkResult r = rework(checker, req);
+    ASSERT_TRUE(r.success) << planner << ": " << r.reason;
+    EXPECT_TRUE(r.trajectory.checkLimits(test::defaultCell()->arms()[kRight].limits(), 1e-6).empty()) << planner;
+    EXPECT_TRUE(denseRecheck(checker, r.trajectory)) << planner;
+    double beyond = 0.0;
+    for (std::size_t i = 0; i < r.trajectory.size(); ++i) {
+      const Eigen::ArrayXd q = Eigen::Map<const Eigen::VectorXd>(r.trajectory.position(i), 6).array();
+      beyond = std::max(beyond, std::max((low - q).maxCoeff(), (q - high).maxCoeff()));
+    }
+    EXPECT_GT(beyond, 1.0) << planner << ": the detour goes this far beyond the box of the start and the goal";
+  }
+}
+
 TEST(Rework, RejectsMalformedRequests) {
   CollisionScene scene(test::defaultCell(), makeFclBackend());
   StateChecker checker(scene);

@@ -43,6 +43,11 @@ constexpr double kSliceGrowth = 1.1;
 // search for the wait before that path may take; the rest is the space-time search's.
 constexpr double kRestingPathShare = 0.25;
 constexpr double kWaitShare = 0.5;
+// Radians the first planner run samples beyond the box spanned by the start and the goal, doubled with every run
+// after it until the box holds the joint limits: a rework is almost always a local detour, and samples all over
+// joint space mostly grow the tree where no solution goes (Table I's unidirectional medians: 13 ms over the
+// limits, 4 ms in the box); the growing box keeps the search complete.
+constexpr double kSamplingMargin = 0.5;
 
 // Joints first, time last; one second weighs as much as one radian in the metric.
 class SpaceTimeSpace : public ob::CompoundStateSpace {
@@ -180,16 +185,23 @@ class ConfigurationGoal : public ob::GoalSampleableRegion {
   mutable ompl::RNG rng_;
 };
 
-// Configurations uniform within the limits, or the influential joints only and the rest from the goal (the
-// paper's sampler).
+// Configurations uniform within the limits and `margin` of the box spanned by the start and the goal, or the
+// influential joints only so and the rest from the goal (the paper's sampler).
 struct ConfigurationSampling {
   std::vector<JointLimits> limits;
-  Eigen::VectorXd to;
+  Eigen::VectorXd from, to;
   int influential;
+  double margin = kSamplingMargin;
 
   void uniform(double* q, ompl::RNG& rng) const {
-    for (std::size_t j = 0; j < limits.size(); ++j)
-      q[j] = static_cast<int>(j) < influential ? rng.uniformReal(limits[j].lower, limits[j].upper) : to[j];
+    for (std::size_t j = 0; j < limits.size(); ++j) {
+      if (static_cast<int>(j) >= influential) {
+        q[j] = to[j];
+        continue;
+      }
+      q[j] = rng.uniformReal(std::max(limits[j].lower, std::min(from[j], to[j]) - margin),
+                             std::min(limits[j].upper, std::max(from[j], to[j]) + margin));
+    }
   }
   void near(double* q, const double* c, double distance, ompl::RNG& rng) const {
     for (std::size_t j = 0; j < limits.size(); ++j)
@@ -197,10 +209,11 @@ struct ConfigurationSampling {
   }
 };
 
-// The request's sampler for `arm`: how many joints it draws (from the first on); the others are the goal's.
-ConfigurationSampling samplingFor(const ReworkRequest& req, const ArmModel& arm) {
+// The request's sampler for `arm`, at the margin of the planner run: how many joints it draws (from the first on);
+// the others are the goal's.
+ConfigurationSampling samplingFor(const ReworkRequest& req, const ArmModel& arm, double margin) {
   const int drawn = req.sampler == ReworkSampler::Uniform ? static_cast<int>(arm.numJoints()) : req.influential_joints;
-  return {arm.limits(), req.to, drawn};
+  return {arm.limits(), req.from, req.to, drawn, margin};
 }
 
 // Joint space alone, among parked arms.
@@ -312,7 +325,8 @@ Trajectory toTrajectory(const og::PathGeometric& path, double t_from) {
 // When no other arm moves any more, time does not matter: the same planner searches joint space alone, against
 // the parked arms, and the path is time-parameterised afterwards (every motion still certified).
 template <typename Solve>
-ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequest& req, Solve& solve) {
+ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequest& req, const double& margin,
+                                   Solve& solve) {
   const ArmModel& arm = checker.model().arms()[req.arm];
   const std::size_t dof = arm.numJoints();
   auto space = std::make_shared<ob::RealVectorStateSpace>(dof);
@@ -322,9 +336,8 @@ ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequ
     bounds.setHigh(j, arm.limits()[j].upper);
   }
   space->setBounds(bounds);
-  const ConfigurationSampling configurations = samplingFor(req, arm);
-  space->setStateSamplerAllocator([configurations](const ob::StateSpace* s) {
-    return std::make_shared<JointSampler>(s, configurations);
+  space->setStateSamplerAllocator([&req, &arm, &margin](const ob::StateSpace* s) {
+    return std::make_shared<JointSampler>(s, samplingFor(req, arm, margin));
   });
   auto si = std::make_shared<ob::SpaceInformation>(space);
   const double t = req.t_from;
@@ -446,10 +459,13 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   // One planner run after another, each in a slowly growing time slice: a space-time tree that grew late in time
   // cannot reach earlier samples and stalls, while a fresh tree usually solves the problem in milliseconds. Each
   // solution is turned into the trajectory that will be executed and re-checked whole, in time, before it counts.
+  // The sampling margin of the planner run under way; the samplers are allocated when it starts.
+  double margin = kSamplingMargin;
   auto solve = [&](const ob::SpaceInformationPtr& si, const std::function<ob::ProblemDefinitionPtr()>& problem_def,
                    double range, const std::function<Trajectory(og::PathGeometric&)>& to_trajectory) {
-    while (elapsed() < req.budget && !(req.stop && req.stop->load())) {
+    for (int run = 0; elapsed() < req.budget && !(req.stop && req.stop->load()); ++run) {
       ++result.attempts;
+      margin = std::ldexp(kSamplingMargin, std::min(run, 8));
       ob::ProblemDefinitionPtr pdef = problem_def();
       // RRT* is anytime; any solution satisfies this objective, so it returns its first (rewired) one.
       auto objective = std::make_shared<ob::PathLengthOptimizationObjective>(si);
@@ -457,9 +473,12 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
       pdef->setOptimizationObjective(objective);
       ob::PlannerPtr planner = makePlanner(req.planner, si);
       if (range > 0.0) planner->params().setParam("range", std::to_string(range));
-      // The unidirectional planners head for the goal a fifth of the time (OMPL's default is a twentieth): the
-      // goal region is one configuration, and most cells leave a direct approach open.
-      if (planner->params().hasParam("goal_bias")) planner->params().setParam("goal_bias", "0.2");
+      // The unidirectional planners head for the goal more often than OMPL's twentieth of the time: the goal
+      // region is one configuration, and most cells leave a direct approach open. RRT* twice as often as RRT: it
+      // checks several neighbours of each new state, so a step that explores costs it more (Table I's static
+      // medians: RRT* 5.5 ms at a fifth, 4.7 ms at two fifths; RRT 4.5 ms either way).
+      if (planner->params().hasParam("goal_bias"))
+        planner->params().setParam("goal_bias", req.planner == ReworkPlanner::RrtStar ? "0.4" : "0.2");
       planner->setProblemDefinition(pdef);
       planner->setup();
       const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
@@ -483,7 +502,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   };
 
   if (checker.latestEndTime() <= req.t_from) {
-    ReworkResult parked = reworkAmongParkedArms(checker, req, solve);
+    ReworkResult parked = reworkAmongParkedArms(checker, req, margin, solve);
     if (parked.success) parked.search = ReworkSearch::AmongParkedArms;
     return parked;
   }
@@ -517,9 +536,8 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   }
 
   auto space = std::make_shared<SpaceTimeSpace>(arm.limits(), 0.0, problem.horizon);
-  const ConfigurationSampling configurations = samplingFor(req, arm);
-  space->setStateSamplerAllocator([&problem, configurations](const ob::StateSpace* s) {
-    return std::make_shared<SpaceTimeSampler>(s, problem, configurations);
+  space->setStateSamplerAllocator([&problem, &req, &arm, &margin](const ob::StateSpace* s) {
+    return std::make_shared<SpaceTimeSampler>(s, problem, samplingFor(req, arm, margin));
   });
   auto si = std::make_shared<ob::SpaceInformation>(space);
   si->setStateValidityChecker(std::make_shared<SpaceTimeValidity>(si, problem));
