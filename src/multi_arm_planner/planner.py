@@ -226,8 +226,8 @@ class Planner:
             r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed,  # Rework
                               self.sampler)
             rework_time += self.clock() - t
-            rest = sum(p.duration for p in segments[last + 1:])
-            if waited is not None and (not r.success or waited.end_time <= r.trajectory.end_time + rest):
+            after = sum(p.duration for p in segments[last + 1:])  # the naive rest after the run
+            if waited is not None and (not r.success or waited.end_time <= r.trajectory.end_time + after):
                 pieces.append(waited)  # waiting, then the naive rest, arrives no later than the rework
                 break
             reworks += 1

@@ -304,6 +304,54 @@ def test_a_plan_does_not_stop_at_waypoints_unless_it_must(cell):
     assert planner._without_stops(Refusing(), "right_arm", stops, committed) is stops
 
 
+class RunsChecker:
+    """A CollisionChecker for which the waypoint segments starting at `colliding` (indices into `waypoints`)
+    collide, each a run of its own, and nothing else does; no wait is found."""
+
+    def __init__(self, waypoints, colliding):
+        self.starts = [np.asarray(waypoints[i]) for i in colliding]
+
+    def find_collisions(self, arm, segment):
+        return {"collides": any(np.allclose(segment.positions[0], s) for s in self.starts)}
+
+    def first_valid_point(self, arm, trajectory, from_index):
+        return from_index  # each run is one segment: the trajectory is free again where it ends
+
+
+class StraightReworker:
+    """Rework that moves straight from where the run starts to where it ends; records its requests."""
+
+    def __init__(self, cell):
+        self.cell, self.requests = cell, []
+
+    def __call__(self, cc, arm, start, start_time, goal, *args):
+        self.requests.append((np.asarray(start), start_time, np.asarray(goal)))
+        trajectory = self.cell.time_parameterize(arm, [start, goal], start_time=start_time)
+        return type("ReworkResult", (), {"success": True, "reason": "", "trajectory": trajectory})()
+
+
+def test_a_naive_trajectory_with_two_colliding_runs_gets_both_reworked(cell):
+    # Waypoint segments 0 and 2 of four collide (two runs, a free segment between them): each is reworked from
+    # where it starts, at the time the trajectory so far reaches it, to where it ends, and the rest follows.
+    waypoints = [H, H + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0]), H + np.array([0.3, -0.3, 0.0, 0.0, 0.0, 0.0]),
+                 H + np.array([0.3, -0.3, 0.4, 0.0, 0.0, 0.0]), H + np.array([0.3, -0.3, 0.4, 0.5, 0.0, 0.0])]
+    naive = cell.time_parameterize("right_arm", waypoints, start_time=1.0)
+    reworker = StraightReworker(cell)
+    planner = Planner(cell, budget=1.0, reworker=reworker)
+    done = planner._rework_collisions(RunsChecker(waypoints, [0, 2]), "right_arm", naive, {}, time.monotonic() + 1.0)
+    trajectory, reworked, reworks, resolved, _, _, _, failure = done
+    assert failure == "" and reworks == 2 and resolved == 2 and len(reworked) == 2
+    for (start, _, goal), i in zip(reworker.requests, (0, 2)):
+        np.testing.assert_allclose(start, waypoints[i], atol=1e-12)
+        np.testing.assert_allclose(goal, waypoints[i + 1], atol=1e-12)
+    # The second run starts when the first rework and the free segment after it have brought the arm there.
+    free_segment = cell.time_parameterize("right_arm", waypoints[1:3]).duration
+    first = cell.time_parameterize("right_arm", waypoints[0:2]).duration
+    assert reworker.requests[1][1] == pytest.approx(1.0 + first + free_segment)
+    np.testing.assert_allclose(trajectory.positions[-1], waypoints[-1], atol=1e-12)
+    assert trajectory.start_time == pytest.approx(1.0)
+
+
 def test_a_rework_given_the_budget_that_fails_says_so(cell):
     # The left arm rests across the right arm's straight way to a free goal (seen in the e2e benchmark), so no wait
     # helps; the right arm is busy for 2 s, so its Rework has about the whole budget. When that fails, the plan says
