@@ -175,7 +175,7 @@ void defineMotion(py::module_& m) {
          py::arg("steps") = 16, py::arg("resolution") = 0.05)
       .def("rework", [](const StateChecker& c, PyScene& s, const std::string& arm, const Array& from, double t_from,
                         const Array& to, const std::string& planner, const std::string& sampler, double budget,
-                        double horizon) {
+                        double horizon, double refine) {
         ReworkRequest r;
         r.arm = armIndex(s, arm);
         r.from = Eigen::Map<const Eigen::VectorXd>(s.armState(r.arm, from), from.shape(0));
@@ -185,15 +185,17 @@ void defineMotion(py::module_& m) {
         r.sampler = parseReworkSampler(sampler);
         r.budget = budget;
         r.horizon = horizon;
+        r.refine = refine;
         ReworkResult res;
         {
           py::gil_scoped_release release;
           res = rework(c, r);
         }
-        return py::make_tuple(res.success, res.trajectory, res.planning_time, res.reason, res.attempts);
+        return py::make_tuple(res.success, res.trajectory, res.planning_time, res.reason, res.attempts,
+                              res.solution_time);
       }, py::arg("scene"), py::arg("arm"), py::arg("start"), py::arg("start_time"), py::arg("goal"),
          py::arg("planner") = "birrt", py::arg("sampler") = "uniform", py::arg("budget") = 1.0,
-         py::arg("horizon") = 0.0);
+         py::arg("horizon") = 0.0, py::arg("refine") = 0.0);
 
   m.def("naive_plan", [](PyScene& s, const std::string& arm, const Array& start, const Array& goal, double start_time,
                          double budget) {

@@ -9,8 +9,9 @@ import numpy as np
 from . import _core, cell_config, urdf_generator
 from .trajectory import Trajectory
 
-ReworkResult = collections.namedtuple("ReworkResult", "success trajectory planning_time reason attempts")
-ReworkResult.__doc__ = "The paper's Rework answer: a Trajectory (None on failure), seconds spent, why it failed."
+ReworkResult = collections.namedtuple("ReworkResult", "success trajectory planning_time reason attempts solution_time")
+ReworkResult.__doc__ = ("The paper's Rework answer: a Trajectory (None on failure), seconds spent, why it failed, planner "
+                        "runs, and of the seconds those until the first solution (the rest refined it).")
 NaivePlan = collections.namedtuple("NaivePlan", "success error reason goal straight trajectory planning_time")
 NaivePlan.__doc__ = ("A GroupCommander's naive trajectory. error: '' or one of unreachable, outside_limits, "
                      "goal_in_collision, start_invalid, no_path.")
@@ -197,10 +198,11 @@ class Cell:
         return StateChecker(self)
 
     def rework(self, arm, start, start_time, goal, others=None, parked=None, planner="birrt", budget=1.0,
-               sampler="uniform", horizon=0.0):
+               sampler="uniform", horizon=0.0, refine=0.0):
         """The paper's Rework: a collision-free timed path for `arm` from `start` at absolute `start_time` to the
         configuration `goal`, around the other arms moving along `others` ({arm: Trajectory}); arms in neither
-        `others` nor `parked` ({arm: joints}) stay at home. Returns a ReworkResult."""
+        `others` nor `parked` ({arm: joints}) stay at home. `refine`: seconds of further planner runs after the first
+        solution, keeping the trajectory that arrives first. Returns a ReworkResult."""
         from .state_checker import StateChecker
 
         others, parked = others or {}, parked or {}
@@ -213,7 +215,7 @@ class Cell:
             if name == arm or name in others:
                 raise ValueError(f"arm {name!r} is the planned arm or already has a trajectory")
         checker = StateChecker.of_world(self, {**parked, **others})
-        return checker.rework(arm, start, start_time, goal, planner, budget, sampler, horizon)
+        return checker.rework(arm, start, start_time, goal, planner, budget, sampler, horizon, refine)
 
     # --- environment ------------------------------------------------------------------------------
     def add_object(self, name, shape_type, dimensions, pose=None, mesh="", vertices=None, triangles=None):

@@ -32,6 +32,9 @@ REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splici
 WAIT_RESOLUTION = 0.05  # s: how close the search for the shortest certified wait comes to it
 WAIT_STEPS = 16  # the steps in which that search first scans the waits (each a check of the motion)
 WAIT_SEARCH_SHARE = 0.25  # of the time left before a colliding run's deadline, what that search may take
+# s a Rework may go on after its first solution for a quicker one (at most half the time left to its deadline): a
+# reworked path's duration varies by a third from run to run, and the start does not wait for the search.
+REWORK_REFINE = 0.05
 
 
 class MovingAverage:
@@ -99,7 +102,7 @@ class Planner:
 
     def __init__(self, cell, planner="birrt", budget=1.0, estimator=None, clock=time.monotonic, naive_budget=1.0,
                  reworker=None, start_lead=0.05, sampler="uniform"):
-        """`reworker(checker, arm, start, start_time, goal, planner, budget, committed, sampler)` returns a
+        """`reworker(checker, arm, start, start_time, goal, planner, budget, committed, sampler, refine)` returns a
         ReworkResult;
         the default runs the C++ Rework in-process (rework_client.ServiceReworker goes through the service).
         `start_lead`: seconds (or a callable answering them: the measured delivery latency) between the end of
@@ -116,8 +119,8 @@ class Planner:
         self.naive_budget = float(naive_budget)
         self.estimator = estimator or ReworkTimeEstimator()
         self.clock = clock
-        self.reworker = reworker or (lambda cc, arm, start, t, goal, planner, budget, committed, sampler:
-                                     cc.rework(arm, start, t, goal, planner, budget, sampler))
+        self.reworker = reworker or (lambda cc, arm, start, t, goal, planner, budget, committed, sampler, refine:
+                                     cc.rework(arm, start, t, goal, planner, budget, sampler, refine=refine))
 
     def collision_checker(self, arm, committed):
         """CollisionChecker: the cell as the other arms will move, for `arm`."""
@@ -224,8 +227,9 @@ class Planner:
                 return (None, reworked, reworks, resolved, checks, check_time, rework_time,
                         "no time left for a rework before the start")
             r = self.reworker(cc, arm, seg.positions[0], clock_at, goal, self.planner, left, committed,  # Rework
-                              self.sampler)
-            rework_time += self.clock() - t
+                              self.sampler, min(REWORK_REFINE, 0.5 * left))
+            # What the estimate learns is the time until a solution: refining only takes time that was left.
+            rework_time += self.clock() - t - (r.planning_time - r.solution_time)
             after = sum(p.duration for p in segments[last + 1:])  # the naive rest after the run
             if waited is not None and (not r.success or waited.end_time <= r.trajectory.end_time + after):
                 pieces.append(waited)  # waiting, then the naive rest, arrives no later than the rework

@@ -12,7 +12,7 @@ from .trajectory import Trajectory
 
 class ServiceReworker:
     """Callable as the Planner's reworker: (checker, arm, start, start_time, goal, planner, budget, committed,
-    sampler)."""
+    sampler, refine)."""
 
     def __init__(self, cell, service="rework", timeout=5.0):
         self.cell = cell
@@ -20,9 +20,10 @@ class ServiceReworker:
         self._call = rospy.ServiceProxy(service, Rework, persistent=True)
         self._name = service
 
-    def __call__(self, checker, arm, start, start_time, goal, planner, budget, committed, sampler="uniform"):
+    def __call__(self, checker, arm, start, start_time, goal, planner, budget, committed, sampler="uniform",
+                 refine=0.0):
         req = ReworkRequest(arm=arm, start=list(start), start_time=float(start_time), goal=list(goal),
-                            planner=planner, sampler=sampler, budget=float(budget),
+                            planner=planner, sampler=sampler, budget=float(budget), refine=float(refine),
                             time_margin=self.cell.time_margin)
         req.current = JointState()
         for other, motion in committed.items():
@@ -37,4 +38,4 @@ class ServiceReworker:
         if res.error:
             raise ValueError(f"{self._name}: {res.error}")
         trajectory = Trajectory.from_msg(res.trajectory) if res.success else None
-        return ReworkResult(res.success, trajectory, res.planning_time, res.reason, 0)
+        return ReworkResult(res.success, trajectory, res.planning_time, res.reason, 0, res.solution_time)

@@ -74,12 +74,15 @@ class StateChecker:
                                           float(budget), int(steps), float(resolution))
         return None if core is None else Trajectory.wrap(self._cell.arm_joint_names(arm), core)
 
-    def rework(self, arm, start, start_time, goal, planner="birrt", budget=1.0, sampler="uniform", horizon=0.0):
-        """The paper's Rework: a ReworkResult whose trajectory goes from `start` at `start_time` to `goal`."""
+    def rework(self, arm, start, start_time, goal, planner="birrt", budget=1.0, sampler="uniform", horizon=0.0,
+               refine=0.0):
+        """The paper's Rework: a ReworkResult whose trajectory goes from `start` at `start_time` to `goal`. `refine`:
+        seconds of further planner runs after the first solution (within `budget`), keeping the trajectory that
+        arrives first; 0 returns the first solution."""
         from .cell import ReworkResult
 
-        ok, core, planning_time, reason, attempts = self._checker.rework(
+        ok, core, planning_time, reason, attempts, solution_time = self._checker.rework(
             self._scene, arm, np.asarray(start, dtype=float), float(start_time), np.asarray(goal, dtype=float),
-            planner, sampler, float(budget), float(horizon))
+            planner, sampler, float(budget), float(horizon), float(refine))
         trajectory = Trajectory.wrap(self._cell.arm_joint_names(arm), core) if ok else None
-        return ReworkResult(ok, trajectory, planning_time, reason, attempts)
+        return ReworkResult(ok, trajectory, planning_time, reason, attempts, solution_time)

@@ -111,6 +111,9 @@ class ReworkServer {
         throw std::invalid_argument("budget must be a finite number of seconds >= 0 (0 = " +
                                     std::to_string(kDefaultBudget) + " s)");
       request.budget = req.budget == 0.0 ? kDefaultBudget : req.budget;
+      if (!std::isfinite(req.refine) || req.refine < 0.0)
+        throw std::invalid_argument("refine must be a finite number of seconds >= 0");
+      request.refine = req.refine;
 
       core::World world;
       for (std::size_t i = 0; i < req.others.size(); ++i) {
@@ -143,6 +146,7 @@ class ReworkServer {
       const core::ReworkResult result = core::rework(*checker, request);
       res.success = result.success;
       res.planning_time = result.planning_time;
+      res.solution_time = result.solution_time;
       res.reason = result.reason;
       if (result.success) res.trajectory = trajectoryToMsg(result.trajectory, model_->arms()[request.arm]);
       ROS_INFO_STREAM("rework_server: " << req.arm << " with " << core::reworkPlannerName(request.planner) << ": "

@@ -4,6 +4,9 @@
 // the same way every run instead of being retried.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <vector>
+
 #include "multi_arm_planner/rework/rework.h"
 #include "test_helpers.h"
 
@@ -216,6 +219,42 @@ TEST(Rework, FindsADetourFarOutsideTheBoxOfTheStartAndTheGoal) {
   }
 }
 
+// Refining: planner runs go on for `refine` seconds after the first solution and the trajectory that arrives first
+// is kept. Every one is certified as the first is; the answer says when the first was found. The oracle for "first
+// arrives sooner" is the same problem solved without refining: a path's duration varies by a third between runs.
+TEST(Rework, RefiningKeepsTheQuickestOfItsRunsAndSaysWhenTheFirstWasFound) {
+  CollisionScene scene(test::defaultCell(), makeFclBackend());
+  StateChecker checker(scene);
+  checker.setParked(kLeft, test::leftInFront().data());
+  ReworkRequest req;
+  req.arm = kRight;
+  req.from = test::armHome();
+  req.to = test::rightNearLeft();
+  req.budget = kBudget;
+  std::vector<double> first, refined;
+  for (int run = 0; run < 12; ++run) {
+    req.refine = 0.0;
+    const ReworkResult once = rework(checker, req);
+    ASSERT_TRUE(once.success) << once.reason;
+    EXPECT_NEAR(once.solution_time, once.planning_time, 1e-3) << "no refining: done once a solution is found";
+    first.push_back(once.trajectory.duration());
+    req.refine = 0.1;
+    const ReworkResult r = rework(checker, req);
+    ASSERT_TRUE(r.success) << r.reason;
+    EXPECT_GE(r.planning_time, r.solution_time + req.refine);
+    EXPECT_LT(r.solution_time, r.planning_time);
+    EXPECT_GT(r.attempts, 1u) << "refining runs the planner again";
+    EXPECT_TRUE(r.trajectory.checkLimits(test::defaultCell()->arms()[kRight].limits(), 1e-6).empty());
+    EXPECT_TRUE(denseRecheck(checker, r.trajectory));
+    refined.push_back(r.trajectory.duration());
+  }
+  std::sort(first.begin(), first.end());
+  std::sort(refined.begin(), refined.end());
+  EXPECT_LT(refined[refined.size() / 2], first[first.size() / 2])
+      << "median duration refined " << refined[refined.size() / 2] << " s, first solutions " << first[first.size() / 2];
+  EXPECT_LE(refined.back(), first.back());
+}
+
 TEST(Rework, RejectsMalformedRequests) {
   CollisionScene scene(test::defaultCell(), makeFclBackend());
   StateChecker checker(scene);
@@ -227,6 +266,11 @@ TEST(Rework, RejectsMalformedRequests) {
   EXPECT_THROW(parseReworkSampler("gaussian"), std::invalid_argument);
   ReworkRequest bad = r;
   bad.budget = -1.0;
+  EXPECT_THROW(rework(checker, bad), std::invalid_argument);
+  bad = r;
+  bad.refine = -0.1;
+  EXPECT_THROW(rework(checker, bad), std::invalid_argument);
+  bad.refine = std::nan("");
   EXPECT_THROW(rework(checker, bad), std::invalid_argument);
   bad = r;
   bad.to = Eigen::VectorXd::Zero(5);

@@ -7,8 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from multi_arm_planner import Cell, cell_config
-from multi_arm_planner.planner import MovingAverage, Planner, ReworkTimeEstimator
+from multi_arm_planner import Cell, ReworkResult, cell_config
+from multi_arm_planner.planner import REWORK_REFINE, MovingAverage, Planner, ReworkTimeEstimator
 
 H = np.array([0.0, -np.pi / 2, 0.0, 0.0, 0.0, 0.0])
 L = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.09095377355738998,
@@ -259,7 +259,7 @@ class FailingReworker:
 
     def __call__(self, *args):
         self.calls += 1
-        return type("ReworkResult", (), {"success": False, "reason": "no path (test)", "trajectory": None})()
+        return ReworkResult(False, None, 0.0, "no path (test)", 0, 0.0)
 
 
 def test_a_waiting_plan_goes_once_the_arm_in_its_way_has_passed(cell):
@@ -319,15 +319,19 @@ class RunsChecker:
 
 
 class StraightReworker:
-    """Rework that moves straight from where the run starts to where it ends; records its requests."""
+    """Rework that moves straight from where the run starts to where it ends, after `refining` seconds of which
+    the first `solved` found it; records its requests and the refine times asked for."""
 
-    def __init__(self, cell):
-        self.cell, self.requests = cell, []
+    def __init__(self, cell, solved=0.0, refining=0.0):
+        self.cell, self.requests, self.refine = cell, [], []
+        self.solved, self.refining = solved, refining
 
-    def __call__(self, cc, arm, start, start_time, goal, *args):
+    def __call__(self, cc, arm, start, start_time, goal, planner, budget, committed, sampler, refine):
         self.requests.append((np.asarray(start), start_time, np.asarray(goal)))
+        self.refine.append(refine)
+        time.sleep(self.refining)
         trajectory = self.cell.time_parameterize(arm, [start, goal], start_time=start_time)
-        return type("ReworkResult", (), {"success": True, "reason": "", "trajectory": trajectory})()
+        return ReworkResult(True, trajectory, self.refining, "", 1, self.solved)
 
 
 def test_a_naive_trajectory_with_two_colliding_runs_gets_both_reworked(cell):
@@ -350,6 +354,21 @@ def test_a_naive_trajectory_with_two_colliding_runs_gets_both_reworked(cell):
     assert reworker.requests[1][1] == pytest.approx(1.0 + first + free_segment)
     np.testing.assert_allclose(trajectory.positions[-1], waypoints[-1], atol=1e-12)
     assert trajectory.start_time == pytest.approx(1.0)
+
+
+def test_a_rework_may_refine_its_answer_and_the_estimate_learns_the_time_to_its_first_solution(cell):
+    # The Rework is asked to go on for a quicker answer (REWORK_REFINE, at most half the time left): the start
+    # does not wait for it. The estimate of the next plans learns how long finding a solution took, not the refining.
+    waypoints = [H, H + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])]
+    naive = cell.time_parameterize("right_arm", waypoints, start_time=1.0)
+    reworker = StraightReworker(cell, solved=0.01, refining=0.08)
+    planner = Planner(cell, budget=1.0, reworker=reworker)
+    for left in (1.0, 0.06):
+        done = planner._rework_collisions(RunsChecker(waypoints, [0]), "right_arm", naive, {}, time.monotonic() + left)
+        rework_time, failure = done[6], done[7]
+        assert failure == ""
+        assert 0.0 < reworker.refine[-1] <= min(REWORK_REFINE, 0.5 * left)
+        assert rework_time < 0.05, "the 0.07 s of refining are not what a Rework needs"
 
 
 def test_a_rework_given_the_budget_that_fails_says_so(cell):

@@ -218,6 +218,16 @@ class TestReworkServer(unittest.TestCase):
         self.check_answer(req, res)
         self.dense_recheck(res.trajectory, lambda t: sample(left, t))
 
+    def test_refining_goes_on_after_the_first_solution_and_says_when_it_was_found(self):
+        req = self.request(current=joint_state(LEFT, L), refine=0.1)
+        res = self.solve(req)
+        self.check_answer(req, res)
+        self.dense_recheck(res.trajectory, lambda t: L)
+        self.assertGreater(res.solution_time, 0.0)
+        self.assertGreaterEqual(res.planning_time, res.solution_time + 0.1)
+        first = self.solve(self.request(current=joint_state(LEFT, L)))
+        self.assertAlmostEqual(first.solution_time, first.planning_time, delta=1e-3)
+
     def test_joint_order_and_defaults(self):
         # Joints of `others` in any order, velocities/accelerations omitted; empty planner/sampler, zero budget.
         order = [3, 0, 5, 1, 4, 2]
@@ -287,6 +297,8 @@ class TestReworkServer(unittest.TestCase):
             "budget -1": (self.request(budget=-1.0), "budget must be"),
             "NaN budget": (self.request(budget=float("nan")), "budget must be"),
             "infinite budget": (self.request(budget=float("inf")), "budget must be"),
+            "refine -1": (self.request(refine=-1.0), "refine must be"),
+            "NaN refine": (self.request(refine=float("nan")), "refine must be"),
             "unknown planner": (self.request(planner="prm"), "unknown planner 'prm'"),
             "unknown sampler": (self.request(sampler="gaussian"), "unknown sampler 'gaussian'"),
             "joint of no arm in others": (self.request(others=[bogus]),

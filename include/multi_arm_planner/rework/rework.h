@@ -45,6 +45,9 @@ struct ReworkRequest {
   double budget = 1.0;         ///< planning time budget (s)
   double horizon = 0.0;        ///< latest arrival, seconds after t_from; 0 = derived from the others' trajectories
   bool simplify = true;        ///< shortcut the path (only with budget left)
+  /// Seconds of further planner runs after the first solution, within the budget, keeping the certified trajectory
+  /// that arrives first: a path's duration varies by a third from run to run. 0 = the first solution (Table I).
+  double refine = 0.0;
   const std::atomic<bool>* stop = nullptr;  ///< optional: planning gives up as soon as this becomes true
 };
 
@@ -62,6 +65,7 @@ struct ReworkResult {
   bool success = false;
   Trajectory trajectory;      ///< starts at `from` at t_from (startTime() == t_from), ends at rest at `to`
   double planning_time = 0.0; ///< seconds of wall clock spent
+  double solution_time = 0.0; ///< of those, the seconds until the first solution (the rest refined it)
   std::string reason;         ///< why it failed (empty on success)
   std::size_t attempts = 0;   ///< planner runs: restarted with a growing time slice, or when a result fails the re-check
   ReworkSearch search = ReworkSearch::None;  ///< which search found it

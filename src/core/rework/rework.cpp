@@ -432,13 +432,14 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
     throw std::invalid_argument("rework: from, to and t_from must be finite");
   if (!std::isfinite(req.budget) || req.budget <= 0.0) throw std::invalid_argument("rework: budget must be > 0");
   if (!std::isfinite(req.horizon) || req.horizon < 0.0) throw std::invalid_argument("rework: horizon must be >= 0");
+  if (!std::isfinite(req.refine) || req.refine < 0.0) throw std::invalid_argument("rework: refine must be >= 0");
   if (req.influential_joints < 1 || req.influential_joints > static_cast<int>(dof))
     throw std::invalid_argument("rework: influential_joints must be between 1 and " + std::to_string(dof));
 
   auto fail = [&](const std::string& why) {
     result.success = false;
     result.reason = why;
-    result.planning_time = elapsed();
+    result.planning_time = result.solution_time = elapsed();
     return result;
   };
   if (!arm.withinLimits(req.from.data())) return fail("start configuration is outside the joint limits");
@@ -461,11 +462,15 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   // solution is turned into the trajectory that will be executed and re-checked whole, in time, before it counts.
   // The sampling margin of the planner run under way; the samplers are allocated when it starts.
   double margin = kSamplingMargin;
+  // After the first solution, planner runs go on until `refine_until`, and the trajectory that arrives first is kept.
+  std::optional<Trajectory> best;
+  double refine_until = std::numeric_limits<double>::infinity();
   auto solve = [&](const ob::SpaceInformationPtr& si, const std::function<ob::ProblemDefinitionPtr()>& problem_def,
                    double range, const std::function<Trajectory(og::PathGeometric&)>& to_trajectory) {
-    for (int run = 0; elapsed() < req.budget && !(req.stop && req.stop->load()); ++run) {
+    auto left = [&] { return std::min(req.budget, refine_until) - elapsed(); };
+    for (int run = 0; left() > 0.0 && !(req.stop && req.stop->load());) {
       ++result.attempts;
-      margin = std::ldexp(kSamplingMargin, std::min(run, 8));
+      if (!best) margin = std::ldexp(kSamplingMargin, std::min(run++, 8));  // refining runs sample where it was found
       ob::ProblemDefinitionPtr pdef = problem_def();
       // RRT* is anytime; any solution satisfies this objective, so it returns its first (rewired) one.
       auto objective = std::make_shared<ob::PathLengthOptimizationObjective>(si);
@@ -481,21 +486,30 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
         planner->params().setParam("goal_bias", req.planner == ReworkPlanner::RrtStar ? "0.4" : "0.2");
       planner->setProblemDefinition(pdef);
       planner->setup();
-      const double slice = std::min(req.budget - elapsed(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
+      const double slice = std::min(left(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
       const std::atomic<bool>* stop = req.stop;
       const ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
           ob::timedPlannerTerminationCondition(slice),
           ob::PlannerTerminationCondition([stop] { return stop && stop->load(); })));
       if (status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION) continue;
-      if (status != ob::PlannerStatus::EXACT_SOLUTION) return fail(std::string("planner: ") + status.asString());
+      if (status != ob::PlannerStatus::EXACT_SOLUTION) {
+        if (best) break;
+        return fail(std::string("planner: ") + status.asString());
+      }
       og::PathGeometric path = *pdef->getSolutionPath()->as<og::PathGeometric>();
       Trajectory traj = to_trajectory(path);
-      if (checker.isTrajectoryValid(req.arm, traj) && traj.checkLimits(arm.limits(), 1e-6).empty()) {
-        result.success = true;
-        result.trajectory = std::move(traj);
-        result.planning_time = elapsed();
-        return result;
+      if (!checker.isTrajectoryValid(req.arm, traj) || !traj.checkLimits(arm.limits(), 1e-6).empty()) continue;
+      if (!best) {
+        result.solution_time = elapsed();
+        refine_until = result.solution_time + req.refine;
       }
+      if (!best || traj.endTime() < best->endTime()) best = std::move(traj);
+    }
+    if (best) {
+      result.success = true;
+      result.trajectory = std::move(*best);
+      result.planning_time = elapsed();
+      return result;
     }
     return fail("no collision-free timed path found within the " + std::to_string(req.budget) + " s budget (" +
                 std::to_string(result.attempts) + " planner runs, horizon " + std::to_string(horizon) + " s)");
@@ -530,6 +544,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
         result.trajectory = std::move(*waited);
         result.search = ReworkSearch::PathThenTiming;
         result.planning_time = elapsed();
+        result.solution_time = result.planning_time - (path.planning_time - path.solution_time);
         return result;
       }
     }
