@@ -10,8 +10,8 @@ from . import _core, cell_config, urdf_generator
 from .trajectory import Trajectory
 
 ReworkResult = collections.namedtuple("ReworkResult", "success trajectory planning_time reason attempts solution_time")
-ReworkResult.__doc__ = ("The paper's Rework answer: a Trajectory (None on failure), seconds spent, why it failed, planner "
-                        "runs, and of the seconds those until the first solution (the rest refined it).")
+ReworkResult.__doc__ = ("The paper's Rework answer: a Trajectory (None on failure), seconds spent, why it failed, "
+                        "planner runs, and of the seconds those until the first solution (the rest refined it).")
 NaivePlan = collections.namedtuple("NaivePlan", "success error reason goal straight trajectory planning_time")
 NaivePlan.__doc__ = ("A GroupCommander's naive trajectory. error: '' or one of unreachable, outside_limits, "
                      "goal_in_collision, start_invalid, no_path.")
