@@ -25,6 +25,7 @@ from .cell import Cell
 from . import scene_import
 from .demo_scenario import PLANNERS, _vector as vector, pose_matrix
 from .goal_input import UNIT_TOLERANCE, _matrix as quaternion_pose
+from .planner import REWORK_REFINE
 from .state_checker import StateChecker
 from .trajectory import Trajectory
 
@@ -57,7 +58,7 @@ def plan_arm(cell, arm, start, goal, others=None, planner="birrt", budget=1.0, s
     cell frame (reached at the IK solution the naive plan picks, else the nearest one free of the other arms).
     `others` ({arm: joints}) says where other arms stand; those not in it stay at home. The naive plan is kept when
     certified among them, else Rework plans among them with `planner` (rrt, rrt_star, birrt, birrt_star) in what is
-    left of `budget` seconds. stop_at_waypoints=False: the moves overlap at the corners of the path when that
+    left of `budget` seconds, refining its answer as the Planner does. stop_at_waypoints=False: the moves overlap at the corners of the path when that
     arrives sooner and is certified too. Returns an ArmPlan; a bad request is one with success False, not an
     exception (environment edits go to `cell` before the call: Cell.add_object)."""
     began = time.perf_counter()
@@ -88,7 +89,8 @@ def plan_arm(cell, arm, start, goal, others=None, planner="birrt", budget=1.0, s
         left = budget - (time.perf_counter() - began)
         if left <= 0.0:
             return refused(f"no_path: the naive plan, not free of the other arms, spent the {budget} s budget")
-        rework = checker.rework(arm, start, 0.0, goal_joints, planner, left)  # certified by the core before it returns
+        # Certified by the core before it returns; the quickest of its runs within REWORK_REFINE, as the Planner's.
+        rework = checker.rework(arm, start, 0.0, goal_joints, planner, left, refine=min(REWORK_REFINE, 0.5 * left))
         if not rework.success:
             return refused(f"no_path: {rework.reason}")
         trajectory = rework.trajectory
