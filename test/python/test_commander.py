@@ -677,10 +677,11 @@ def test_a_goal_blocked_by_where_a_busy_arm_will_rest_is_tried_again_when_it_is_
                                                                    for e in events)
     finally:
         cmd.stop()
-    assert left.outcome == "reached" and right.outcome == "reached", right.reason
+    story = " | ".join(f"{e.event} {e.goal_id} {e.arm} {e.reason_code} {e.reason}" for e in events)
+    assert left.outcome == "reached" and right.outcome == "reached", f"{right.reason}; events: {story}"
     refused = [e for e in events if e.event == "refused" and e.goal_id == right.id]
-    assert refused and refused[0].reason_code == "goal_blocked"
-    assert [e for e in events if e.event == "make_way" and e.arm == "left_arm"]
+    assert refused and refused[0].reason_code == "goal_blocked", story
+    assert [e for e in events if e.event == "make_way" and e.arm == "left_arm"], story
 
 
 # A south-west goal pose (four_arms.yaml) whose tool (the same in every IK solution) the south-east arm parked at
