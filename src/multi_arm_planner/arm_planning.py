@@ -58,9 +58,9 @@ def plan_arm(cell, arm, start, goal, others=None, planner="birrt", budget=1.0, s
     cell frame (reached at the IK solution the naive plan picks, else the nearest one free of the other arms).
     `others` ({arm: joints}) says where other arms stand; those not in it stay at home. The naive plan is kept when
     certified among them, else Rework plans among them with `planner` (rrt, rrt_star, birrt, birrt_star) in what is
-    left of `budget` seconds, refining its answer as the Planner does. stop_at_waypoints=False: the moves overlap at the corners of the path when that
-    arrives sooner and is certified too. Returns an ArmPlan; a bad request is one with success False, not an
-    exception (environment edits go to `cell` before the call: Cell.add_object)."""
+    left of `budget` seconds, refining its answer as the Planner does. stop_at_waypoints=False: the moves overlap at
+    the corners of the path when that arrives sooner and is certified too. Returns an ArmPlan; a bad request is one
+    with success False, not an exception (environment edits go to `cell` before the call: Cell.add_object)."""
     began = time.perf_counter()
 
     def refused(error):

@@ -185,8 +185,8 @@ class ConfigurationGoal : public ob::GoalSampleableRegion {
   mutable ompl::RNG rng_;
 };
 
-// Configurations uniform within the limits and `margin` of the box spanned by the start and the goal, or the
-// influential joints only so and the rest from the goal (the paper's sampler).
+// Configurations uniform within the limits and within `margin` of the box the start and the goal span; with the
+// paper's sampler only the influential joints are drawn so, the others are the goal's.
 struct ConfigurationSampling {
   std::vector<JointLimits> limits;
   Eigen::VectorXd from, to;
