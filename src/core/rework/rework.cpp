@@ -191,7 +191,7 @@ struct ConfigurationSampling {
   std::vector<JointLimits> limits;
   Eigen::VectorXd from, to;
   int influential;
-  double margin = kSamplingMargin;
+  double margin;
 
   void uniform(double* q, ompl::RNG& rng) const {
     for (std::size_t j = 0; j < limits.size(); ++j) {
@@ -462,11 +462,11 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   // solution is turned into the trajectory that will be executed and re-checked whole, in time, before it counts.
   // The sampling margin of the planner run under way; the samplers are allocated when it starts.
   double margin = kSamplingMargin;
-  // After the first solution, planner runs go on until `refine_until`, and the trajectory that arrives first is kept.
-  std::optional<Trajectory> best;
-  double refine_until = std::numeric_limits<double>::infinity();
   auto solve = [&](const ob::SpaceInformationPtr& si, const std::function<ob::ProblemDefinitionPtr()>& problem_def,
                    double range, const std::function<Trajectory(og::PathGeometric&)>& to_trajectory) {
+    // After the first solution, runs go on until `refine_until`, and the trajectory that arrives first is kept.
+    std::optional<Trajectory> best;
+    double refine_until = std::numeric_limits<double>::infinity();
     auto left = [&] { return std::min(req.budget, refine_until) - elapsed(); };
     for (int run = 0; left() > 0.0 && !(req.stop && req.stop->load());) {
       ++result.attempts;
