@@ -158,6 +158,8 @@ class SCurve {
   double duration() const { return duration_; }
   /// \brief Joint j where the move starts.
   double state0(std::size_t j) const { return from_[j]; }
+  /// \brief Joint j where the move ends.
+  double target(std::size_t j) const { return to_[j]; }
   /// \brief The state `t` seconds after the start, t clamped to [0, duration] (exactly `to` at rest at the end).
   /// Outputs may be null.
   void state(double t, double* q, double* qd = nullptr, double* qdd = nullptr) const;
@@ -189,15 +191,18 @@ Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const
 
 /// \brief The path through `waypoints` without stopping at the intermediate ones: the SCurves of consecutive
 /// segments overlap in time (the next one starts while the one before still brakes) and the motion is their sum,
-/// q(t) = w0 + sum_i (S_i(t - tau_i) - w_(i-1)). It rests at both ends, passes near (not through) each corner, and
-/// stays within every limit: each overlap is the largest (at most half of either segment, so no three segments
-/// ever overlap) for which the two segments' sum keeps the velocity, acceleration, jerk and position limits, found
-/// on a grid from the largest down (feasibility is not monotonic in the overlap) and checked on the exact spline.
-/// The segments may be stretched in time to leave room for larger overlaps — all by one factor up to 1.5, then the
-/// two of each corner that still stops by up to 2 — whenever that arrives sooner. Like every trajectory it must be certified before use: the corners
-/// are cut.
+/// q_j(t) = w0_j + sum_i (S_ij(t - tau_ij) - w_(i-1)j). It rests at both ends, passes near (not through) each
+/// corner, and stays within every limit: each overlap is the largest (at most half of either segment, so no three
+/// segments ever overlap) for which the two segments' sum keeps the velocity, acceleration, jerk and position
+/// limits, found on a grid from the largest down (feasibility is not monotonic in the overlap) and checked on the
+/// exact spline. `per_joint`: each joint by the largest overlap that keeps its own limits (tau_ij apart: a corner
+/// where one joint turns back and another goes on fits no single overlap), its breakpoints kept off the other
+/// joints' by at least 1 ms; else one overlap for all (tau_i: the motion stays in the plane of the corner's two
+/// segments), which is also the fallback. The segments may be stretched in time to leave room for larger overlaps
+/// — all by one factor up to 1.5, then the two of each corner that still stops by up to 2 — whenever that arrives
+/// sooner. Like every trajectory it must be certified before use: the corners are cut.
 Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
                                    const std::vector<JointLimits>& limits, double start_time,
-                                   double max_spacing = 0.1);
+                                   double max_spacing = 0.1, bool per_joint = true);
 
 }  // namespace multi_arm_planner::core

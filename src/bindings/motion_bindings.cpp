@@ -95,7 +95,7 @@ void defineMotion(py::module_& m) {
      "core::trajectoryFromMessage: a JointTrajectory's fields, validated; ValueError saying what is wrong");
 
   m.def("time_parameterize", [](PyScene& s, const std::string& arm, const Array& waypoints, double start_time,
-                                 bool stop_at_waypoints) {
+                                 bool stop_at_waypoints, bool per_joint) {
     const ArmModel& a = s.model().arms()[armIndex(s, arm)];
     if (waypoints.ndim() != 2 || static_cast<std::size_t>(waypoints.shape(1)) != a.numJoints() || waypoints.shape(0) < 1)
       throw py::value_error("waypoints must be an (N >= 1, " + std::to_string(a.numJoints()) + ") array");
@@ -105,9 +105,9 @@ void defineMotion(py::module_& m) {
       if (!path.back().allFinite()) throw py::value_error("waypoints must be finite");
     }
     return stop_at_waypoints ? timeParameterize(path, a.limits(), start_time)
-                             : timeParameterizeBlended(path, a.limits(), start_time);
+                             : timeParameterizeBlended(path, a.limits(), start_time, 0.1, per_joint);
   }, py::arg("scene"), py::arg("arm"), py::arg("waypoints"), py::arg("start_time") = 0.0,
-        py::arg("stop_at_waypoints") = true);
+        py::arg("stop_at_waypoints") = true, py::arg("per_joint") = true);
 
   m.def("check_limits", [](PyScene& s, const std::string& arm, const Trajectory& t) {
     return t.checkLimits(s.model().arms()[armIndex(s, arm)].limits(), 1e-6);

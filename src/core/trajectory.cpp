@@ -516,21 +516,32 @@ double appendSCurve(Trajectory& traj, const double* from, const double* to, cons
 
 namespace {
 
-// SCurves started at given times and summed: the blended path between times [from, to].
+// SCurves summed, joint j's share of leg i starting at starts[i][j]: the blended path. Legs whose shares all start
+// at one time cut the corner along the plane of the two segments; shares started apart cut it joint by joint.
 struct Superposition {
   std::vector<SCurve> legs;
-  std::vector<double> starts;
+  std::vector<std::vector<double>> starts;  // [leg][joint]
   Eigen::VectorXd origin;
 
+  std::size_t dof() const { return static_cast<std::size_t>(origin.size()); }
+  bool moves(std::size_t leg, std::size_t j) const { return legs[leg].state0(j) != legs[leg].target(j); }
+  double end(std::size_t leg, std::size_t j) const { return starts[leg][j] + legs[leg].duration(); }
+  double arrival() const {
+    double t = 0.0;
+    for (std::size_t j = 0; j < dof(); ++j) t = std::max(t, end(legs.size() - 1, j));
+    return t;
+  }
+
   void state(double t, double* q, double* qd, double* qdd) const {
-    const std::size_t n = origin.size();
+    const std::size_t n = dof();
     std::vector<double> lq(n), lqd(n), lqdd(n);
     for (std::size_t j = 0; j < n; ++j) q[j] = origin[j], qd[j] = 0.0, qdd[j] = 0.0;
     for (std::size_t i = 0; i < legs.size(); ++i) {
-      const double u = t - starts[i];
-      if (u <= 0.0) continue;  // not begun: it adds nothing
-      legs[i].state(u, lq.data(), lqd.data(), lqdd.data());
+      double evaluated = std::numeric_limits<double>::quiet_NaN();  // the leg's time last evaluated
       for (std::size_t j = 0; j < n; ++j) {
+        const double u = t - starts[i][j];
+        if (u <= 0.0) continue;  // not begun: it adds nothing
+        if (u != evaluated) legs[i].state(u, lq.data(), lqd.data(), lqdd.data()), evaluated = u;
         q[j] += lq[j] - legs[i].state0(j);
         qd[j] += lqd[j];
         qdd[j] += lqdd[j];
@@ -538,19 +549,24 @@ struct Superposition {
     }
   }
 
-  // Exact states at every leg's breakpoints within [from, to] (and every <= max_spacing s).
+  // Exact states at every moving share's breakpoints within [from, to] (and every <= max_spacing s).
   Trajectory between(double from, double to, double start_time, double max_spacing) const {
     std::vector<double> cuts{from, to};
-    for (std::size_t i = 0; i < legs.size(); ++i)
-      for (double b : legs[i].breakpoints())
-        if (starts[i] + b > from && starts[i] + b < to) cuts.push_back(starts[i] + b);
+    for (std::size_t i = 0; i < legs.size(); ++i) {
+      const std::vector<double> points = legs[i].breakpoints();
+      for (std::size_t j = 0; j < dof(); ++j) {
+        if (!moves(i, j) || (j > 0 && starts[i][j] == starts[i][j - 1])) continue;  // nothing new
+        for (double b : points)
+          if (starts[i][j] + b > from && starts[i][j] + b < to) cuts.push_back(starts[i][j] + b);
+      }
+    }
     std::sort(cuts.begin(), cuts.end());
     std::vector<double> times{cuts.front()};
     for (std::size_t c = 1; c < cuts.size(); ++c) {
       if (cuts[c] - times.back() < 1e-9) continue;  // the same instant (rounding)
       spreadTimes(times.back(), cuts[c], max_spacing, times);
     }
-    const std::size_t n = origin.size();
+    const std::size_t n = dof();
     std::vector<double> q(n), qd(n), qdd(n);
     Trajectory out(n, start_time);
     for (double t : times) {
@@ -582,10 +598,20 @@ double aligned(const SCurve& a, const SCurve& b, double overlap) {
 
 constexpr double kNoSpacing = std::numeric_limits<double>::infinity();
 
+// Whether joint j of `traj` keeps `limits`.
+bool jointWithin(const Trajectory& traj, std::size_t j, const JointLimits& limits) {
+  Trajectory one(1, 0.0);
+  for (std::size_t k = 0; k < traj.size(); ++k)
+    one.addPoint(traj.timeFromStart(k), traj.position(k) + j, traj.velocity(k) + j, traj.acceleration(k) + j);
+  return one.checkLimits({limits}, 0.0).empty();
+}
+
 // The path's segments, segment i the SCurve stretched `stretches[i]` times in time, overlapping at each corner as
-// far as the (two-segment) sum keeps `kept`.
+// far as the (two-segment) sum keeps `kept`: by one overlap for all joints, or (`apart`) each joint by the
+// largest that keeps its own limits.
 Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::vector<JointLimits>& limits,
-                         const std::vector<JointLimits>& kept, const std::vector<double>& stretches) {
+                         const std::vector<JointLimits>& kept, const std::vector<double>& stretches, bool apart) {
+  const std::size_t n = limits.size();
   Superposition sum;
   sum.origin = path.front();
   for (std::size_t i = 1; i < path.size(); ++i) {
@@ -593,32 +619,100 @@ Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::ve
     sum.legs.emplace_back(path[i - 1].data(), path[i].data(), limits,
                           stretches[i - 1] * SCurve::minimumDuration(dq.data(), limits));
   }
-  sum.starts.push_back(0.0);
+  sum.starts.emplace_back(n, 0.0);
   for (std::size_t i = 1; i < sum.legs.size(); ++i) {
-    const double end = sum.starts[i - 1] + sum.legs[i - 1].duration();
-    const double longest = 0.5 * std::min(sum.legs[i - 1].duration(), sum.legs[i].duration());
+    const double before = sum.legs[i - 1].duration();
+    const double longest = 0.5 * std::min(before, sum.legs[i].duration());
     // The two segments alone (no other overlaps them), checked where they overlap: elsewhere each is within the
     // limits on its own. Exact states at the breakpoints are the whole spline; no finer points are needed.
     Superposition two;
     two.origin = path[i - 1];
     two.legs = {sum.legs[i - 1], sum.legs[i]};
-    two.starts = {0.0, 0.0};
-    auto fits = [&](double overlap) {
-      two.starts[1] = sum.legs[i - 1].duration() - overlap;
-      return two.between(two.starts[1], sum.legs[i - 1].duration(), 0.0, kNoSpacing).checkLimits(kept, 0.0).empty();
-    };
+    two.starts = {std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
     // Not monotonic: a small overlap adds the jerks of both segments' ends (over the limit when a joint goes on
     // the same way), a larger one cancels them. So the largest that fits on a grid from half a segment down.
     constexpr int kGrid = 40;
-    double best = 0.0;
+    std::vector<double> best(n, 0.0);
+    std::vector<bool> found(n, false);
+    // Apart, a joint's share must also not put a breakpoint within kShortestPhase of another share's (as aligned()
+    // keeps the two segments' own): the breakpoints of every share placed so far.
+    std::vector<double> placed;
+    const std::vector<double> points = sum.legs[i].breakpoints();
+    if (apart)
+      for (std::size_t l = 0; l < i; ++l)
+        for (std::size_t j = 0; j < n; ++j)
+          if (sum.moves(l, j))
+            for (double b : sum.legs[l].breakpoints()) placed.push_back(sum.starts[l][j] + b);
+    auto clashes = [&](std::size_t j, double start) {
+      if (!sum.moves(i, j)) return false;
+      for (double b : points)
+        for (double p : placed)
+          if (std::abs(start + b - p) > 1e-9 && std::abs(start + b - p) < kShortestPhase) return true;
+      return false;
+    };
     for (int k = 0; k < kGrid; ++k) {
       const double overlap = aligned(sum.legs[i - 1], sum.legs[i], longest * (kGrid - k) / kGrid);
-      if (overlap > 0.0 && overlap <= longest && fits(overlap)) {
-        best = overlap;
+      if (!(overlap > 0.0 && overlap <= longest)) continue;
+      two.starts[1].assign(n, before - overlap);
+      const Trajectory piece = two.between(before - overlap, before, 0.0, kNoSpacing);
+      if (!apart) {
+        if (piece.checkLimits(kept, 0.0).empty()) {
+          best.assign(n, overlap);
+          break;
+        }
+        continue;
+      }
+      bool all = true;
+      for (std::size_t j = 0; j < n; ++j) {
+        if (!found[j] && !clashes(j, sum.end(i - 1, j) - overlap) && jointWithin(piece, j, kept[j])) {
+          best[j] = overlap, found[j] = true;
+          if (sum.moves(i, j))
+            for (double b : points) placed.push_back(sum.end(i - 1, j) - overlap + b);
+        }
+        all = all && found[j];
+      }
+      if (all) break;
+    }
+    std::vector<double> start(n);
+    for (std::size_t j = 0; j < n; ++j) start[j] = sum.end(i - 1, j) - best[j];
+    sum.starts.push_back(start);
+  }
+  return sum;
+}
+
+// Whether a joint that moves on both sides of corner i comes to rest there.
+bool stopsAt(const Superposition& sum, std::size_t i) {
+  for (std::size_t j = 0; j < sum.dof(); ++j)
+    if (sum.moves(i - 1, j) && sum.moves(i, j) && sum.starts[i][j] >= sum.end(i - 1, j)) return true;
+  return false;
+}
+
+// Time-optimal segments leave no headroom for the sum at a corner; slower ones leave some (speeds fall with the
+// stretch k, accelerations with k^2, jerks with k^3) and may overlap far more: the stretch that arrives first,
+// first one for all segments, then for the two segments of each corner that still stops (a joint reversing there
+// needs slower segments; the others need not be slowed for it).
+Superposition quickestOverlap(const std::vector<Eigen::VectorXd>& path, const std::vector<JointLimits>& limits,
+                              const std::vector<JointLimits>& kept, bool apart) {
+  const std::size_t legs = path.size() - 1;
+  std::vector<double> stretches(legs, 1.0);
+  Superposition sum = overlapped(path, limits, kept, stretches, apart);
+  for (double stretch : {1.1, 1.2, 1.35, 1.5}) {
+    const std::vector<double> all(legs, stretch);
+    Superposition candidate = overlapped(path, limits, kept, all, apart);
+    if (candidate.arrival() < sum.arrival()) sum = std::move(candidate), stretches = all;
+  }
+  for (std::size_t i = 1; i < legs; ++i) {
+    if (!stopsAt(sum, i)) continue;
+    for (double stretch : {1.1, 1.2, 1.35, 1.5, 1.75, 2.0}) {
+      std::vector<double> local = stretches;
+      local[i - 1] = std::max(local[i - 1], stretch);
+      local[i] = std::max(local[i], stretch);
+      Superposition candidate = overlapped(path, limits, kept, local, apart);
+      if (candidate.arrival() < sum.arrival()) {
+        sum = std::move(candidate), stretches = local;
         break;
       }
     }
-    sum.starts.push_back(end - best);
   }
   return sum;
 }
@@ -626,7 +720,8 @@ Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::ve
 }  // namespace
 
 Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
-                                   const std::vector<JointLimits>& limits, double start_time, double max_spacing) {
+                                   const std::vector<JointLimits>& limits, double start_time, double max_spacing,
+                                   bool per_joint) {
   if (waypoints.empty()) throw std::invalid_argument("a path needs at least one waypoint");
   std::vector<Eigen::VectorXd> path{waypoints.front()};
   for (std::size_t i = 1; i < waypoints.size(); ++i)  // segments that do not move are nothing to blend
@@ -635,47 +730,25 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
   if (path.size() < 3) return timeParameterize(path, limits, start_time, max_spacing);
   // Half the margin for the sums: a single segment (at the full margin) always fits.
   const std::vector<JointLimits> kept = withMargin(limits, kLimitMargin / 2);
-  // Time-optimal segments leave no headroom for the sum at a corner; slower ones leave some (speeds fall with the
-  // stretch k, accelerations with k^2, jerks with k^3) and may overlap far more: the stretch that arrives first,
-  // first one for all segments, then for the two segments of each corner that still stops (a joint reversing
-  // there needs slower segments; the others need not be slowed for it).
-  const std::size_t legs = path.size() - 1;
-  auto arrival = [](const Superposition& x) { return x.starts.back() + x.legs.back().duration(); };
-  std::vector<double> stretches(legs, 1.0);
-  Superposition sum = overlapped(path, limits, kept, stretches);
-  double total = arrival(sum);
-  for (double stretch : {1.1, 1.2, 1.35, 1.5}) {
-    const std::vector<double> all(legs, stretch);
-    Superposition candidate = overlapped(path, limits, kept, all);
-    if (arrival(candidate) < total) total = arrival(candidate), sum = std::move(candidate), stretches = all;
-  }
-  for (std::size_t i = 1; i < legs; ++i) {
-    if (sum.starts[i] < sum.starts[i - 1] + sum.legs[i - 1].duration()) continue;  // it overlaps: no stop here
-    for (double stretch : {1.1, 1.2, 1.35, 1.5, 1.75, 2.0}) {
-      std::vector<double> local = stretches;
-      local[i - 1] = std::max(local[i - 1], stretch);
-      local[i] = std::max(local[i], stretch);
-      Superposition candidate = overlapped(path, limits, kept, local);
-      if (arrival(candidate) < total) {
-        total = arrival(candidate), sum = std::move(candidate), stretches = local;
-        break;
-      }
+  // Each corner was checked alone; the whole is checked again (rounding): else the corners cut together, else the
+  // stops.
+  for (const bool apart : {true, false}) {
+    if (apart && !per_joint) continue;
+    const Superposition sum = quickestOverlap(path, limits, kept, apart);
+    const Trajectory out = sum.between(0.0, sum.arrival(), start_time, max_spacing);
+    if (!out.checkLimits(withMargin(limits, kLimitMargin / 4), 0.0).empty()) continue;
+    // Both ends exactly the waypoints at rest (the sum leaves rounding there).
+    Trajectory exact(out.dof(), start_time);
+    const std::vector<double> zeros(out.dof(), 0.0);
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      const bool end = k == 0 || k + 1 == out.size();
+      const double* q = k == 0 ? path.front().data() : k + 1 == out.size() ? path.back().data() : out.position(k);
+      exact.addPoint(out.timeFromStart(k), q, end ? zeros.data() : out.velocity(k),
+                     end ? zeros.data() : out.acceleration(k));
     }
+    return exact;
   }
-  Trajectory out = sum.between(0.0, total, start_time, max_spacing);
-  // Each corner was checked alone; the whole is checked again (rounding), and stops at its waypoints otherwise.
-  if (!out.checkLimits(withMargin(limits, kLimitMargin / 4), 0.0).empty())
-    return timeParameterize(path, limits, start_time, max_spacing);
-  // Both ends exactly the waypoints at rest (the sum leaves rounding there).
-  Trajectory exact(out.dof(), start_time);
-  const std::vector<double> zeros(out.dof(), 0.0);
-  for (std::size_t k = 0; k < out.size(); ++k) {
-    const bool end = k == 0 || k + 1 == out.size();
-    const double* q = k == 0 ? path.front().data() : k + 1 == out.size() ? path.back().data() : out.position(k);
-    exact.addPoint(out.timeFromStart(k), q, end ? zeros.data() : out.velocity(k),
-                   end ? zeros.data() : out.acceleration(k));
-  }
-  return exact;
+  return timeParameterize(path, limits, start_time, max_spacing);
 }
 
 Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const std::vector<JointLimits>& limits,

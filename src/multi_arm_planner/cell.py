@@ -169,13 +169,14 @@ class Cell:
         return self._scene.has_analytic_ik(arm)
 
     # --- motion in time -----------------------------------------------------------------------------
-    def time_parameterize(self, arm, waypoints, start_time=0.0, stop_at_waypoints=True):
+    def time_parameterize(self, arm, waypoints, start_time=0.0, stop_at_waypoints=True, per_joint=True):
         """The Trajectory through the waypoints (an (N, joints) array), each straight move the time-optimal
         jerk-limited one: resting at every waypoint, or (stop_at_waypoints=False) resting only at both ends, the
         moves overlapping at each corner as far as the limits allow (it passes near the inner waypoints, not
-        through them: certify it before use)."""
+        through them: certify it before use) — each joint by its own overlap (per_joint), or all by one, which
+        keeps the motion in the plane of the corner's two segments."""
         core = _core.time_parameterize(self._scene, arm, np.asarray(waypoints, dtype=float), float(start_time),
-                                       bool(stop_at_waypoints))
+                                       bool(stop_at_waypoints), bool(per_joint))
         return Trajectory.wrap(self.arm_joint_names(arm), core)
 
     def check_limits(self, arm, trajectory):

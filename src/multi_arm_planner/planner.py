@@ -256,11 +256,12 @@ class Planner:
         rest = trajectory.rest_points()
         if len(rest) < 3:
             return trajectory
-        smooth = self.cell.time_parameterize(arm, trajectory.positions[rest], trajectory.start_time,
-                                             stop_at_waypoints=False)
-        if smooth.end_time < trajectory.end_time - 1e-6 and cc.is_trajectory_valid(arm, smooth) and \
-                self.rest_is_free(cc, arm, smooth, committed):
-            return smooth
+        for per_joint in (True, False):  # the quicker first; the corners cut together stay nearer the path
+            smooth = self.cell.time_parameterize(arm, trajectory.positions[rest], trajectory.start_time,
+                                                 stop_at_waypoints=False, per_joint=per_joint)
+            if smooth.end_time < trajectory.end_time - 1e-6 and cc.is_trajectory_valid(arm, smooth) and \
+                    self.rest_is_free(cc, arm, smooth, committed):
+                return smooth
         return trajectory
 
     def _wait_then_go(self, cc, arm, segments, clock_at, settle, deadline):

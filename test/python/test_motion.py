@@ -384,9 +384,26 @@ def test_a_path_without_stops_rests_only_at_its_ends_and_keeps_every_limit(cell,
     assert smooth.start_time == 1.0 and smooth.duration < stops.duration
     np.testing.assert_array_equal(smooth.positions[[0, -1]], waypoints[[0, -1]])
     np.testing.assert_array_equal(smooth.velocities[[0, -1]], 0.0)
-    # Fewer rests than waypoints (a corner where no overlap fits keeps its rest).
-    assert len(smooth.rest_points()) < len(waypoints), smooth.rest_points()
+    assert smooth.rest_points() == [0, len(smooth.times) - 1], smooth.rest_points()
     within_limits_by_differences(cell, "right_arm", smooth)
+
+
+def test_each_joint_cuts_its_corner_by_its_own_overlap_where_none_fits_them_all(cell):
+    """A corner where joint 0 turns back and joint 1 goes on, each setting the pace of both segments: no one
+    overlap keeps both within the limits (cut together, the arm stops there); each joint by its own overlap, it
+    stops nowhere and arrives sooner, within every limit (by finite differences too). Joint 1 never turns back and
+    joint 0 turns once."""
+    waypoints = np.array([H, H + [0.3, 0.3, 0, 0, 0, 0], H + [0.0, 0.6, 0, 0, 0, 0]])
+    apart = cell.time_parameterize("right_arm", waypoints, stop_at_waypoints=False)
+    together = cell.time_parameterize("right_arm", waypoints, stop_at_waypoints=False, per_joint=False)
+    assert len(together.rest_points()) == 3
+    assert apart.rest_points() == [0, len(apart.times) - 1] and apart.duration < together.duration - 0.05
+    assert cell.check_limits("right_arm", apart) == ""
+    within_limits_by_differences(cell, "right_arm", apart)
+    np.testing.assert_array_equal(apart.positions[[0, -1]], waypoints[[0, -1]])
+    speeds = np.array([apart.state(t)[1] for t in np.linspace(apart.start_time, apart.end_time, 2000)])
+    assert (speeds[:, 1] >= -1e-9).all()
+    assert np.count_nonzero(np.diff(np.sign(speeds[1:-1, 0])) != 0) == 1
 
 
 def test_collinear_waypoints_blend_into_one_move_along_the_line(cell):
