@@ -400,10 +400,13 @@ class Commander:
             # whole budget waits for a change instead: seen retried at once until discarded, against a parked arm.)
             goal.min_estimate = min(2.0 * max(result.estimate, goal.min_estimate), self.planner.budget)
             pause = False
+        # One look at which arms are idle for both: an arm going idle between two looks would be neither asked to
+        # make way nor waited for (the goal then waited for nothing, and was discarded once the cell was quiet).
+        idle = {n for n in self.groups if n != arm and self._idle(n)}
         if error in BLOCKED_ERRORS:
-            self._ask_to_make_way(arm, goal, result)
+            self._ask_to_make_way(arm, goal, result, idle)
         # An overrun or a lost commit race is a matter of timing, not of the cell: try again at once.
-        return self._retry(goal, error, failure, pause=pause, result=result)
+        return self._retry(goal, error, failure, pause=pause, result=result, idle=idle)
 
     def pipeline_gap(self):
         """Seconds between the end of an arm's motion and the start of its next: its controller's result must come
@@ -748,8 +751,8 @@ class Commander:
         return Trajectory.stopping(motion.joint_names, motion.state(now), now, limits)
 
     # --- making way ---------------------------------------------------------------------------------------
-    def _ask_to_make_way(self, arm, goal, result):
-        """`arm` was refused `goal` because other arms are in the way: idle other arms, not at home, go home (each
+    def _ask_to_make_way(self, arm, goal, result, idle):
+        """`arm` was refused `goal` because other arms are in the way: `idle` other arms, not at home, go home (each
         arm's worker does, when it finds no goal) — but only when the goal's naive trajectory is free with them at
         home, so no arm moves for nothing: every arm that alone frees it, else the fewest of them that together
         do (several arms in the way, none enough by itself). An arm at home stays (home is where arms wait)."""
@@ -758,7 +761,7 @@ class Commander:
         with self._commit_lock:
             committed = {n: g.motion() for n, g in self.groups.items() if n != arm}
         idle = [name for name, group in self.groups.items()
-                if name != arm and name not in self._make_way and self._idle(name)
+                if name in idle and name not in self._make_way
                 and float(np.abs(group.joints() - self._home(name)).max()) > HOME_TOLERANCE]
 
         def frees(homing):
@@ -812,10 +815,13 @@ class Commander:
         self.log("info", f"goal {goal.id}: {arm} cannot reach it ({reason}); left to the other arms")
         self._requeue(goal)
 
-    def _retry(self, goal, code, reason, pause=True, result=None, refused=True):
+    def _retry(self, goal, code, reason, pause=True, result=None, refused=True, idle=None):
         """A failed attempt: the goal goes back to the queue with a retry less (none for an any-arm goal whose goal
         configuration is blocked by where arms still at work, which may take it, will rest), and (`pause`) waits
-        there, for the arm that tried it, until something it was blocked by changes (`_ready`)."""
+        there, for the arm that tried it, until something it was blocked by changes (`_ready`). `idle`: the arms
+        found idle after the attempt (default: looked at now)."""
+        if idle is None:
+            idle = {n for n in self.groups if self._idle(n)}
         if refused:
             self.emit(ev.REFUSED, goal, f"goal {goal.id}: {reason}", "warn", reason_code=code, reason=reason,
                       **(_plan_fields(result) if result is not None else {}))
@@ -827,7 +833,7 @@ class Commander:
                 if code == "goal_blocked":  # only where the others will rest matters (Planner.executable)
                     others = [o for o in self.groups if o != goal.arm]
                     record = {"rests": {o: self.groups[o].horizon()[0] for o in others},
-                              "busy": [o for o in others if not self._idle(o)], "until": float("inf")}
+                              "busy": [o for o in others if o not in idle], "until": float("inf")}
                 else:
                     # As the attempt found the cell: a motion that ended, or one committed, while it planned makes
                     # the goal ready at once (a slow plan may outlast the motion it was refused for).
@@ -835,7 +841,7 @@ class Commander:
                 goal.planned_against = None
                 goal.waiting_for[goal.arm] = dict(record, environment=self._environment_version)
         if code == "goal_blocked" and not goal.assign_to and result is not None and result.blockers and \
-                all(not self._idle(b) and b in self._may_take(goal) for b in result.blockers):
+                all(b not in idle and b in self._may_take(goal) for b in result.blockers):
             # Any-arm goal, in the way of where arms still at work will rest, that those arms may take themselves:
             # no attempt of its own failed (in a dense row a neighbour's next rests may block a shared goal many
             # times over, and the neighbour takes it in the end).

@@ -291,6 +291,30 @@ def test_make_way_only_when_it_frees_the_goal(setup):
     assert not left.executed and not [e for e in cmd.events if e.event == "make_way"]
 
 
+def test_an_arm_that_goes_idle_as_a_goal_it_blocks_is_refused_makes_way_once_it_is_idle(setup, monkeypatch):
+    """The refused attempt looks once at which arms are idle, for making way and for what to wait for. The left arm,
+    parked where the goal goes, is made to turn idle just after that look (its motion ending then): the goal waits
+    for it, is tried again, and the left arm makes way. (With a second look, it was neither asked nor waited for,
+    and the goal was discarded once the cell was quiet: a rare failure of the test above, timed by real motions.)"""
+    cell, cmd, outcomes = setup
+    cmd.groups["left_arm"].q = L_FRONT.copy()
+    cmd.queue.default_retries = 3  # refused while the left arm is busy, then as it is asked to make way
+    real_idle, looks = cmd._idle, []
+
+    def idle(arm):
+        if arm == "left_arm" and not looks and cmd.current["right_arm"] is not None:
+            looks.append(arm)
+            return False  # busy at the first look of the right arm's first attempt
+        return real_idle(arm)
+    monkeypatch.setattr(cmd, "_idle", idle)
+    goal = cmd.submit(cell.fk("right_arm", R_INTO_L_FRONT), "right_arm", 0)
+    cmd.start()
+    assert wait_for(outcomes, 1)
+    story = " | ".join(f"{e.event} {e.arm} {e.reason_code}" for e in cmd.events)
+    assert looks and goal.outcome == "reached", f"{goal.reason}; {story}"
+    assert [e for e in cmd.events if e.event == "make_way" and e.arm == "left_arm"], story
+
+
 def test_a_refused_goal_is_tried_again_when_the_blocking_arm_moves(setup):
     cell, cmd, outcomes = setup
     left = cmd.groups["left_arm"]
