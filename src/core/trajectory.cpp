@@ -526,9 +526,12 @@ struct Superposition {
   std::size_t dof() const { return static_cast<std::size_t>(origin.size()); }
   bool moves(std::size_t leg, std::size_t j) const { return legs[leg].state0(j) != legs[leg].target(j); }
   double end(std::size_t leg, std::size_t j) const { return starts[leg][j] + legs[leg].duration(); }
+  // When the last moving share ends (a joint still in the last leg may have ended long before).
   double arrival() const {
     double t = 0.0;
-    for (std::size_t j = 0; j < dof(); ++j) t = std::max(t, end(legs.size() - 1, j));
+    for (std::size_t i = 0; i < legs.size(); ++i)
+      for (std::size_t j = 0; j < dof(); ++j)
+        if (moves(i, j)) t = std::max(t, end(i, j));
     return t;
   }
 
@@ -555,7 +558,7 @@ struct Superposition {
     for (std::size_t i = 0; i < legs.size(); ++i) {
       const std::vector<double> points = legs[i].breakpoints();
       for (std::size_t j = 0; j < dof(); ++j) {
-        if (!moves(i, j) || (j > 0 && starts[i][j] == starts[i][j - 1])) continue;  // nothing new
+        if (!moves(i, j)) continue;  // a share that does not move has no breakpoints
         for (double b : points)
           if (starts[i][j] + b > from && starts[i][j] + b < to) cuts.push_back(starts[i][j] + b);
       }
@@ -636,19 +639,34 @@ Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::ve
     std::vector<bool> found(n, false);
     // Apart, a joint's share must also not put a breakpoint within kShortestPhase of another share's (as aligned()
     // keeps the two segments' own): the breakpoints of every share placed so far.
+    // Only those from where this leg's shares may start on (each joint's shares start later leg by leg).
     std::vector<double> placed;
     const std::vector<double> points = sum.legs[i].breakpoints();
-    if (apart)
-      for (std::size_t l = 0; l < i; ++l)
-        for (std::size_t j = 0; j < n; ++j)
-          if (sum.moves(l, j))
-            for (double b : sum.legs[l].breakpoints()) placed.push_back(sum.starts[l][j] + b);
-    auto clashes = [&](std::size_t j, double start) {
-      if (!sum.moves(i, j)) return false;
+    double from = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j < n; ++j) from = std::min(from, sum.end(i - 1, j) - longest - kShortestPhase);
+    for (std::size_t l = i; apart && l-- > 0;) {
+      bool reaches = false;
+      for (std::size_t j = 0; j < n; ++j) {
+        reaches = reaches || sum.end(l, j) >= from;
+        if (sum.moves(l, j))
+          for (double b : sum.legs[l].breakpoints())
+            if (sum.starts[l][j] + b >= from) placed.push_back(sum.starts[l][j] + b);
+      }
+      if (!reaches) break;
+    }
+    // How much later than `start` the share of joint j must start for its breakpoints to meet or keep off the
+    // others' (0: none that close; negative: no such shift found).
+    auto clash = [&](std::size_t j, double start) {
+      if (!sum.moves(i, j)) return 0.0;
       for (double b : points)
         for (double p : placed)
-          if (std::abs(start + b - p) > 1e-9 && std::abs(start + b - p) < kShortestPhase) return true;
-      return false;
+          if (std::abs(start + b - p) > 1e-9 && std::abs(start + b - p) < kShortestPhase)
+            return p > start + b ? p - (start + b) : p - (start + b) + 1.01 * kShortestPhase;
+      return 0.0;
+    };
+    auto place = [&](std::size_t j, double start) {
+      if (sum.moves(i, j))
+        for (double b : points) placed.push_back(start + b);
     };
     for (int k = 0; k < kGrid; ++k) {
       const double overlap = aligned(sum.legs[i - 1], sum.legs[i], longest * (kGrid - k) / kGrid);
@@ -664,17 +682,27 @@ Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::ve
       }
       bool all = true;
       for (std::size_t j = 0; j < n; ++j) {
-        if (!found[j] && !clashes(j, sum.end(i - 1, j) - overlap) && jointWithin(piece, j, kept[j])) {
+        if (!found[j] && clash(j, sum.end(i - 1, j) - overlap) == 0.0 && jointWithin(piece, j, kept[j])) {
           best[j] = overlap, found[j] = true;
-          if (sum.moves(i, j))
-            for (double b : points) placed.push_back(sum.end(i - 1, j) - overlap + b);
+          place(j, sum.end(i - 1, j) - overlap);
         }
         all = all && found[j];
       }
       if (all) break;
     }
     std::vector<double> start(n);
-    for (std::size_t j = 0; j < n; ++j) start[j] = sum.end(i - 1, j) - best[j];
+    for (std::size_t j = 0; j < n; ++j) {
+      start[j] = sum.end(i - 1, j) - best[j];
+      if (found[j]) continue;
+      // No overlap fits: the joint waits for the next segment, a little longer when that keeps its breakpoints
+      // off the others' (each segment alone keeps the limits).
+      for (int pass = 0; pass < 8; ++pass) {
+        const double later = clash(j, start[j]);
+        if (later == 0.0) break;
+        start[j] += later;
+      }
+      place(j, start[j]);
+    }
     sum.starts.push_back(start);
   }
   return sum;
@@ -685,6 +713,19 @@ bool stopsAt(const Superposition& sum, std::size_t i) {
   for (std::size_t j = 0; j < sum.dof(); ++j)
     if (sum.moves(i - 1, j) && sum.moves(i, j) && sum.starts[i][j] >= sum.end(i - 1, j)) return true;
   return false;
+}
+
+// Whether `traj` keeps the position and velocity limits (what a controller checks, as JTC does) with its times
+// rounded to nanoseconds, as a JointTrajectory message carries them.
+bool keepsLimitsAsAMessage(const Trajectory& traj, std::vector<JointLimits> limits) {
+  for (JointLimits& l : limits) l.acceleration = l.jerk = std::numeric_limits<double>::infinity();
+  Trajectory rounded(traj.dof(), traj.startTime());
+  for (std::size_t k = 0; k < traj.size(); ++k) {
+    const double t = std::round(traj.timeFromStart(k) * 1e9) * 1e-9;
+    if (k > 0 && !(t > rounded.timeFromStart(k - 1))) return false;
+    rounded.addPoint(t, traj.position(k), traj.velocity(k), traj.acceleration(k));
+  }
+  return rounded.checkLimits(limits, 0.0).empty();
 }
 
 // Time-optimal segments leave no headroom for the sum at a corner; slower ones leave some (speeds fall with the
@@ -730,13 +771,14 @@ Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints
   if (path.size() < 3) return timeParameterize(path, limits, start_time, max_spacing);
   // Half the margin for the sums: a single segment (at the full margin) always fits.
   const std::vector<JointLimits> kept = withMargin(limits, kLimitMargin / 2);
-  // Each corner was checked alone; the whole is checked again (rounding): else the corners cut together, else the
-  // stops.
+  // Each corner was checked alone; the whole is checked again (rounding), also as a controller will: else the
+  // corners cut together, else the stops.
   for (const bool apart : {true, false}) {
     if (apart && !per_joint) continue;
     const Superposition sum = quickestOverlap(path, limits, kept, apart);
     const Trajectory out = sum.between(0.0, sum.arrival(), start_time, max_spacing);
-    if (!out.checkLimits(withMargin(limits, kLimitMargin / 4), 0.0).empty()) continue;
+    if (!out.checkLimits(withMargin(limits, kLimitMargin / 4), 0.0).empty() || !keepsLimitsAsAMessage(out, limits))
+      continue;
     // Both ends exactly the waypoints at rest (the sum leaves rounding there).
     Trajectory exact(out.dof(), start_time);
     const std::vector<double> zeros(out.dof(), 0.0);

@@ -166,7 +166,7 @@ def _without_stops(cell, checker, arm, trajectory, path):
     `trajectory` (the corners are cut: the blended motion is not the one certified before)."""
     if len(path) < 3:
         return trajectory
-    for per_joint in (True, False):  # the quicker first; the corners cut together stay nearer the path
+    for per_joint in (True, False):  # apart first (mostly the quicker); together stays nearer the path
         smooth = cell.time_parameterize(arm, path, trajectory.start_time, stop_at_waypoints=False,
                                         per_joint=per_joint)
         if smooth.duration < trajectory.duration - SHORTER_BY and _certified(cell, checker, arm, smooth):

@@ -256,7 +256,7 @@ class Planner:
         rest = trajectory.rest_points()
         if len(rest) < 3:
             return trajectory
-        for per_joint in (True, False):  # the quicker first; the corners cut together stay nearer the path
+        for per_joint in (True, False):  # apart first (mostly the quicker); together stays nearer the path
             smooth = self.cell.time_parameterize(arm, trajectory.positions[rest], trajectory.start_time,
                                                  stop_at_waypoints=False, per_joint=per_joint)
             if smooth.end_time < trajectory.end_time - 1e-6 and cc.is_trajectory_valid(arm, smooth) and \

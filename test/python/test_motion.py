@@ -406,6 +406,25 @@ def test_each_joint_cuts_its_corner_by_its_own_overlap_where_none_fits_them_all(
     assert np.count_nonzero(np.diff(np.sign(speeds[1:-1, 0])) != 0) == 1
 
 
+def test_joints_still_in_a_segment_neither_hide_its_breakpoints_nor_hold_the_arm_after_the_others_end(cell):
+    """Joints that do not move in a segment add nothing to it: the first path (joint 0 never moves) once lost the
+    segments' breakpoints and stopped at its corner; the second (one joint at a time) once stood still at its end,
+    its still joints' shares counted as moving. Each rests only at its ends, arrives sooner than stopping at the
+    corners, and the last motion ends with the trajectory."""
+    one_at_a_time = [H.copy()]
+    for j, q in ((0, 0.3306), (2, -0.187), (2, 0.170), (3, -0.317)):
+        one_at_a_time.append(one_at_a_time[-1].copy())
+        one_at_a_time[-1][j] = q
+    for waypoints in (np.array([H, H + [0, 0.3, 0.3, 0.2, 0, 0], H + [0, 0.6, -0.15, 0.2, 0, 0]]),
+                      np.array(one_at_a_time)):
+        smooth = cell.time_parameterize("right_arm", waypoints, stop_at_waypoints=False)
+        assert smooth.rest_points() == [0, len(smooth.times) - 1], smooth.rest_points()
+        assert smooth.duration < cell.time_parameterize("right_arm", waypoints).duration
+        assert cell.check_limits("right_arm", smooth) == ""
+        _, speed, _ = smooth.state(smooth.end_time - 0.01)
+        assert np.abs(speed).max() > 0.0  # still moving 10 ms before the end
+
+
 def test_collinear_waypoints_blend_into_one_move_along_the_line(cell):
     """Three waypoints on one line: the overlapping moves stay on the line (every sample), do not stop at the
     middle one and take less time than stopping there."""
