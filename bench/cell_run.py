@@ -174,7 +174,7 @@ def worker(job_in, job_out):
         counters = client.counters()
         mine = set(ids)
         result.update(
-            wall_s=t_end - t0, timed_out=timed_out or stalled, stalled=stalled, ids=ids, window=window,
+            t0=t0, wall_s=t_end - t0, timed_out=timed_out or stalled, stalled=stalled, ids=ids, window=window,
             launch_args=job["launch_args"],
             counters={k: counters[k] - start[k] for k in ("received",) + OUTCOMES},
             reworks_counter=counters["reworks"], queue_left=len(client.status().queue),
@@ -255,6 +255,7 @@ def analyse(r):
     failed_rework = [e for e in refused if e["code"] == "rework_failed" and e["reworks"] > 0]
     no_time = [e for e in refused if e["code"] == "rework_failed" and e["reworks"] == 0]
     reworked = [e for e in committed if e["reworks"] > 0]
+    reached = of_kind(events, "reached")
     attempts = len(committed) + len(refused)  # every planning attempt ends committed or refused
     return {
         "planned_attempts": len(committed),
@@ -278,6 +279,12 @@ def analyse(r):
         "retry_reasons": by_code(of_kind(events, "refused", "failed")),
         "not_reached": {f"{kind}: {code}": v for kind in OUTCOMES if kind != "reached"
                         for code, v in by_code(of_kind(events, kind)).items()},
+        # Per arm: the committed motions' durations summed, and when its last goal was reached (s after the first
+        # goal sent): how the work fell to the arms.
+        "moving_s": {arm: sum(e["end_time"] - e["start_time"] for e in committed if e["arm"] == arm and "end_time" in e)
+                     for arm in r.get("arms", ARMS) if any(e["arm"] == arm for e in committed)},
+        "last_reached_s": {arm: max(e["stamp"] for e in reached if e["arm"] == arm) - r["t0"]
+                           for arm in r.get("arms", ARMS) if "t0" in r and any(e["arm"] == arm for e in reached)},
         "reached_per_min": r["counters"]["reached"] / r["wall_s"] * 60.0 if r["wall_s"] > 0 else math.nan,
         "outcomes_per_min": sum(r["counters"][k] for k in OUTCOMES) / r["wall_s"] * 60.0 if r["wall_s"] > 0 else 0,
     }
