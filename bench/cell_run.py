@@ -89,7 +89,9 @@ def event_record(e, cell):
         order = [column[name] for name in cell.arm_joint_names(e.arm)]
         record.update(start_time=e.start_time.to_sec(), end_time=e.end_time.to_sec(),
                       q_start=[e.trajectory.points[0].positions[i] for i in order],
-                      q_end=[e.trajectory.points[-1].positions[i] for i in order])
+                      q_end=[e.trajectory.points[-1].positions[i] for i in order],
+                      inner_rests=sum(1 for p in e.trajectory.points[1:-1]
+                                      if not any(p.velocities) and not any(p.accelerations)))
     return record
 
 
@@ -283,6 +285,7 @@ def analyse(r):
         # goal sent): how the work fell to the arms.
         "moving_s": {arm: sum(e["end_time"] - e["start_time"] for e in committed if e["arm"] == arm and "end_time" in e)
                      for arm in r.get("arms", ARMS) if any(e["arm"] == arm for e in committed)},
+        "motions_with_inner_rests": sum(1 for e in committed if e.get("inner_rests")),
         "last_reached_s": {arm: max(e["stamp"] for e in reached if e["arm"] == arm) - r["t0"]
                            for arm in r.get("arms", ARMS) if "t0" in r and any(e["arm"] == arm for e in reached)},
         "reached_per_min": r["counters"]["reached"] / r["wall_s"] * 60.0 if r["wall_s"] > 0 else math.nan,

@@ -118,11 +118,12 @@ def test_analyse_reads_latency_reworks_misses_and_failures_from_the_events():
         event(7, "committed", "overrun", "planning took 0.010 s longer than estimated: it starts later", 0.030, 0.020),
     ]
     events[1].update(start_time=100.5, end_time=102.0)  # goal 3's motion, 1.5 s
-    events[7].update(start_time=101.0, end_time=103.25)  # goal 5's, 2.25 s
+    events[7].update(start_time=101.0, end_time=103.25, inner_rests=1)  # goal 5's, 2.25 s, stopping once
     events += [dict(event(3, "reached"), stamp=102.1), dict(event(5, "reached", arm="right_arm"), stamp=103.5)]
     run = {"events": events, "counters": counters(4, reached=2, discarded=1), "wall_s": 60.0, "t0": 100.0}
     x = cell_run.analyse(run)
     assert x["moving_s"] == pytest.approx({"left_arm": 1.5, "right_arm": 2.25})
+    assert x["motions_with_inner_rests"] == 1
     assert x["last_reached_s"] == pytest.approx({"left_arm": 2.1, "right_arm": 3.5})
     assert x["latencies_ms"] == pytest.approx([2.5, 12.0, 30.0]) and x["median_ms"] == pytest.approx(12.0)
     assert x["per_arm_median_ms"] == pytest.approx({"left_arm": 16.25, "right_arm": 12.0})

@@ -303,6 +303,24 @@ def test_a_plan_does_not_stop_at_waypoints_unless_it_must(cell):
             return len(trajectory.rest_points()) == 3
     assert planner._without_stops(Refusing(), "right_arm", stops, committed) is stops
 
+    # Each joint cutting its corner apart goes further from the path than all cutting it together: when only the
+    # latter is free, the latter (a path, seed 0 of a search, where both rest nowhere, apart the sooner).
+    waypoints = [H, H + np.array([0.1, 0.5, -0.1, 0.2, -0.4, 0.4]), H + np.array([-0.1, 0.5, -0.7, -0.2, 0.0, 0.6])]
+    stops = cell.time_parameterize("right_arm", waypoints, start_time=5.0)
+    smooth = planner._without_stops(checker, "right_arm", stops, committed)
+    together = cell.time_parameterize("right_arm", waypoints, 5.0, stop_at_waypoints=False, per_joint=False)
+    assert len(together.rest_points()) == 2 and smooth.duration < together.duration - 0.05
+
+    class FreeOnlyTogether:
+        def __getattr__(self, name):
+            return getattr(checker, name)
+
+        def is_trajectory_valid(self, arm, trajectory):
+            return len(trajectory.rest_points()) == 3 or abs(trajectory.duration - together.duration) < 1e-12
+    chosen = planner._without_stops(FreeOnlyTogether(), "right_arm", stops, committed)
+    np.testing.assert_array_equal(chosen.times, together.times)
+    np.testing.assert_array_equal(chosen.positions, together.positions)
+
 
 class RunsChecker:
     """A CollisionChecker for which the waypoint segments starting at `colliding` (indices into `waypoints`)
