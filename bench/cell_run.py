@@ -76,6 +76,15 @@ def read_rss_mb(pid):
     return None
 
 
+def inner_rests(points):
+    """{"inner_rests": the points between the first and the last at rest, "waits": those of them held (the next or
+    the one before at rest at the same positions: the arm waiting for another)} of a JointTrajectory's points."""
+    rest = [not any(p.velocities) and not any(p.accelerations) for p in points]
+    held = [0 < i < len(points) - 1 and rest[i] and any(rest[k] and points[k].positions == points[i].positions
+                                                        for k in (i - 1, i + 1)) for i in range(len(points))]
+    return {"inner_rests": sum(rest[1:-1]), "waits": sum(held)}
+
+
 def event_record(e, cell):
     """A GoalEvent message as a JSON-able record (of a committed trajectory only its times and end points, in the
     arm's joint order of `cell`)."""
@@ -90,8 +99,7 @@ def event_record(e, cell):
         record.update(start_time=e.start_time.to_sec(), end_time=e.end_time.to_sec(),
                       q_start=[e.trajectory.points[0].positions[i] for i in order],
                       q_end=[e.trajectory.points[-1].positions[i] for i in order],
-                      inner_rests=sum(1 for p in e.trajectory.points[1:-1]
-                                      if not any(p.velocities) and not any(p.accelerations)))
+                      **inner_rests(e.trajectory.points))
     return record
 
 
@@ -286,6 +294,7 @@ def analyse(r):
         "moving_s": {arm: sum(e["end_time"] - e["start_time"] for e in committed if e["arm"] == arm and "end_time" in e)
                      for arm in r.get("arms", ARMS) if any(e["arm"] == arm for e in committed)},
         "motions_with_inner_rests": sum(1 for e in committed if e.get("inner_rests")),
+        "motions_stopping_not_to_wait": sum(1 for e in committed if e.get("inner_rests", 0) > e.get("waits", 0)),
         "last_reached_s": {arm: max(e["stamp"] for e in reached if e["arm"] == arm) - r["t0"]
                            for arm in r.get("arms", ARMS) if "t0" in r and any(e["arm"] == arm for e in reached)},
         "reached_per_min": r["counters"]["reached"] / r["wall_s"] * 60.0 if r["wall_s"] > 0 else math.nan,

@@ -3,6 +3,7 @@ outcome, growth over a run, what a run's goal events say. (Running a cell is the
 
 import os
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -118,12 +119,12 @@ def test_analyse_reads_latency_reworks_misses_and_failures_from_the_events():
         event(7, "committed", "overrun", "planning took 0.010 s longer than estimated: it starts later", 0.030, 0.020),
     ]
     events[1].update(start_time=100.5, end_time=102.0)  # goal 3's motion, 1.5 s
-    events[7].update(start_time=101.0, end_time=103.25, inner_rests=1)  # goal 5's, 2.25 s, stopping once
+    events[7].update(start_time=101.0, end_time=103.25, inner_rests=1, waits=0)  # goal 5's, 2.25 s, stopping once
     events += [dict(event(3, "reached"), stamp=102.1), dict(event(5, "reached", arm="right_arm"), stamp=103.5)]
     run = {"events": events, "counters": counters(4, reached=2, discarded=1), "wall_s": 60.0, "t0": 100.0}
     x = cell_run.analyse(run)
     assert x["moving_s"] == pytest.approx({"left_arm": 1.5, "right_arm": 2.25})
-    assert x["motions_with_inner_rests"] == 1
+    assert x["motions_with_inner_rests"] == x["motions_stopping_not_to_wait"] == 1
     assert x["last_reached_s"] == pytest.approx({"left_arm": 2.1, "right_arm": 3.5})
     assert x["latencies_ms"] == pytest.approx([2.5, 12.0, 30.0]) and x["median_ms"] == pytest.approx(12.0)
     assert x["per_arm_median_ms"] == pytest.approx({"left_arm": 16.25, "right_arm": 12.0})
@@ -137,6 +138,15 @@ def test_analyse_reads_latency_reworks_misses_and_failures_from_the_events():
     assert list(x["retry_reasons"])[0] == "rework_failed"  # the most frequent first, with an example reason
     assert x["not_reached"] == {"discarded: goal_blocked": [1, "collides with where left_arm will rest"]}
     assert x["reached_per_min"] == pytest.approx(2.0)
+
+
+def test_inner_rests_tell_a_wait_from_a_stop_at_a_corner():
+    def point(q, v=0.0):
+        return types.SimpleNamespace(positions=(q, 0.0), velocities=(v, 0.0), accelerations=(0.0, 0.0))
+    # rest, move, rest at 1 (a corner), move, rest at 2 held (a wait: the same positions at rest twice), move, rest
+    points = [point(0.0), point(0.5, 1.0), point(1.0), point(1.5, 1.0), point(2.0), point(2.0), point(2.5, 1.0),
+              point(3.0)]
+    assert cell_run.inner_rests(points) == {"inner_rests": 3, "waits": 2}
 
 
 def test_rss_of_this_process_and_of_none():
