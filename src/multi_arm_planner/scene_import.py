@@ -433,16 +433,24 @@ def apply_to_cell(cell, objects, replace=False):
     wanted = [EnvironmentEntry(o["name"], o["type"], o["dimensions"], o["pose"], o.get("mesh", ""),
                                o.get("vertices"), o.get("triangles"))
               for o in cell.objects() if o["name"] not in incoming and not (replace and o["name"] not in own)]
-    trial = cell.copy()
-    apply_environment(trial, wanted)  # what the cell holds already: valid
+    entries = {w.name: w for w in wanted}  # in order; a scene object replaces the held one of its name
     for o in objects:
-        wanted = [w for w in wanted if w.name != o.name]
-        wanted.append(EnvironmentEntry(o.name, o.type, o.dimensions, o.pose, "", o.vertices, o.triangles))
-        try:
-            apply_environment(trial, wanted)
-        except ValueError as e:
-            raise SceneImportError(f"object {o.name!r}: {e} (nothing was changed)") from None
-    apply_environment(cell, wanted)
+        entries.pop(o.name, None)
+        entries[o.name] = EnvironmentEntry(o.name, o.type, o.dimensions, o.pose, "", o.vertices, o.triangles)
+    try:
+        apply_environment(cell.copy(), list(entries.values()))
+    except ValueError:
+        # Which object the cell refuses: what it holds already is valid, then the scene's objects one by one
+        # (each call changes one object; the whole scene at once above, so a scene the cell takes costs one).
+        trial = cell.copy()
+        apply_environment(trial, wanted)
+        for o in objects:
+            wanted = [w for w in wanted if w.name != o.name] + [entries[o.name]]
+            try:
+                apply_environment(trial, wanted)
+            except ValueError as e:
+                raise SceneImportError(f"object {o.name!r}: {e} (nothing was changed)") from None
+    apply_environment(cell, list(entries.values()))
     return cell.objects()
 
 
