@@ -638,8 +638,8 @@ Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::ve
     std::vector<double> best(n, 0.0);
     std::vector<bool> found(n, false);
     // Apart, a joint's share must also not put a breakpoint within kShortestPhase of another share's (as aligned()
-    // keeps the two segments' own): the breakpoints of every share placed so far.
-    // Only those from where this leg's shares may start on (each joint's shares start later leg by leg).
+    // keeps the two segments' own): the breakpoints of the shares placed so far, from where this leg's shares may
+    // start on (each joint's shares start later leg by leg).
     std::vector<double> placed;
     const std::vector<double> points = sum.legs[i].breakpoints();
     double from = std::numeric_limits<double>::infinity();
@@ -654,8 +654,8 @@ Superposition overlapped(const std::vector<Eigen::VectorXd>& path, const std::ve
       }
       if (!reaches) break;
     }
-    // How much later than `start` the share of joint j must start for its breakpoints to meet or keep off the
-    // others' (0: none that close; negative: no such shift found).
+    // How much later than `start` the share of joint j must start for a breakpoint that falls close to another
+    // share's to meet it or keep 1 ms off it (0: none falls that close).
     auto clash = [&](std::size_t j, double start) {
       if (!sum.moves(i, j)) return 0.0;
       for (double b : points)
