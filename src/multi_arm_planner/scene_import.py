@@ -433,24 +433,19 @@ def apply_to_cell(cell, objects, replace=False):
     wanted = [EnvironmentEntry(o["name"], o["type"], o["dimensions"], o["pose"], o.get("mesh", ""),
                                o.get("vertices"), o.get("triangles"))
               for o in cell.objects() if o["name"] not in incoming and not (replace and o["name"] not in own)]
-    entries = {w.name: w for w in wanted}  # in order; a scene object replaces the held one of its name
-    for o in objects:
-        entries.pop(o.name, None)
-        entries[o.name] = EnvironmentEntry(o.name, o.type, o.dimensions, o.pose, "", o.vertices, o.triangles)
+    scene = [EnvironmentEntry(o.name, o.type, o.dimensions, o.pose, "", o.vertices, o.triangles) for o in objects]
     try:
-        apply_environment(cell.copy(), list(entries.values()))
+        apply_environment(cell.copy(), wanted + scene)
     except ValueError:
-        # Which object the cell refuses: what it holds already is valid, then the scene's objects one by one
-        # (each call changes one object; the whole scene at once above, so a scene the cell takes costs one).
+        # Which object the cell refuses: what it holds already is valid, then the scene's objects one more at a time
+        # (the whole scene at once above, so a scene the cell takes costs one call).
         trial = cell.copy()
-        apply_environment(trial, wanted)
-        for o in objects:
-            wanted = [w for w in wanted if w.name != o.name] + [entries[o.name]]
+        for k, o in enumerate(objects):
             try:
-                apply_environment(trial, wanted)
+                apply_environment(trial, wanted + scene[:k + 1])
             except ValueError as e:
                 raise SceneImportError(f"object {o.name!r}: {e} (nothing was changed)") from None
-    apply_environment(cell, list(entries.values()))
+    apply_environment(cell, wanted + scene)
     return cell.objects()
 
 
