@@ -197,10 +197,11 @@ Trajectory timeParameterize(const std::vector<Eigen::VectorXd>& waypoints, const
 /// limits, found on a grid from the largest down (feasibility is not monotonic in the overlap) and checked on the
 /// exact spline. `per_joint`: each joint by the largest overlap that keeps its own limits (tau_ij apart: a corner
 /// where one joint turns back and another goes on fits no single overlap), its breakpoints kept off the other
-/// joints' by at least 1 ms (a joint no overlap fits waits that much longer); else one overlap for all (tau_i: the motion stays in the plane of the corner's two
-/// segments), which is also the fallback. The segments may be stretched in time to leave room for larger overlaps
-/// — all by one factor up to 1.5, then the two of each corner that still stops by up to 2 — whenever that arrives
-/// sooner. Like every trajectory it must be certified before use: the corners are cut.
+/// joints' by at least 1 ms (a joint no overlap fits waits that much longer); else one overlap for all (tau_i: the
+/// motion stays in the plane of the corner's two segments), which is also the fallback. The segments may be
+/// stretched in time to leave room for larger overlaps — all by one factor up to 1.5, then the two of each corner
+/// that still stops by up to 2 — whenever that arrives sooner. Like every trajectory it must be certified before
+/// use: the corners are cut.
 Trajectory timeParameterizeBlended(const std::vector<Eigen::VectorXd>& waypoints,
                                    const std::vector<JointLimits>& limits, double start_time,
                                    double max_spacing = 0.1, bool per_joint = true);

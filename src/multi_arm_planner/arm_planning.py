@@ -166,9 +166,7 @@ def _without_stops(cell, checker, arm, trajectory, path):
     `trajectory` (the corners are cut: the blended motion is not the one certified before)."""
     if len(path) < 3:
         return trajectory
-    for per_joint in (True, False):  # apart first (mostly the quicker); together stays nearer the path
-        smooth = cell.time_parameterize(arm, path, trajectory.start_time, stop_at_waypoints=False,
-                                        per_joint=per_joint)
+    for smooth in cell.timings_without_stops(arm, path, trajectory.start_time):
         if smooth.duration < trajectory.duration - SHORTER_BY and _certified(cell, checker, arm, smooth):
             return smooth
     return trajectory

@@ -179,6 +179,13 @@ class Cell:
                                        bool(stop_at_waypoints), bool(per_joint))
         return Trajectory.wrap(self.arm_joint_names(arm), core)
 
+    def timings_without_stops(self, arm, waypoints, start_time=0.0):
+        """The path's timings that do not stop at its inner waypoints, in the order to try them (each must still be
+        certified): each joint cutting its corners by its own overlap (mostly the quicker), then all together
+        (nearer the path)."""
+        for per_joint in (True, False):
+            yield self.time_parameterize(arm, waypoints, start_time, stop_at_waypoints=False, per_joint=per_joint)
+
     def check_limits(self, arm, trajectory):
         """'' when `trajectory` stays within every joint's position, velocity, acceleration and jerk limit, else which."""
         return _core.check_limits(self._scene, arm, trajectory._core)

@@ -251,14 +251,12 @@ class Planner:
 
     def _without_stops(self, cc, arm, trajectory, committed):
         """The same path without stopping at its intermediate waypoints (its moves overlapping at the corners,
-        Cell.time_parameterize(stop_at_waypoints=False); waits dropped) when that arrives sooner and is certified:
+        Cell.timings_without_stops, in their order; waits dropped) when that arrives sooner and is certified:
         free of the others in time, of the environment and of itself, and at rest after arrival. Else `trajectory`."""
         rest = trajectory.rest_points()
         if len(rest) < 3:
             return trajectory
-        for per_joint in (True, False):  # apart first (mostly the quicker); together stays nearer the path
-            smooth = self.cell.time_parameterize(arm, trajectory.positions[rest], trajectory.start_time,
-                                                 stop_at_waypoints=False, per_joint=per_joint)
+        for smooth in self.cell.timings_without_stops(arm, trajectory.positions[rest], trajectory.start_time):
             if smooth.end_time < trajectory.end_time - 1e-6 and cc.is_trajectory_valid(arm, smooth) and \
                     self.rest_is_free(cc, arm, smooth, committed):
                 return smooth
