@@ -28,6 +28,9 @@ PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its 
                       "blockers: for goal_blocked, the arms whose rests the goal configuration touches.")
 
 
+MoreTime = collections.namedtuple("MoreTime", "seconds")
+MoreTime.__doc__ = "A colliding run wants a Rework given this many seconds: the plan is to start that much later."
+
 REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
 WAIT_RESOLUTION = 0.05  # s: how close the search for the shortest certified wait comes to it
 WAIT_STEPS = 16  # the steps in which that search first scans the waits (each a check of the motion)
@@ -66,9 +69,11 @@ class ReworkTimeEstimator:
         self.collisions = MovingAverage(collisions)
         self.plans = Latency(initial=0.05, margin=0.002)
 
-    def estimate(self, points):
+    def estimate(self, points, elapsed=0.0):
+        """Seconds from the start of planning until it is done, for a naive trajectory of `points` rest points found
+        after `elapsed` seconds of it: the formula covers what follows the naive plan (its checks and reworks)."""
         t = self.scale * (self.t_path.value * max(points - 1, 0) + self.t_rework.value * self.collisions.value)
-        return max(t, self.plans.bound())
+        return max(elapsed + t, self.plans.bound())
 
     def rework_time(self):
         """The time to give one Rework: lambda * t_rework."""
@@ -143,7 +148,10 @@ class Planner:
         if not naive.success:
             return PlanResult(None, 0.0, f"naive plan: {naive.reason}", 0, 0.0, self.clock() - timer,
                               error=naive.error)
-        est_time = max(self.estimator.estimate(len(naive.trajectory.rest_points())), float(min_estimate))
+        # The naive plan's own time counts: a slow one (a detour, 0.3 s seen) left the Rework 34 ms of a 0.39 s
+        # estimate that did not count it.
+        est_time = max(self.estimator.estimate(len(naive.trajectory.rest_points()), self.clock() - timer),
+                       float(min_estimate))
         for stage in ("estimate", "rework"):                                         # EstimateReworkTime
             lead = self.start_lead()
             start_at = now + est_time + lead                                         # SetStartTime
@@ -164,11 +172,11 @@ class Planner:
             done = self._rework_collisions(cc, arm, naive.trajectory, committed, deadline,
                                            need=self.estimator.rework_time() if stage == "estimate" else 0.0,
                                            settle=_settle_time(naive.trajectory, committed))
-            if done is not None:
+            if not isinstance(done, MoreTime):
                 break
             # A stretch must be reworked and the estimate leaves too little time for it: start later, as late as
-            # a Rework's time needs, and check that timing (the collisions move with it).
-            est_time = max(est_time, self.clock() - timer + self.estimator.rework_time() + REWORK_MARGIN)
+            # the Rework wants, and check that timing (the collisions move with it).
+            est_time = max(est_time, self.clock() - timer + done.seconds + REWORK_MARGIN)
         result, reworked, reworks, resolved, checks, check_time, rework_time, failure = done
         elapsed = self.clock() - timer
         if failure:
@@ -189,7 +197,8 @@ class Planner:
         the arm waits where the run starts (as briefly as certified, at most until the others' motions have ended:
         `settle`) and then goes on as the naive trajectory does. (trajectory, reworked stretches, reworks, colliding
         runs resolved (by a rework or a wait), checks, check time, time spent resolving them, failure reason or '');
-        None when a run must be resolved and less than `need` seconds are left for it."""
+        MoreTime when a run must be resolved and less than `need` seconds are left for it, or (when `need` is
+        given) its Rework failed in less than half the budget: a later start can give it that time."""
         rest = naive.rest_points()
         pieces, reworked, reworks, resolved, checks, check_time, rework_time = [], [], 0, 0, 0, 0.0, 0.0
         segments = [_piece(naive, a, b) for a, b in zip(rest, rest[1:])]
@@ -220,7 +229,7 @@ class Planner:
             if (need and left < need) or left <= 0.002:
                 rework_time += self.clock() - t
                 if need:  # a later start gives the wait's search and a rework their time (a wait absorbs it)
-                    return None
+                    return MoreTime(need)
                 if waited is not None:
                     pieces.append(waited)  # no time for a rework, but waiting for the others works
                     break
@@ -237,7 +246,9 @@ class Planner:
             reworks += 1
             if not r.success:
                 if need and not reworked and left < 0.5 * self.budget:
-                    return None  # a later start gives the Rework more time (up to the budget)
+                    # A later start gives the Rework twice the time it had (the deadline caps it at the budget):
+                    # given only the estimate's a Rework once more, it failed again as surely (seen in e2e runs).
+                    return MoreTime(2.0 * left)
                 return (None, reworked, reworks, resolved, checks, check_time, rework_time,
                         f"rework failed: {r.reason}")
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits

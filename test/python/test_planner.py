@@ -410,3 +410,48 @@ def test_a_rework_given_the_budget_that_fails_says_so(cell):
                        earliest_start=2.0)
     assert res.trajectory is None and res.error == "rework_failed" and res.reason == "rework failed: no path (test)"
     assert reworker.calls == 1 and res.reworks == 1
+
+
+def test_the_estimate_counts_the_time_the_naive_plan_took(cell, monkeypatch):
+    # A naive plan that takes 0.2 s (a detour through RRT-Connect; 0.3 s seen in an e2e run) is part of planning:
+    # the start the estimate sets leaves room for it, so it neither overruns nor eats the time of what follows.
+    naive_plan = cell.naive_plan
+
+    def slow(*args, **kwargs):
+        time.sleep(0.2)
+        return naive_plan(*args, **kwargs)
+
+    monkeypatch.setattr(cell, "naive_plan", slow)
+    planner = Planner(cell, planner="birrt", estimator=ReworkTimeEstimator(t_path=0.001, t_rework=0.0))
+    pose = cell.fk("right_arm", np.array([0.3, -1.2, 1.0, -0.8, 1.2, 0.0]))
+    res = planner.plan("right_arm", H, pose, {"left_arm": H}, now=time.monotonic())
+    assert res.reason == "" and res.planning_time >= 0.2
+    assert res.estimate >= 0.2 and res.to_wait >= 0.0, (res.estimate, res.to_wait)
+
+
+class ReworkerWantingTime:
+    """The real Rework, failing when given less than `factor` times the time it had in its first call (a Rework
+    that had too little time to find a path); records the times it was given."""
+
+    def __init__(self, factor):
+        self.factor, self.budgets = factor, []
+
+    def __call__(self, cc, arm, start, start_time, goal, planner, budget, committed, sampler, refine):
+        self.budgets.append(budget)
+        if budget < self.factor * self.budgets[0]:
+            return ReworkResult(False, None, budget, "no path found in time (test)", 0, 0.0)
+        return cc.rework(arm, start, start_time, goal, planner, budget, sampler, refine=refine)
+
+
+def test_a_rework_that_failed_for_lack_of_time_gets_twice_that_time_with_a_later_start(cell):
+    # The estimate leaves the Rework some 0.1 s and it finds nothing in that time: the plan starts later so that
+    # the Rework gets twice the time (not once more the estimate's, in which it fails as surely), and succeeds.
+    left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
+    committed = {"left_arm": left}
+    reworker = ReworkerWantingTime(1.9)
+    planner = Planner(cell, planner="birrt", budget=2.0, reworker=reworker,
+                      estimator=ReworkTimeEstimator(t_path=0.0, t_rework=0.01, collisions=0.0))
+    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=time.monotonic(), min_estimate=0.15)
+    assert res.reason == "", (res.reason, reworker.budgets)
+    assert len(reworker.budgets) == 2 and reworker.budgets[1] >= 1.9 * reworker.budgets[0], reworker.budgets
+    assert res.reworks >= 1 and dense_free(cell, res.trajectory, committed)
