@@ -166,11 +166,17 @@ class Planner:
             if reason:
                 return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error,
                                   naive=naive.trajectory, blockers=tuple(blockers))
+            detour = None
+            if target.ndim == 2 and not cc.is_trajectory_valid(arm, naive.trajectory):
+                detour = self.free_goal(cc, arm, start, target, naive, committed)
+                if detour is not None and detour.trajectory.end_time <= naive.trajectory.end_time:
+                    naive, detour = detour, None  # no later than the colliding one: nothing to rework
             # The trajectory starts at its promised time: a rework that ends later is useless, so the time until
             # the goal must be sent is Rework's deadline (and the planning budget its cap).
             deadline = timer + min(self.budget, start_at - lead - now) - REWORK_MARGIN
-            done = self._rework_collisions(cc, arm, naive.trajectory, committed, deadline,
-                                           need=self.estimator.rework_time() if stage == "estimate" else 0.0,
+            # With a detour at hand, a Rework short of time does not move the start: the detour is the fallback.
+            need = self.estimator.rework_time() if stage == "estimate" and detour is None else 0.0
+            done = self._rework_collisions(cc, arm, naive.trajectory, committed, deadline, need=need,
                                            settle=_settle_time(naive.trajectory, committed))
             if not isinstance(done, MoreTime):
                 break
@@ -178,6 +184,9 @@ class Planner:
             # the Rework wants, and check that timing (the collisions move with it).
             est_time = max(est_time, self.clock() - timer + done.seconds + REWORK_MARGIN)
         result, reworked, reworks, resolved, checks, check_time, rework_time, failure = done
+        if detour is not None and (failure or result.end_time > detour.trajectory.end_time):
+            # The Rework failed, or arrives later than the detour: the detour it is, with no stretch reworked.
+            naive, result, reworked, reworks, failure = detour, detour.trajectory, [], 0, ""
         elapsed = self.clock() - timer
         if failure:
             return PlanResult(None, 0.0, failure, reworks, est_time, elapsed, error="rework_failed",
@@ -344,15 +353,37 @@ class Planner:
         trajectory = self.cell.time_parameterize(arm, np.array([start, goal]), start_time)
         return NaivePlan(True, "", "", np.array(goal), True, trajectory, 0.0)
 
+    def _other_solutions(self, cc, arm, start, pose, naive, committed):
+        """The pose's IK solutions other than the naive plan's (nearest to `start` first) that are free where the
+        other arms will rest."""
+        settle = _settle_time(naive.trajectory, committed)
+        return [q for q in self.cell.ik(arm, pose, seed=start)
+                if np.abs(q - naive.goal).max() >= 1e-6 and cc.is_valid(arm, q, settle + 1.0)]
+
+    def free_goal(self, cc, arm, start, pose, naive, committed):
+        """The naive trajectory collides with the others in time (the naive plan's IK choice ignores them):
+        another solution of the same pose reached by a straight move that is certified free of them as they move,
+        at the same start time, and at rest after arrival — the soonest arriving — as a NaivePlan; None when there
+        is none. A few checks against a Rework's tenths of a second: in an e2e run, 3 of the 9 failed Reworks had
+        such a way to their pose (and 4 no way at all)."""
+        best = None
+        for q in self._other_solutions(cc, arm, start, pose, naive, committed):
+            alternative = self.straight_naive(arm, start, q, committed, naive.trajectory.start_time)
+            if alternative is None or (best is not None and
+                                       alternative.trajectory.end_time >= best.trajectory.end_time):
+                continue
+            if cc.is_trajectory_valid(arm, alternative.trajectory) and \
+                    self.rest_is_free(cc, arm, alternative.trajectory, committed):
+                best = alternative
+        return best
+
     def other_goal(self, cc, arm, start, pose, naive, committed):
         """The naive plan's IK solution collides with where another arm will rest: another solution of the same
         pose that does not (the naive plan's own choice ignores the other arms), reached by a certified straight
         move, or else by a naive plan to that solution (all of them within a quarter of the naive budget: a
         refusal must not cost the arm seconds), as a NaivePlan with the same start time; None when there is none."""
-        settle = _settle_time(naive.trajectory, committed)
         start_time = naive.trajectory.start_time
-        others = [q for q in self.cell.ik(arm, pose, seed=start)
-                  if np.abs(q - naive.goal).max() >= 1e-6 and cc.is_valid(arm, q, settle + 1.0)]
+        others = self._other_solutions(cc, arm, start, pose, naive, committed)
         for q in others:
             alternative = self.straight_naive(arm, start, q, committed, start_time)
             if alternative is not None and self.executable(cc, arm, alternative.trajectory, committed)[0] == "":

@@ -15,7 +15,8 @@ L = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.090
               1.2200879940265308, -1.5707963267948961])
 G = np.array([-0.654, -1.828, -1.761, 0.448, 0.654, 1.571])
 # A right-arm goal near the left arm's place in front, whose IK solution nearest home is itself, free once the
-# left arm is there, and whose straight, fastest move runs into the left arm on its way there.
+# left arm is there, and whose straight, fastest move runs into the left arm on its way there. (Tests of the Rework
+# plan to these joints: the pose has another solution reached free of the left arm, which a plan to it takes.)
 C = np.array([-0.688, -2.372, -1.386, -0.17, 0.48, 1.598])
 
 
@@ -78,7 +79,7 @@ def test_plan_reworks_a_collision_with_the_moving_arm(cell):
     naive.trajectory.start_time = 0.05
     checker = planner.collision_checker("right_arm", committed)
     assert not checker.is_trajectory_valid("right_arm", naive.trajectory), "the naive move must collide"
-    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=0.0)
+    res = planner.plan("right_arm", H, C, committed, now=0.0)
     assert res.reason == "", res.reason
     assert res.reworks >= 1
     assert dense_free(cell, res.trajectory, committed)
@@ -91,7 +92,7 @@ def test_plan_reworks_a_collision_with_the_moving_arm(cell):
 def test_a_rework_never_runs_past_the_budget(cell):
     # A budget with no time for a rework: Plan gives up at once instead of finishing after the promised start.
     left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
-    res = Planner(cell, planner="birrt", budget=0.01).plan("right_arm", H, cell.fk("right_arm", C),
+    res = Planner(cell, planner="birrt", budget=0.01).plan("right_arm", H, C,
                                                            {"left_arm": left}, now=0.0)
     assert res.trajectory is None and res.error == "rework_failed"
     assert "no time left for a rework" in res.reason and res.planning_time < 0.5
@@ -104,7 +105,7 @@ def test_a_plan_that_needs_a_rework_starts_late_enough_for_it(cell):
     committed = {"left_arm": left}
     estimator = ReworkTimeEstimator(t_path=0.0, t_rework=0.15, collisions=0.0)
     planner = Planner(cell, planner="birrt", budget=2.0, estimator=estimator, start_lead=0.01)
-    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=time.monotonic())
+    res = planner.plan("right_arm", H, C, committed, now=time.monotonic())
     assert res.reason == "", res.reason
     assert res.estimate >= estimator.rework_time()
     assert dense_free(cell, res.trajectory, committed)
@@ -240,7 +241,7 @@ def test_a_reworked_plan_arrives_no_later_than_waiting_for_the_other_arm(cell):
     left = cell.time_parameterize("left_arm", [H, L], start_time=0.0)
     committed = {"left_arm": left}
     planner = Planner(cell, planner="birrt", budget=2.0, estimator=ReworkTimeEstimator(t_rework=0.5))
-    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=0.0)
+    res = planner.plan("right_arm", H, C, committed, now=0.0)
     assert res.reason == "", res.reason
     naive = cell.naive_plan("right_arm", H, cell.fk("right_arm", C))
     waiting = cell.time_parameterize("right_arm", [H, naive.trajectory.positions[-1]], start_time=left.end_time)
@@ -271,7 +272,7 @@ def test_a_waiting_plan_goes_once_the_arm_in_its_way_has_passed(cell):
     committed = {"left_arm": left}
     reworker = FailingReworker()
     planner = Planner(cell, budget=2.0, estimator=ReworkTimeEstimator(t_rework=0.5), reworker=reworker)
-    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=0.0)
+    res = planner.plan("right_arm", H, C, committed, now=0.0)
     assert res.reason == "" and res.reworks == 0 and reworker.calls >= 1, res.reason
     naive = cell.naive_plan("right_arm", H, cell.fk("right_arm", C)).trajectory
     moves_at = res.trajectory.end_time - naive.duration
@@ -406,7 +407,7 @@ def test_a_rework_given_the_budget_that_fails_says_so(cell):
     assert cell.check(a) and cell.check(b) and not cell.check_segment(a, b)
     reworker = FailingReworker()
     planner = Planner(cell, budget=1.0, reworker=reworker)
-    res = planner.plan("right_arm", start, cell.fk("right_arm", goal), {"left_arm": parked}, now=0.0,
+    res = planner.plan("right_arm", start, goal, {"left_arm": parked}, now=0.0,
                        earliest_start=2.0)
     assert res.trajectory is None and res.error == "rework_failed" and res.reason == "rework failed: no path (test)"
     assert reworker.calls == 1 and res.reworks == 1
@@ -451,7 +452,28 @@ def test_a_rework_that_failed_for_lack_of_time_gets_twice_that_time_with_a_later
     reworker = ReworkerWantingTime(1.9)
     planner = Planner(cell, planner="birrt", budget=2.0, reworker=reworker,
                       estimator=ReworkTimeEstimator(t_path=0.0, t_rework=0.01, collisions=0.0))
-    res = planner.plan("right_arm", H, cell.fk("right_arm", C), committed, now=time.monotonic(), min_estimate=0.15)
+    res = planner.plan("right_arm", H, C, committed, now=time.monotonic(), min_estimate=0.15)
     assert res.reason == "", (res.reason, reworker.budgets)
     assert len(reworker.budgets) == 2 and reworker.budgets[1] >= 1.9 * reworker.budgets[0], reworker.budgets
     assert res.reworks >= 1 and dense_free(cell, res.trajectory, committed)
+
+
+def test_a_pose_whose_nearest_ik_solution_meets_the_other_arm_is_reached_by_another_one_when_that_is_sooner(cell):
+    # The naive plan takes the IK solution nearest the start, which ignores the left arm; the way to it meets the
+    # left arm as it moves to L, and no Rework finds a path (FailingReworker), so that solution is reached by waiting.
+    # Another solution of the same pose is reached by a straight move free of the left arm: sooner than the wait.
+    q = np.array([-1.2915, -1.1044, -2.3672, -1.6176, 0.6573, 1.4514])
+    pose = cell.fk("right_arm", q)
+    committed = {"left_arm": cell.time_parameterize("left_arm", [H, L], start_time=0.0)}
+    naive = cell.naive_plan("right_arm", H, pose, 0.1)
+    assert np.abs(naive.goal - q).max() > 0.5 and not dense_free(cell, naive.trajectory, committed)
+    waiting = Planner(cell, reworker=FailingReworker()).plan("right_arm", H, naive.goal, committed, now=0.0)
+    assert waiting.reason == "" and len(waiting.trajectory.rest_points()) == 3, "it waits, then goes"
+    reworker = FailingReworker()
+    res = Planner(cell, reworker=reworker).plan("right_arm", H, pose, committed, now=0.0)
+    assert res.reason == "" and res.reworks == 0 and reworker.calls == 1, res.reason
+    t = res.trajectory
+    np.testing.assert_allclose(cell.fk("right_arm", t.positions[-1]), pose, atol=1e-9)
+    assert np.abs(t.positions[-1] - naive.goal).max() > 0.5 and len(t.rest_points()) == 2
+    assert dense_free(cell, t, committed) and cell.check_limits("right_arm", t) == ""
+    assert t.end_time < waiting.trajectory.end_time - 0.05, (t.end_time, waiting.trajectory.end_time)
