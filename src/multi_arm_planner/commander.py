@@ -28,6 +28,7 @@ import time
 import numpy as np
 
 from . import goal_events as ev
+from .cell import NaivePlan
 from .execution_monitor import LAG_TOLERANCE, ExecutionMonitor, endangered
 from .latency import Latency
 from .planner import Planner
@@ -764,11 +765,19 @@ class Commander:
                 if name in idle and name not in self._make_way
                 and float(np.abs(group.joints() - self._home(name)).max()) > HOME_TOLERANCE]
 
+        naive = result.naive
+
         def frees(homing):
             world = dict(committed, **{name: self._home(name) for name in homing})
             checker = self.planner.collision_checker(arm, world)
-            return checker.is_trajectory_valid(arm, result.naive) and \
-                checker.is_valid(arm, result.naive.positions[-1], result.naive.end_time + 1.0)
+            if checker.is_trajectory_valid(arm, naive) and checker.is_valid(arm, naive.positions[-1],
+                                                                            naive.end_time + 1.0):
+                return True
+            # The naive plan's IK choice ignores the other arms, and may collide with them at home too: another
+            # solution of the pose may be the one they free (seen: a goal discarded, the arm in its way idle).
+            chosen = NaivePlan(True, "", "", naive.positions[-1], True, naive, 0.0)
+            alternative = self.planner.other_goal(checker, arm, naive.positions[0], goal.pose, chosen, world)
+            return alternative is not None and checker.is_trajectory_valid(arm, alternative.trajectory)
 
         chosen, together = [name for name in idle if frees([name])], False
         if not chosen and len(idle) > 1 and frees(idle):

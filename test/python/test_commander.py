@@ -291,6 +291,35 @@ def test_make_way_only_when_it_frees_the_goal(setup):
     assert not left.executed and not [e for e in cmd.events if e.event == "make_way"]
 
 
+def test_an_arm_in_the_way_makes_way_when_with_it_home_another_ik_solution_of_the_goal_is_free(setup):
+    # Seen in an e2e run: the right arm's goal, from where it was, went to an IK solution that collides with the
+    # left arm where it rested idle and at home too. Only another solution is free with the left arm home; the
+    # left arm was not asked to make way, and the goal was discarded ("nothing in the cell will change that").
+    cell, cmd, outcomes = setup
+    right_at = np.array([-2.862577245491983, -2.0834624378905313, 1.985812222224499, -1.2194416119561822,
+                         2.998020141180595, 0.8139155728466005])
+    left_at = np.array([-0.47169095543507333, -1.9581501481356027, 2.673083312551438, 2.0878351316904347,
+                        -2.4673233036763955, 0.037587818936142284])
+    free_with_left_home = np.array([2.5576173690120356, -0.838318040317797, 0.49631784074592844, 3.0665264722239867,
+                                    0.16922888263105929, 3.046947715277486])
+    pose = cell.fk("right_arm", free_with_left_home)
+    cmd.groups["right_arm"].q, cmd.groups["left_arm"].q = right_at.copy(), left_at.copy()
+
+    def free(left, q):
+        full = cell.home.copy()
+        full[cell.arm_slice("left_arm")], full[cell.arm_slice("right_arm")] = left, q
+        return cell.check(full)
+    solutions = cell.ik("right_arm", pose, seed=right_at)
+    assert not any(free(left_at, q) for q in solutions)  # blocked where the left arm is
+    assert [free(arm_home(cell, "left_arm"), q) for q in solutions].count(True) == 1  # one free with it home
+    assert not free(arm_home(cell, "left_arm"), cell.naive_plan("right_arm", right_at, pose).goal)
+    goal = cmd.submit(pose, "right_arm", 0)
+    cmd.start()
+    assert wait_for(outcomes, 1)
+    assert goal.outcome == "reached", goal.reason
+    assert [e for e in cmd.events if e.event == "make_way" and e.arm == "left_arm"]
+
+
 def test_an_arm_that_goes_idle_as_a_goal_it_blocks_is_refused_makes_way_once_it_is_idle(setup, monkeypatch):
     """The refused attempt looks once at which arms are idle, for making way and for what to wait for. The left arm,
     parked where the goal goes, is made to turn idle just after that look (its motion ending then): the goal waits
