@@ -166,11 +166,16 @@ class Planner:
             if reason:
                 return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error,
                                   naive=naive.trajectory, blockers=tuple(blockers))
-            detour = None
-            if target.ndim == 2 and not cc.is_trajectory_valid(arm, naive.trajectory):
+            checked = self.clock()
+            free, detour = cc.is_trajectory_valid(arm, naive.trajectory), None
+            if not free and target.ndim == 2:
                 detour = self.free_goal(cc, arm, start, target, naive, committed)
                 if detour is not None and detour.trajectory.end_time <= naive.trajectory.end_time:
-                    naive, detour = detour, None  # no later than the colliding one: nothing to rework
+                    naive, detour, free = detour, None, True  # no later than the colliding one
+            if free:  # certified whole: nothing to find or rework (the time per waypoint segment is learned)
+                done = (naive.trajectory, [], 0, 0, max(len(naive.trajectory.rest_points()) - 1, 1),
+                        self.clock() - checked, 0.0, "")
+                break
             # The trajectory starts at its promised time: a rework that ends later is useless, so the time until
             # the goal must be sent is Rework's deadline (and the planning budget its cap).
             deadline = timer + min(self.budget, start_at - lead - now) - REWORK_MARGIN
