@@ -348,6 +348,66 @@ def reworked_against_waiting(cell, r):
     return out
 
 
+def _recorded_motion(cell, arm, joints, start, end):
+    """`arm`'s motion as its joint states {arm: [stamps, positions]} recorded it from `start` to `end` (a
+    Trajectory through every sample, velocities and accelerations by finite differences, at rest at both ends),
+    or where it was at `start` when it did not move then."""
+    stamps, positions = np.array(joints[arm][0]), np.array(joints[arm][1])
+    inside = (stamps >= start) & (stamps <= end)
+    if inside.sum() < 3:
+        return positions[min(np.searchsorted(stamps, start), len(stamps) - 1)]
+    t, q = stamps[inside], positions[inside]
+    v = np.gradient(q, t, axis=0)
+    a = np.gradient(v, t, axis=0)
+    v[[0, -1]] = a[[0, -1]] = 0.0
+    from multi_arm_planner.trajectory import Trajectory
+    return Trajectory(cell.arm_joint_names(arm), t - t[0], q, t[0], v, a)
+
+
+def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
+    """An oracle for the run's refused attempts whose Rework failed (or had no time): each request made again
+    offline, Plan given `budget` seconds (the deadline too), against the other arms as they really moved (their
+    joint states) until their last motion committed by the attempt's start ended, parked there after it; the arm
+    from where and when its last motion committed by then ends (plus the run's pipeline gap). `goals`: {goal id: 4x4
+    pose}. [(goal id, a plan was found, its planning seconds)]: a request none is found for with several times the
+    time did not fail for want of time alone (which does not prove that none exists)."""
+    from multi_arm_planner.planner import Planner
+    out, gaps = [], {}
+    for arm in r.get("arms", ARMS):  # the gap between an arm's motion and the next one committed while it ran
+        mine = sorted((m for m in r["motions"] if m["arm"] == arm), key=lambda m: m["start_time"])
+        between = [b["start_time"] - a["end_time"] for a, b in zip(mine, mine[1:]) if b["stamp"] < a["end_time"]]
+        gaps[arm] = statistics.median(between) if between else 0.0
+    for e in of_kind(r["events"], "refused"):
+        if e["code"] != "rework_failed":
+            continue
+        began = e["stamp"] - e["planning_time"]
+        arm = e["arm"]
+
+        def last_motion(a):
+            mine = [m for m in r["motions"] if m["arm"] == a and m["stamp"] <= began]
+            return max(mine, key=lambda m: m["end_time"]) if mine else None
+
+        own = last_motion(arm)
+        start = np.array(own["q_end"]) if own else cell.home[cell.arm_slice(arm)]
+        free_at = own["end_time"] if own and own["end_time"] > began else None
+        now = time.monotonic()
+        shift = now - began  # the replay's clock runs from the attempt's start
+        world = {}
+        for other in r.get("arms", ARMS):
+            if other == arm:
+                continue
+            last = last_motion(other)
+            motion = _recorded_motion(cell, other, r["joints"], began, last["end_time"] if last else began)
+            if hasattr(motion, "start_time"):
+                motion.start_time += shift
+            world[other] = motion
+        result = Planner(cell, planner=planner, budget=budget).plan(
+            arm, start, np.asarray(goals[e["id"]]), world, now=now, min_estimate=budget,
+            earliest_start=None if free_at is None else free_at + shift + gaps[arm])
+        out.append((e["id"], result.trajectory is not None, result.planning_time))
+    return out
+
+
 # ---- checks on a run (pure) ---------------------------------------------------------------------------------------
 def accounting(ids, counters, events, queue_left):
     """Whether each goal sent (`ids`, as submit_goal answered them) ended in exactly one outcome: the counters add up

@@ -193,3 +193,27 @@ def test_wait_then_go_waits_until_the_other_arm_has_passed(cell):
     # Known only as far as L_FRONT when the plan was made (its way back came later): no wait helps.
     at_l_front = there_and_back.times[there_and_back.rest_points()[1]]
     assert cell_run.wait_then_go(cell, committed, joints, {"left_arm": at_l_front}) is None
+
+
+def test_a_failed_rework_is_replayed_against_the_other_arm_as_it_really_moved(cell):
+    # The left arm moved home -> L_FRONT (committed at 0 s, its joint states recorded); two right-arm attempts that
+    # began at 0.2 s were refused with a failed Rework. Replayed: the goal at the left arm's tool where it then rests
+    # has no plan (each of its IK solutions touches the left arm there), the other one has.
+    to_front = cell.time_parameterize("left_arm", np.array([H, L_FRONT]))
+    motion = {"arm": "left_arm", "stamp": 0.0, "start_time": 0.0, "end_time": to_front.end_time,
+              "q_start": H.tolist(), "q_end": L_FRONT.tolist()}
+    blocked = cell.fk("left_arm", L_FRONT)
+    solutions = cell.ik("right_arm", blocked)
+
+    def with_left_there(q):
+        full = cell.home.copy()
+        full[cell.arm_slice("left_arm")], full[cell.arm_slice("right_arm")] = L_FRONT, q
+        return full
+    assert solutions and not any(cell.check(with_left_there(q)) for q in solutions)
+    free = cell.fk("right_arm", np.array([0.3, -1.2, 1.0, -0.8, 1.2, 0.0]))
+    refused = [dict(event(i, "refused", "rework_failed", planning_time=0.05, reworks=1, arm="right_arm"), stamp=0.25)
+               for i in (1, 2)]
+    run = {"events": refused, "motions": [motion], "arms": ["left_arm", "right_arm"],
+           "joints": {"left_arm": recorded(to_front, to_front.end_time + 1.0)}}
+    replays = cell_run.replay_failed_reworks(cell, run, {1: blocked, 2: free}, budget=0.5)
+    assert [(i, found) for i, found, _ in replays] == [(1, False), (2, True)]
