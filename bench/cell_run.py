@@ -232,7 +232,12 @@ def run_cell(name, goals, tmp, launch_args=(), window=0, timeout=None, rss_perio
         raise
     if rc != 0 or not os.path.exists(job_out):
         sys.exit(f"{os.path.basename(sys.argv[0])}: the {name} run failed (exit code {rc})")
-    with open(job_out) as f:
+    return kept_run(tmp, name)
+
+
+def kept_run(tmp, name):
+    """The result dict of run `name` as run_cell wrote it in `tmp` (a benchmark's --keep)."""
+    with open(os.path.join(tmp, f"{name}_out.json")) as f:
         return json.load(f)
 
 
@@ -374,7 +379,8 @@ def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
     from multi_arm_planner.planner import Planner
     out, gaps = [], {}
     for arm in r.get("arms", ARMS):  # the gap between an arm's motion and the next one committed while it ran
-        mine = sorted((m for m in r["motions"] if m["arm"] == arm), key=lambda m: m["start_time"])
+        mine = sorted((m for m in r["motions"] if m["arm"] == arm and m["event"] == "committed"),
+                      key=lambda m: m["start_time"])
         between = [b["start_time"] - a["end_time"] for a, b in zip(mine, mine[1:]) if b["stamp"] < a["end_time"]]
         gaps[arm] = statistics.median(between) if between else 0.0
     for e in of_kind(r["events"], "refused"):
@@ -384,20 +390,25 @@ def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
         arm = e["arm"]
 
         def last_motion(a):
-            mine = [m for m in r["motions"] if m["arm"] == a and m["stamp"] <= began]
-            return max(mine, key=lambda m: m["end_time"]) if mine else None
+            """(where a's last motion committed by then ends, when its motions end: a re-timing (`late`) may have
+            moved that), or (None, None)."""
+            known = [m for m in r["motions"] if m["arm"] == a and m["stamp"] <= began]
+            committed = [m for m in known if m["event"] == "committed"]
+            if not committed:
+                return None, None
+            return np.array(max(committed, key=lambda m: m["end_time"])["q_end"]), max(m["end_time"] for m in known)
 
-        own = last_motion(arm)
-        start = np.array(own["q_end"]) if own else cell.home[cell.arm_slice(arm)]
-        free_at = own["end_time"] if own and own["end_time"] > began else None
+        start, free_at = last_motion(arm)
+        start = cell.home[cell.arm_slice(arm)] if start is None else start
+        free_at = free_at if free_at is not None and free_at > began else None
         now = time.monotonic()
         shift = now - began  # the replay's clock runs from the attempt's start
         world = {}
         for other in r.get("arms", ARMS):
             if other == arm:
                 continue
-            last = last_motion(other)
-            motion = _recorded_motion(cell, other, r["joints"], began, last["end_time"] if last else began)
+            _, ends = last_motion(other)
+            motion = _recorded_motion(cell, other, r["joints"], began, began if ends is None else ends)
             if hasattr(motion, "start_time"):
                 motion.start_time += shift
             world[other] = motion

@@ -200,7 +200,7 @@ def test_a_failed_rework_is_replayed_against_the_other_arm_as_it_really_moved(ce
     # began at 0.2 s were refused with a failed Rework. Replayed: the goal at the left arm's tool where it then rests
     # has no plan (each of its IK solutions touches the left arm there), the other one has.
     to_front = cell.time_parameterize("left_arm", np.array([H, L_FRONT]))
-    motion = {"arm": "left_arm", "stamp": 0.0, "start_time": 0.0, "end_time": to_front.end_time,
+    motion = {"event": "committed", "arm": "left_arm", "stamp": 0.0, "start_time": 0.0, "end_time": to_front.end_time,
               "q_start": H.tolist(), "q_end": L_FRONT.tolist()}
     blocked = cell.fk("left_arm", L_FRONT)
     solutions = cell.ik("right_arm", blocked)
