@@ -374,7 +374,7 @@ def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
     offline, Plan given `budget` seconds (the deadline too), against the other arms as they really moved (their
     joint states) until their last motion committed by the attempt's start ended, parked there after it; the arm
     from where and when its last motion committed by then ends (plus the run's pipeline gap). `goals`: {goal id: 4x4
-    pose}. [(goal id, a plan was found, its planning seconds)]: a request none is found for with several times the
+    pose}. [(goal id, a plan was found, its planning seconds, the Planner's error code when not)]: a request none is found for with several times the
     time did not fail for want of time alone (which does not prove that none exists)."""
     from multi_arm_planner.planner import Planner
     out, gaps = [], {}
@@ -415,7 +415,7 @@ def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
         result = Planner(cell, planner=planner, budget=budget).plan(
             arm, start, np.asarray(goals[e["id"]]), world, now=now, min_estimate=budget,
             earliest_start=None if free_at is None else free_at + shift + gaps[arm])
-        out.append((e["id"], result.trajectory is not None, result.planning_time))
+        out.append((e["id"], result.trajectory is not None, result.planning_time, result.error))
     return out
 
 

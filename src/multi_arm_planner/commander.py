@@ -754,8 +754,9 @@ class Commander:
     # --- making way ---------------------------------------------------------------------------------------
     def _ask_to_make_way(self, arm, goal, result, idle):
         """`arm` was refused `goal` because other arms are in the way: `idle` other arms, not at home, go home (each
-        arm's worker does, when it finds no goal) — but only when the goal's naive trajectory is free with them at
-        home, so no arm moves for nothing: every arm that alone frees it, else the fewest of them that together
+        arm's worker does, when it finds no goal) — but only when the goal's naive trajectory, or another IK solution
+        of its pose (Planner.other_goal, as the next attempt would find it), is free with them at home, so no arm
+        moves for nothing: every arm that alone frees it, else the fewest of them that together
         do (several arms in the way, none enough by itself). An arm at home stays (home is where arms wait)."""
         if not self.make_way or result.naive is None:
             return

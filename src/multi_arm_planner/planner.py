@@ -29,7 +29,8 @@ PlanResult.__doc__ = ("Plan's answer: the trajectory (None on failure) with its 
 
 
 MoreTime = collections.namedtuple("MoreTime", "seconds")
-MoreTime.__doc__ = "A colliding run wants a Rework given this many seconds: the plan is to start that much later."
+MoreTime.__doc__ = ("A colliding run wants a Rework given this many seconds: the plan's start moves later, so that "
+                    "planning ends that long (plus REWORK_MARGIN) after now.")
 
 REWORK_MARGIN = 0.02  # s of the estimate kept for what follows a rework: splicing, the rest check, the commit
 WAIT_RESOLUTION = 0.05  # s: how close the search for the shortest certified wait comes to it
@@ -168,13 +169,14 @@ class Planner:
                                   naive=naive.trajectory, blockers=tuple(blockers))
             checked = self.clock()
             free, detour = cc.is_trajectory_valid(arm, naive.trajectory), None
+            check_time = self.clock() - checked
             if not free and target.ndim == 2:
                 detour = self.free_goal(cc, arm, start, target, naive, committed)
                 if detour is not None and detour.trajectory.end_time <= naive.trajectory.end_time:
                     naive, detour, free = detour, None, True  # no later than the colliding one
             if free:  # certified whole: nothing to find or rework (the time per waypoint segment is learned)
-                done = (naive.trajectory, [], 0, 0, max(len(naive.trajectory.rest_points()) - 1, 1),
-                        self.clock() - checked, 0.0, "")
+                done = (naive.trajectory, [], 0, 0, max(len(naive.trajectory.rest_points()) - 1, 1), check_time,
+                        0.0, "")
                 break
             # The trajectory starts at its promised time: a rework that ends later is useless, so the time until
             # the goal must be sent is Rework's deadline (and the planning budget its cap).
@@ -189,8 +191,10 @@ class Planner:
             # the Rework wants, and check that timing (the collisions move with it).
             est_time = max(est_time, self.clock() - timer + done.seconds + REWORK_MARGIN)
         result, reworked, reworks, resolved, checks, check_time, rework_time, failure = done
-        if detour is not None and (failure or result.end_time > detour.trajectory.end_time):
-            # The Rework failed, or arrives later than the detour: the detour it is, with no stretch reworked.
+        if detour is not None and (failure or result.end_time > detour.trajectory.end_time or
+                                   not self.rest_is_free(cc, arm, result, committed)):
+            # The Rework failed, arrives later than the detour or rests in the others' way: the detour it is, with
+            # no stretch reworked.
             naive, result, reworked, reworks, failure = detour, detour.trajectory, [], 0, ""
         elapsed = self.clock() - timer
         if failure:
@@ -211,8 +215,9 @@ class Planner:
         the arm waits where the run starts (as briefly as certified, at most until the others' motions have ended:
         `settle`) and then goes on as the naive trajectory does. (trajectory, reworked stretches, reworks, colliding
         runs resolved (by a rework or a wait), checks, check time, time spent resolving them, failure reason or '');
-        MoreTime when a run must be resolved and less than `need` seconds are left for it, or (when `need` is
-        given) its Rework failed in less than half the budget: a later start can give it that time."""
+        MoreTime when `need` is given and a run must be resolved with less than `need` seconds left for it, or
+        its Rework — the first, with no wait found — ran out of less than half the budget: a later start can give it
+        that time."""
         rest = naive.rest_points()
         pieces, reworked, reworks, resolved, checks, check_time, rework_time = [], [], 0, 0, 0, 0.0, 0.0
         segments = [_piece(naive, a, b) for a, b in zip(rest, rest[1:])]
@@ -259,10 +264,11 @@ class Planner:
                 break
             reworks += 1
             if not r.success:
-                if need and not reworked and left < 0.5 * self.budget:
-                    # A later start gives the Rework twice the time it had (the deadline caps it at the budget):
-                    # given only the estimate's a Rework once more, it failed again as surely (seen in e2e runs).
-                    return MoreTime(2.0 * left)
+                if need and not reworked and left < 0.5 * self.budget and r.planning_time >= 0.9 * left:
+                    # It ran out of time: a later start gives the Rework twice that (the wait's search takes its
+                    # share first; the deadline caps it at the budget). Given only the estimate's once more, it
+                    # failed again as surely (seen in e2e runs).
+                    return MoreTime(2.0 * left / (1.0 - WAIT_SEARCH_SHARE))
                 return (None, reworked, reworks, resolved, checks, check_time, rework_time,
                         f"rework failed: {r.reason}")
             # ApplyPhysicalConstraints: every reworked edge already is a rest-to-rest move within the limits

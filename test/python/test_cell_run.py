@@ -216,4 +216,4 @@ def test_a_failed_rework_is_replayed_against_the_other_arm_as_it_really_moved(ce
     run = {"events": refused, "motions": [motion], "arms": ["left_arm", "right_arm"],
            "joints": {"left_arm": recorded(to_front, to_front.end_time + 1.0)}}
     replays = cell_run.replay_failed_reworks(cell, run, {1: blocked, 2: free}, budget=0.5)
-    assert [(i, found) for i, found, _ in replays] == [(1, False), (2, True)]
+    assert [(i, found, error) for i, found, _, error in replays] == [(1, False, "goal_blocked"), (2, True, "")]

@@ -423,7 +423,7 @@ def test_the_estimate_counts_the_time_the_naive_plan_took(cell, monkeypatch):
         return naive_plan(*args, **kwargs)
 
     monkeypatch.setattr(cell, "naive_plan", slow)
-    planner = Planner(cell, planner="birrt", estimator=ReworkTimeEstimator(t_path=0.001, t_rework=0.0))
+    planner = Planner(cell, planner="birrt", estimator=ReworkTimeEstimator(t_path=0.02, t_rework=0.0))
     pose = cell.fk("right_arm", np.array([0.3, -1.2, 1.0, -0.8, 1.2, 0.0]))
     res = planner.plan("right_arm", H, pose, {"left_arm": H}, now=time.monotonic())
     assert res.reason == "" and res.planning_time >= 0.2
@@ -477,3 +477,17 @@ def test_a_pose_whose_nearest_ik_solution_meets_the_other_arm_is_reached_by_anot
     assert np.abs(t.positions[-1] - naive.goal).max() > 0.5 and len(t.rest_points()) == 2
     assert dense_free(cell, t, committed) and cell.check_limits("right_arm", t) == ""
     assert t.end_time < waiting.trajectory.end_time - 0.05, (t.end_time, waiting.trajectory.end_time)
+
+
+def test_a_pose_whose_rework_arrives_sooner_than_the_detour_keeps_the_rework(cell):
+    # The same pose: the detour to its other solution arrives later than the naive trajectory, and a Rework that
+    # reaches the naive plan's own solution as soon as the naive trajectory would (StraightReworker: no detour of
+    # its own) arrives first, so it is kept.
+    q = np.array([-1.2915, -1.1044, -2.3672, -1.6176, 0.6573, 1.4514])
+    pose = cell.fk("right_arm", q)
+    committed = {"left_arm": cell.time_parameterize("left_arm", [H, L], start_time=0.0)}
+    naive = cell.naive_plan("right_arm", H, pose, 0.1)
+    reworker = StraightReworker(cell)
+    res = Planner(cell, reworker=reworker).plan("right_arm", H, pose, committed, now=0.0)
+    assert res.reason == "" and res.reworks == 1 and len(reworker.requests) == 1, res.reason
+    np.testing.assert_allclose(res.trajectory.positions[-1], naive.goal, atol=1e-9)
