@@ -181,9 +181,8 @@ class Planner:
             # The trajectory starts at its promised time: a rework that ends later is useless, so the time until
             # the goal must be sent is Rework's deadline (and the planning budget its cap).
             deadline = timer + min(self.budget, start_at - lead - now) - REWORK_MARGIN
-            # With a detour at hand, a Rework short of time does not move the start: the detour is the fallback.
-            need = self.estimator.rework_time() if stage == "estimate" and detour is None else 0.0
-            done = self._rework_collisions(cc, arm, naive.trajectory, committed, deadline, need=need,
+            done = self._rework_collisions(cc, arm, naive.trajectory, committed, deadline,
+                                           need=self.estimator.rework_time() if stage == "estimate" else 0.0,
                                            settle=_settle_time(naive.trajectory, committed))
             if not isinstance(done, MoreTime):
                 break
@@ -191,10 +190,11 @@ class Planner:
             # the Rework wants, and check that timing (the collisions move with it).
             est_time = max(est_time, self.clock() - timer + done.seconds + REWORK_MARGIN)
         result, reworked, reworks, resolved, checks, check_time, rework_time, failure = done
-        if detour is not None and (failure or result.end_time > detour.trajectory.end_time or
+        if detour is not None and (failure or (not reworks and result.end_time > detour.trajectory.end_time) or
                                    not self.rest_is_free(cc, arm, result, committed)):
-            # The Rework failed, arrives later than the detour or rests in the others' way: the detour it is, with
-            # no stretch reworked.
+            # The Rework failed (given more time first), the naive way waits longer than the detour takes, or the
+            # result rests in the others' way: the detour it is. A reworked result is kept: it stays with the IK
+            # solution the naive plan chose (a detour may swing the arm round to another branch).
             naive, result, reworked, reworks, failure = detour, detour.trajectory, [], 0, ""
         elapsed = self.clock() - timer
         if failure:
@@ -376,7 +376,9 @@ class Planner:
         another solution of the same pose reached by a straight move that is certified free of them as they move,
         at the same start time, and at rest after arrival — the soonest arriving — as a NaivePlan; None when there
         is none. A few checks against a Rework's tenths of a second: in an e2e run, 3 of the 9 failed Reworks had
-        such a way to their pose (and 4 no way at all)."""
+        such a way to their pose (and 4 no way at all). Plan takes it at once when it arrives no later than the
+        naive trajectory, else only when the remedies of the naive plan's own solution (a Rework, a wait) fail or
+        wait longer."""
         best = None
         for q in self._other_solutions(cc, arm, start, pose, naive, committed):
             alternative = self.straight_naive(arm, start, q, committed, naive.trajectory.start_time)

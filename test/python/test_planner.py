@@ -16,7 +16,7 @@ L = np.array([1.2200879940265312, -1.7896381958558527, 1.6986844222984625, 0.090
 G = np.array([-0.654, -1.828, -1.761, 0.448, 0.654, 1.571])
 # A right-arm goal near the left arm's place in front, whose IK solution nearest home is itself, free once the
 # left arm is there, and whose straight, fastest move runs into the left arm on its way there. (Tests of the Rework
-# plan to these joints: the pose has another solution reached free of the left arm, which a plan to it takes.)
+# plan to these joints: the pose has another solution reached free of the left arm, which a plan may fall back on.)
 C = np.array([-0.688, -2.372, -1.386, -0.17, 0.48, 1.598])
 
 
@@ -467,15 +467,17 @@ def test_a_pose_whose_nearest_ik_solution_meets_the_other_arm_is_reached_by_anot
     committed = {"left_arm": cell.time_parameterize("left_arm", [H, L], start_time=0.0)}
     naive = cell.naive_plan("right_arm", H, pose, 0.1)
     assert np.abs(naive.goal - q).max() > 0.5 and not dense_free(cell, naive.trajectory, committed)
-    waiting = Planner(cell, reworker=FailingReworker()).plan("right_arm", H, naive.goal, committed, now=0.0)
+    # A clock that stands still: both plans get the same timing, whatever the machine's load.
+    waiting = Planner(cell, reworker=FailingReworker(), clock=lambda: 0.0).plan("right_arm", H, naive.goal, committed)
     assert waiting.reason == "" and len(waiting.trajectory.rest_points()) == 3, "it waits, then goes"
     reworker = FailingReworker()
-    res = Planner(cell, reworker=reworker).plan("right_arm", H, pose, committed, now=0.0)
+    res = Planner(cell, reworker=reworker, clock=lambda: 0.0).plan("right_arm", H, pose, committed)
     assert res.reason == "" and res.reworks == 0 and reworker.calls == 1, res.reason
     t = res.trajectory
     np.testing.assert_allclose(cell.fk("right_arm", t.positions[-1]), pose, atol=1e-9)
     assert np.abs(t.positions[-1] - naive.goal).max() > 0.5 and len(t.rest_points()) == 2
     assert dense_free(cell, t, committed) and cell.check_limits("right_arm", t) == ""
+    assert t.start_time == waiting.trajectory.start_time
     assert t.end_time < waiting.trajectory.end_time - 0.05, (t.end_time, waiting.trajectory.end_time)
 
 
