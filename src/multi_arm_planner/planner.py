@@ -168,12 +168,8 @@ class Planner:
                 return PlanResult(None, 0.0, reason, 0, est_time, self.clock() - timer, error=error,
                                   naive=naive.trajectory, blockers=tuple(blockers))
             checked = self.clock()
-            free, detour = cc.is_trajectory_valid(arm, naive.trajectory), None
+            free = cc.is_trajectory_valid(arm, naive.trajectory)
             check_time = self.clock() - checked
-            if not free and target.ndim == 2:
-                detour = self.free_goal(cc, arm, start, target, naive, committed)
-                if detour is not None and detour.trajectory.end_time <= naive.trajectory.end_time:
-                    naive, detour, free = detour, None, True  # no later than the colliding one
             if free:  # certified whole: nothing to find or rework (the time per waypoint segment is learned)
                 done = (naive.trajectory, [], 0, 0, max(len(naive.trajectory.rest_points()) - 1, 1), check_time,
                         0.0, "")
@@ -190,12 +186,13 @@ class Planner:
             # the Rework wants, and check that timing (the collisions move with it).
             est_time = max(est_time, self.clock() - timer + done.seconds + REWORK_MARGIN)
         result, reworked, reworks, resolved, checks, check_time, rework_time, failure = done
-        if detour is not None and (failure or (not reworks and result.end_time > detour.trajectory.end_time) or
-                                   not self.rest_is_free(cc, arm, result, committed)):
-            # The Rework failed (given more time first), the naive way waits longer than the detour takes, or the
-            # result rests in the others' way: the detour it is. A reworked result is kept: it stays with the IK
-            # solution the naive plan chose (a detour may swing the arm round to another branch).
-            naive, result, reworked, reworks, failure = detour, detour.trajectory, [], 0, ""
+        if failure and reworks and target.ndim == 2 and deadline - timer >= 0.5 * self.budget:
+            # A Rework given most of the budget failed: retried soon it fails as surely, and the goal would wait
+            # for the cell to change. Another IK solution's free straight move, if any, reaches the pose now. (Only
+            # then: it may swing the arm round to another branch, which a shorter Rework's retry avoids.)
+            detour = self.free_goal(cc, arm, start, target, naive, committed)
+            if detour is not None:
+                naive, result, reworked, reworks, failure = detour, detour.trajectory, [], 0, ""
         elapsed = self.clock() - timer
         if failure:
             return PlanResult(None, 0.0, failure, reworks, est_time, elapsed, error="rework_failed",
@@ -376,9 +373,8 @@ class Planner:
         another solution of the same pose reached by a straight move that is certified free of them as they move,
         at the same start time, and at rest after arrival — the soonest arriving — as a NaivePlan; None when there
         is none. A few checks against a Rework's tenths of a second: in an e2e run, 3 of the 9 failed Reworks had
-        such a way to their pose (and 4 no way at all). Plan takes it at once when it arrives no later than the
-        naive trajectory, else only when the remedies of the naive plan's own solution (a Rework, a wait) fail or
-        wait longer."""
+        such a way to their pose (and 4 no way at all). Plan takes it when a Rework given most of the budget
+        failed."""
         best = None
         for q in self._other_solutions(cc, arm, start, pose, naive, committed):
             alternative = self.straight_naive(arm, start, q, committed, naive.trajectory.start_time)

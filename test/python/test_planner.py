@@ -458,33 +458,33 @@ def test_a_rework_that_failed_for_lack_of_time_gets_twice_that_time_with_a_later
     assert res.reworks >= 1 and dense_free(cell, res.trajectory, committed)
 
 
-def test_a_pose_whose_nearest_ik_solution_meets_the_other_arm_is_reached_by_another_one_when_that_is_sooner(cell):
-    # The naive plan takes the IK solution nearest the start, which ignores the left arm; the way to it meets the
-    # left arm as it moves to L, and no Rework finds a path (FailingReworker), so that solution is reached by waiting.
-    # Another solution of the same pose is reached by a straight move free of the left arm: sooner than the wait.
-    q = np.array([-1.2915, -1.1044, -2.3672, -1.6176, 0.6573, 1.4514])
+def test_a_pose_whose_rework_failed_with_the_budget_is_reached_by_another_ik_solutions_free_move(cell):
+    # The left arm is parked across the right arm's straight way to the naive plan's IK solution (nearest the
+    # start), so no wait helps, and no Rework finds a path (FailingReworker). The right arm is busy for 2 s, so that
+    # Rework had about the whole budget: the plan takes another solution of the same pose, reached by a straight move
+    # free of the left arm. With a short deadline (a quick retry may still find a path) it is refused instead.
+    q = np.array([1.937, -1.188, 1.768, -3.062, 2.333, -2.122])
     pose = cell.fk("right_arm", q)
-    committed = {"left_arm": cell.time_parameterize("left_arm", [H, L], start_time=0.0)}
-    naive = cell.naive_plan("right_arm", H, pose, 0.1)
+    committed = {"left_arm": L}
+    naive = cell.naive_plan("right_arm", H, pose, 2.0)
     assert np.abs(naive.goal - q).max() > 0.5 and not dense_free(cell, naive.trajectory, committed)
-    # A clock that stands still: both plans get the same timing, whatever the machine's load.
-    waiting = Planner(cell, reworker=FailingReworker(), clock=lambda: 0.0).plan("right_arm", H, naive.goal, committed)
-    assert waiting.reason == "" and len(waiting.trajectory.rest_points()) == 3, "it waits, then goes"
+    to_its_own = Planner(cell, reworker=FailingReworker()).plan("right_arm", H, naive.goal, committed, now=0.0,
+                                                                earliest_start=2.0)
+    assert to_its_own.error == "rework_failed", to_its_own.reason
     reworker = FailingReworker()
-    res = Planner(cell, reworker=reworker, clock=lambda: 0.0).plan("right_arm", H, pose, committed)
+    res = Planner(cell, reworker=reworker).plan("right_arm", H, pose, committed, now=0.0, earliest_start=2.0)
     assert res.reason == "" and res.reworks == 0 and reworker.calls == 1, res.reason
     t = res.trajectory
     np.testing.assert_allclose(cell.fk("right_arm", t.positions[-1]), pose, atol=1e-9)
     assert np.abs(t.positions[-1] - naive.goal).max() > 0.5 and len(t.rest_points()) == 2
-    assert dense_free(cell, t, committed) and cell.check_limits("right_arm", t) == ""
-    assert t.start_time == waiting.trajectory.start_time
-    assert t.end_time < waiting.trajectory.end_time - 0.05, (t.end_time, waiting.trajectory.end_time)
+    assert t.start_time == 2.0 and dense_free(cell, t, committed) and cell.check_limits("right_arm", t) == ""
+    short = Planner(cell, reworker=FailingReworker()).plan("right_arm", H, pose, committed, now=0.0)
+    assert short.error == "rework_failed", short.reason
 
 
-def test_a_pose_whose_rework_arrives_sooner_than_the_detour_keeps_the_rework(cell):
-    # The same pose: the detour to its other solution arrives later than the naive trajectory, and a Rework that
-    # reaches the naive plan's own solution as soon as the naive trajectory would (StraightReworker: no detour of
-    # its own) arrives first, so it is kept.
+def test_a_pose_whose_rework_succeeds_keeps_the_rework(cell):
+    # A pose with a free straight way to another IK solution while the left arm moves: a Rework that succeeds is
+    # kept (the naive plan's own solution; StraightReworker), the other solution is only a failed Rework's fallback.
     q = np.array([-1.2915, -1.1044, -2.3672, -1.6176, 0.6573, 1.4514])
     pose = cell.fk("right_arm", q)
     committed = {"left_arm": cell.time_parameterize("left_arm", [H, L], start_time=0.0)}

@@ -260,4 +260,19 @@ def test_the_shipped_mesh_cell_files_are_what_make_mesh_cell_writes(tmp_path):
     written = sorted(os.path.relpath(os.path.join(d, f), tmp_path) for d, _, fs in os.walk(tmp_path) for f in fs)
     assert "urdf/two_arms_meshes.urdf" in written and "urdf/meshes/ur5/forearm_link.stl" in written
     for name in written:
-        assert filecmp.cmp(tmp_path / name, os.path.join(cell_config.PACKAGE_DIR, name), shallow=False), name
+        shipped = os.path.join(cell_config.PACKAGE_DIR, name)
+        if name.endswith(".stl"):  # numpy's sin and cos may differ in the last bit from one CPU to another
+            np.testing.assert_allclose(stl_facets(tmp_path / name), stl_facets(shipped), rtol=0, atol=1e-6,
+                                       err_msg=name)
+        else:
+            assert filecmp.cmp(tmp_path / name, shipped, shallow=False), name
+
+
+def stl_facets(path):
+    """A binary STL's facets: (normal, three vertices) per facet, float32, as an array of shape (n, 12)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    count = int.from_bytes(data[80:84], "little")
+    assert len(data) == 84 + 50 * count, path
+    records = np.frombuffer(data[84:], dtype=np.dtype([("v", "<f4", 12), ("attribute", "<u2")]), count=count)
+    return records["v"]
