@@ -313,6 +313,7 @@ def test_an_arm_in_the_way_makes_way_when_with_it_home_another_ik_solution_of_th
     assert not any(free(left_at, q) for q in solutions)  # blocked where the left arm is
     assert [free(arm_home(cell, "left_arm"), q) for q in solutions].count(True) == 1  # one free with it home
     assert not free(arm_home(cell, "left_arm"), cell.naive_plan("right_arm", right_at, pose).goal)
+    cmd.queue.default_retries = 5  # one attempt is refused; the next may need a rework around the arm going home
     goal = cmd.submit(pose, "right_arm", 0)
     cmd.start()
     assert wait_for(outcomes, 1)
