@@ -575,12 +575,19 @@ class Shell:
     # --- the interface tables against the running graph ---
     def check_interface(self):
         import rosgraph
+        import rosnode
         import rosservice
 
         deadline = time.time() + 30
         master = rosgraph.Master("/test_readme")
         while "/two_arms/cell_markers" not in dict(master.getTopicTypes()) and time.time() < deadline:
             time.sleep(0.3)
+        # A node of an earlier launch killed before it could unregister stays in the master's lists (seen in a fresh
+        # root: the three-arm cell's middle_arm controller): those no longer answer are dropped, as `rosnode cleanup`
+        # does.
+        _, gone = rosnode.rosnode_ping_all()
+        if gone:
+            rosnode.cleanup_master_blacklist(master, gone)
         topics = dict(master.getTopicTypes())
         services = {name for name, _ in master.getSystemState()[2]}
         documented_topics, documented_services, documented_actions = set(), set(), set()
