@@ -438,6 +438,32 @@ def _yaml_doc(text):
     return docs[0] if docs else None
 
 
+def live_topics(master):
+    """{topic: type} of every topic a running node publishes or subscribes to, as each node answers through its own
+    API (getPublications, getSubscriptions), not as the master remembers it."""
+    import socket
+    import xmlrpc.client
+
+    import rosgraph
+
+    publishers, subscribers, _ = master.getSystemState()
+    nodes = {node for _, names in publishers + subscribers for node in names}
+    out, timeout = {}, socket.getdefaulttimeout()
+    socket.setdefaulttimeout(5.0)
+    try:
+        for node in sorted(nodes):
+            try:
+                proxy = xmlrpc.client.ServerProxy(master.lookupNode(node))
+                for answer in (proxy.getPublications("/test_readme"), proxy.getSubscriptions("/test_readme")):
+                    if answer[0] == 1:
+                        out.update({topic: kind for topic, kind in answer[2]})
+            except (OSError, xmlrpc.client.Error, rosgraph.MasterError):
+                continue  # gone meanwhile
+    finally:
+        socket.setdefaulttimeout(timeout)
+    return out
+
+
 class Shell:
     """The README's commands in the environment of a private master."""
 
@@ -583,12 +609,12 @@ class Shell:
         while "/two_arms/cell_markers" not in dict(master.getTopicTypes()) and time.time() < deadline:
             time.sleep(0.3)
         # A node of an earlier launch killed before it could unregister stays in the master's lists (seen in a fresh
-        # root: the three-arm cell's middle_arm controller): those no longer answer are dropped, as `rosnode cleanup`
-        # does.
+        # root: the three-arm cell's middle_arm action topics), even under the name a node of a later launch took:
+        # the topics are those the running nodes themselves report.
         _, gone = rosnode.rosnode_ping_all()
         if gone:
             rosnode.cleanup_master_blacklist(master, gone)
-        topics = dict(master.getTopicTypes())
+        topics = live_topics(master)
         services = {name for name, _ in master.getSystemState()[2]}
         documented_topics, documented_services, documented_actions = set(), set(), set()
         for t in tables():
