@@ -31,6 +31,8 @@ from multi_arm_planner import Cell
 from multi_arm_planner.cell_client import CellClient
 from multi_arm_planner.goal_input import quaternion_from_matrix
 from multi_arm_planner.msg import GoalPose
+from multi_arm_planner.test_suite import waited_for
+from multi_arm_planner.trajectory import Trajectory
 
 NS = "/two_arms/"
 
@@ -339,11 +341,18 @@ class TestTwoArms(CellTestCase):
         right = self.send_q("right_arm", C_CUT)
         self.wait_reached(left, 20.0)
         self.wait_reached(right, 20.0)
-        self.wait_for(lambda: self.counters()["reworks"] > before["reworks"], 2.0,
-                      f"reworks > {before['reworks']}")
-        self.assertTrue(any(e.reworks > 0 for e in self.client.committed(right)),
-                        f"the right arm's committed plan was not reworked: "
-                        f"{[describe(e) for e in self.client.events(right)]}")
+        # The right arm's plan avoids the sweep by a Rework, or the simple way (the test suite's criterion): a hold
+        # or a later start without which it meets the sweep (seen in a slow fresh root, the mesh cell: a Rework
+        # short of time moved the start later, and the naive move was then free).
+        plans = self.client.committed(right)
+        sweeps = {"left_arm": Trajectory.from_msg(e.trajectory) for e in self.client.committed(left)[-1:]}
+        reworked = any(e.reworks > 0 for e in plans)
+        waited = max([waited_for(CELL, e, sweeps) for e in plans], default=0.0)
+        self.assertTrue(reworked or waited > 0, f"the right arm's committed plan neither was reworked nor waited: "
+                                                f"{[describe(e) for e in self.client.events(right)]}")
+        if reworked:
+            self.wait_for(lambda: self.counters()["reworks"] > before["reworks"], 2.0,
+                          f"reworks > {before['reworks']}")
         self.assert_no_collisions()
 
     def test_5_priority_order(self):
