@@ -337,7 +337,10 @@ class TestTwoArms(CellTestCase):
     def test_4_collision_during_execution(self):
         before = self.counters()
         left = self.send_q("left_arm", L_FRONT)
-        time.sleep(0.02)
+        # Planned while the left arm's sweep is committed (as the test suite does): sent 20 ms after the left goal,
+        # the right goal was once planned against the left arm at home, refused at commit, and planned again late
+        # enough to pass behind the sweep.
+        self.assertIsNotNone(self.client.wait_committed(left, 10.0), "the left arm's sweep was not committed")
         right = self.send_q("right_arm", C_CUT)
         self.wait_reached(left, 20.0)
         self.wait_reached(right, 20.0)
