@@ -369,13 +369,24 @@ def _recorded_motion(cell, arm, joints, start, end):
     return Trajectory(cell.arm_joint_names(arm), t - t[0], q, t[0], v, a)
 
 
+def _last_motion(r, arm, began):
+    """(where `arm`'s last motion committed by clock time `began` ends, when its motions known then end: a re-timing
+    (`late`) may have moved that), or (None, None)."""
+    known = [m for m in r["motions"] if m["arm"] == arm and m["stamp"] <= began]
+    committed = [m for m in known if m["event"] == "committed"]
+    if not committed:
+        return None, None
+    return np.array(max(committed, key=lambda m: m["end_time"])["q_end"]), max(m["end_time"] for m in known)
+
+
 def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
     """An oracle for the run's refused attempts whose Rework failed (or had no time): each request made again
     offline, Plan given `budget` seconds (the deadline too), against the other arms as they really moved (their
     joint states) until their last motion committed by the attempt's start ended, parked there after it; the arm
     from where and when its last motion committed by then ends (plus the run's pipeline gap). `goals`: {goal id: 4x4
-    pose}. [(goal id, a plan was found, its planning seconds, the Planner's error code when not)]: a request none is found for with several times the
-    time did not fail for want of time alone (which does not prove that none exists)."""
+    pose}. [(goal id, a plan was found, its planning seconds, the Planner's error code when not)]: a request none is
+    found for with several times the time did not fail for want of time alone (which does not prove that none
+    exists)."""
     from multi_arm_planner.planner import Planner
     out, gaps = [], {}
     for arm in r.get("arms", ARMS):  # the gap between an arm's motion and the next one committed while it ran
@@ -388,17 +399,7 @@ def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
             continue
         began = e["stamp"] - e["planning_time"]
         arm = e["arm"]
-
-        def last_motion(a):
-            """(where a's last motion committed by then ends, when its motions end: a re-timing (`late`) may have
-            moved that), or (None, None)."""
-            known = [m for m in r["motions"] if m["arm"] == a and m["stamp"] <= began]
-            committed = [m for m in known if m["event"] == "committed"]
-            if not committed:
-                return None, None
-            return np.array(max(committed, key=lambda m: m["end_time"])["q_end"]), max(m["end_time"] for m in known)
-
-        start, free_at = last_motion(arm)
+        start, free_at = _last_motion(r, arm, began)
         start = cell.home[cell.arm_slice(arm)] if start is None else start
         free_at = free_at if free_at is not None and free_at > began else None
         now = time.monotonic()
@@ -407,7 +408,7 @@ def replay_failed_reworks(cell, r, goals, planner="birrt", budget=5.0):
         for other in r.get("arms", ARMS):
             if other == arm:
                 continue
-            _, ends = last_motion(other)
+            _, ends = _last_motion(r, other, began)
             motion = _recorded_motion(cell, other, r["joints"], began, began if ends is None else ends)
             if hasattr(motion, "start_time"):
                 motion.start_time += shift

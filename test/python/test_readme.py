@@ -609,8 +609,9 @@ class Shell:
         while "/two_arms/cell_markers" not in dict(master.getTopicTypes()) and time.time() < deadline:
             time.sleep(0.3)
         # A node of an earlier launch killed before it could unregister stays in the master's lists (seen in a fresh
-        # root: the three-arm cell's middle_arm action topics), even under the name a node of a later launch took:
-        # the topics are those the running nodes themselves report.
+        # root: the three-arm cell's middle_arm action topics): nodes that no longer answer are dropped (their
+        # services with them), and as stale topics may sit under a name a node of a later launch took, the topics
+        # are those the running nodes themselves report.
         _, gone = rosnode.rosnode_ping_all()
         if gone:
             rosnode.cleanup_master_blacklist(master, gone)
