@@ -183,9 +183,14 @@ class ArmTracker:
             return self._q is not None
 
     def available(self):
-        """Fresh joint states, the action server up and no motion someone else sent."""
+        """Fresh joint states, the action server up and no motion someone else sent. Fresh: arrived, and measured
+        (stamped), within the state timeout: a link that returns first delivers the states it held back (TCP replays
+        them), and an arm whose controller was lost may have moved since; planned from such a past, its goal is
+        refused (its start is not where the arm is), retry after retry."""
         with self._lock:
-            fresh = self._q is not None and self.clock() - self._q_arrival < self.state_timeout
+            now = self.clock()
+            fresh = self._q is not None and now - self._q_arrival < self.state_timeout and \
+                now - self._q_time < self.state_timeout
             return fresh and self._server and not self._foreign
 
     def silent_for(self):
