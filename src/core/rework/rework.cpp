@@ -35,13 +35,16 @@ namespace og = ompl::geometric;
 namespace {
 
 // Seconds of the first planner run; each restart gets a tenth longer. Short slices win: a stalled space-time
-// tree rarely recovers, and a fresh one solves about half the time within the first slice.
+// tree rarely recovers, and a fresh one solves about half the time within the first slice. Among parked arms
+// nothing stalls a tree: once the sampling box holds the joint limits, that run goes on to the end of the budget
+// (restarting it only threw away what a hard detour's search had grown).
 constexpr double kFirstSlice = 0.025;
 constexpr double kSliceGrowth = 1.1;
 // Of the budget, what the path around the others' final rest may take (among parked arms it takes milliseconds,
 // or fails at once when the start or goal is where another arm will rest), and of what is left then, what the
-// search for the wait before that path may take; the rest is the space-time search's.
-constexpr double kRestingPathShare = 0.25;
+// search for the wait before that path may take; the rest is the space-time search's. Three quarters: the e2e
+// runs' Reworks that failed with the whole budget were found, when at all, by this path (docs/motion.md).
+constexpr double kRestingPathShare = 0.75;
 constexpr double kWaitShare = 0.5;
 // Radians the first planner run samples beyond the box spanned by the start and the goal, doubled with every run
 // after it until the box holds the joint limits: a rework is almost always a local detour, and samples all over
@@ -370,7 +373,8 @@ ReworkResult reworkAmongParkedArms(const StateChecker& checker, const ReworkRequ
           waypoints.emplace_back(
               Eigen::Map<const Eigen::VectorXd>(path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values, dof));
         return timeParameterize(waypoints, arm.limits(), req.t_from);
-      });
+      },
+      true);
 }
 
 }  // namespace
@@ -462,8 +466,12 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
   // solution is turned into the trajectory that will be executed and re-checked whole, in time, before it counts.
   // The sampling margin of the planner run under way; the samplers are allocated when it starts.
   double margin = kSamplingMargin;
+  // A box this much wider than the start and the goal holds the joint limits.
+  double whole_box = 0.0;
+  for (const JointLimits& l : arm.limits()) whole_box = std::max(whole_box, l.upper - l.lower);
   auto solve = [&](const ob::SpaceInformationPtr& si, const std::function<ob::ProblemDefinitionPtr()>& problem_def,
-                   double range, const std::function<Trajectory(og::PathGeometric&)>& to_trajectory) {
+                   double range, const std::function<Trajectory(og::PathGeometric&)>& to_trajectory,
+                   bool parked_world) {
     // After the first solution, runs go on until `refine_until`, and the trajectory that arrives first is kept.
     std::optional<Trajectory> best;
     double refine_until = std::numeric_limits<double>::infinity();
@@ -486,7 +494,9 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
         planner->params().setParam("goal_bias", req.planner == ReworkPlanner::RrtStar ? "0.4" : "0.2");
       planner->setProblemDefinition(pdef);
       planner->setup();
-      const double slice = std::min(left(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
+      const double slice = parked_world && margin >= whole_box
+                               ? left()
+                               : std::min(left(), kFirstSlice * std::pow(kSliceGrowth, result.attempts - 1));
       const std::atomic<bool>* stop = req.stop;
       const ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
           ob::timedPlannerTerminationCondition(slice),
@@ -588,7 +598,8 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
         Trajectory fast = timeParameterize(waypoints, problem.limits, req.t_from);
         if (fast.duration() < timed.duration() && checker.isTrajectoryValid(req.arm, fast)) return fast;
         return timed;
-      });
+      },
+      false);
   if (spacetime.success) spacetime.search = ReworkSearch::SpaceTime;
   return spacetime;
 }
