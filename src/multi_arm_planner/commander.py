@@ -826,8 +826,8 @@ class Commander:
         self._requeue(goal)
 
     def _retry(self, goal, code, reason, pause=True, result=None, refused=True, idle=None):
-        """A failed attempt: the goal goes back to the queue with a retry less (none for an any-arm goal whose goal
-        configuration is blocked by where arms still at work, which may take it, will rest), and (`pause`) waits
+        """A failed attempt: the goal goes back to the queue with a retry less (none for an any-arm goal refused
+        because another arm was in its way while an arm that may take it is still at work), and (`pause`) waits
         there, for the arm that tried it, until something it was blocked by changes (`_ready`). `idle`: the arms
         found idle after the attempt (default: looked at now)."""
         if idle is None:
@@ -850,11 +850,12 @@ class Commander:
                     record = goal.planned_against or self._motions_record(now)
                 goal.planned_against = None
                 goal.waiting_for[goal.arm] = dict(record, environment=self._environment_version)
-        if code == "goal_blocked" and not goal.assign_to and result is not None and result.blockers and \
-                all(b not in idle and b in self._may_take(goal) for b in result.blockers):
-            # Any-arm goal, in the way of where arms still at work will rest, that those arms may take themselves:
-            # no attempt of its own failed (in a dense row a neighbour's next rests may block a shared goal many
-            # times over, and the neighbour takes it in the end).
+        if code in BLOCKED_ERRORS and not goal.assign_to and \
+                any(o != goal.arm and o not in idle for o in self._may_take(goal)):
+            # Any-arm goal in the way of arms still at work, which may take it themselves: no attempt of its own
+            # failed. In a dense row a neighbour's rests, motions and reworks block a shared fruit many times over
+            # (five times in 3 s, then discarded though reachable, seen in row30); it waits for a change, and its
+            # attempts count once the others are idle. (An assigned goal spends a retry, as the paper's do.)
             self._requeue(goal)
         elif self.queue.retry(goal, reason):
             self._requeue(goal, put=False)

@@ -390,6 +390,30 @@ def test_an_any_arm_goal_blocked_by_a_busy_arms_rest_spends_no_retry(setup):
     assert shared.retries == before - 1 and shared in cmd.queue.snapshot()
 
 
+def test_an_any_arm_goal_refused_for_a_busy_arms_motion_spends_no_retry(setup):
+    """In the way of the motion (or of a Rework around it) of an arm still at work, which may take the goal itself:
+    an any-arm goal keeps its retries and waits for a change (row30 discarded such fruit, reachable, after five
+    refusals in 3 s); once that arm is idle, a refusal spends one."""
+    cell, cmd, outcomes = setup
+    cmd.make_way = False
+    shared = cmd.submit(front_centre(), "", 1)
+    cmd.queue.remove(shared)
+    shared.arm = "right_arm"
+    cmd.current["left_arm"] = object()  # busy
+    before = shared.retries = 4
+    for code in ("rest_blocked", "rework_failed", "start_blocked"):
+        cmd._retry(shared, code, f"refused: {code}")
+        assert shared.retries == before and shared in cmd.queue.snapshot(), code
+        assert "right_arm" in shared.waiting_for  # it waits for a change
+        cmd.queue.remove(shared)
+    cmd._retry(shared, "overrun", "planning took longer than estimated")  # not the other arm's doing
+    assert shared.retries == before - 1
+    cmd.queue.remove(shared)
+    cmd.current["left_arm"] = None  # idle now
+    cmd._retry(shared, "rest_blocked", "refused: rest_blocked")
+    assert shared.retries == before - 2 and shared in cmd.queue.snapshot()
+
+
 def test_selection_follows_priority_not_chance(setup):
     cell, cmd, outcomes = setup
     # Two any-arm goals: the higher one is taken first, by the arm that reaches it soonest; never a lower goal
