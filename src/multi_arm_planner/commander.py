@@ -851,11 +851,12 @@ class Commander:
                 goal.planned_against = None
                 goal.waiting_for[goal.arm] = dict(record, environment=self._environment_version)
         if code in BLOCKED_ERRORS and not goal.assign_to and \
-                any(o != goal.arm and o not in idle for o in self._may_take(goal)):
+                any(o != goal.arm and o not in idle and self.groups[o].available() for o in self._may_take(goal)):
             # Any-arm goal in the way of arms still at work, which may take it themselves: no attempt of its own
             # failed. In a dense row a neighbour's rests, motions and reworks block a shared fruit many times over
             # (five times in 3 s, then discarded though reachable, seen in row30); it waits for a change, and its
-            # attempts count once the others are idle. (An assigned goal spends a retry, as the paper's do.)
+            # attempts count once the others are idle. An unavailable arm is not at work (it may never come back),
+            # and an assigned goal spends a retry, as the paper's do.
             self._requeue(goal)
         elif self.queue.retry(goal, reason):
             self._requeue(goal, put=False)

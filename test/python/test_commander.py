@@ -393,7 +393,7 @@ def test_an_any_arm_goal_blocked_by_a_busy_arms_rest_spends_no_retry(setup):
 def test_an_any_arm_goal_refused_for_a_busy_arms_motion_spends_no_retry(setup):
     """In the way of the motion (or of a Rework around it) of an arm still at work, which may take the goal itself:
     an any-arm goal keeps its retries and waits for a change (row30 discarded such fruit, reachable, after five
-    refusals in 3 s); once that arm is idle, a refusal spends one."""
+    refusals in 3 s); once that arm is idle, or unavailable, a refusal spends one."""
     cell, cmd, outcomes = setup
     cmd.make_way = False
     shared = cmd.submit(front_centre(), "", 1)
@@ -409,9 +409,14 @@ def test_an_any_arm_goal_refused_for_a_busy_arms_motion_spends_no_retry(setup):
     cmd._retry(shared, "overrun", "planning took longer than estimated")  # not the other arm's doing
     assert shared.retries == before - 1
     cmd.queue.remove(shared)
+    cmd.groups["left_arm"].on_server(False)  # busy, but gone: it may never come back to change anything
+    cmd._retry(shared, "rest_blocked", "refused: rest_blocked")
+    assert shared.retries == before - 2
+    cmd.queue.remove(shared)
+    cmd.groups["left_arm"].on_server(True)
     cmd.current["left_arm"] = None  # idle now
     cmd._retry(shared, "rest_blocked", "refused: rest_blocked")
-    assert shared.retries == before - 2 and shared in cmd.queue.snapshot()
+    assert shared.retries == before - 3 and shared in cmd.queue.snapshot()
 
 
 def test_selection_follows_priority_not_chance(setup):
