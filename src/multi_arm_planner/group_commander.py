@@ -24,6 +24,7 @@ RESULT_TIMEOUT = 5.0  # s past the trajectory's end without a result before the 
 # s a sent goal may go unlisted in the controller's status before it counts as lost (a goal published before the
 # connection to the controller's goal subscriber is made never arrives; actionlib servers list goals at 5 Hz)
 ACK_TIMEOUT = 2.0
+STALE_CLOCK_WARNING = 3.0  # s: joint states stamped this far in the past are worth a warning (the arm is unavailable)
 STATUS_WAIT = 1.0  # s to wait, after a goal ended without our asking, for the controller's status that follows it
 
 try:  # the real controllers' action
@@ -65,7 +66,13 @@ class GroupCommander(ArmTracker):
         index = {n: i for i, n in enumerate(msg.name)}
         if not all(n in index for n in self.joint_names):
             return
-        self.on_joint_state([msg.position[index[n]] for n in self.joint_names], msg.header.stamp.to_sec())
+        stamp = msg.header.stamp.to_sec()
+        self.on_joint_state([msg.position[index[n]] for n in self.joint_names], stamp)
+        behind = rospy.get_time() - stamp
+        if stamp and behind > STALE_CLOCK_WARNING:  # the arm is unavailable while its states are this old
+            rospy.logwarn_throttle(10.0, f"{self.name}: its joint states arrive stamped {behind:.1f} s in the past "
+                                         "(held back by the link, or the controller host's clock is behind): the "
+                                         "arm takes no goals")
         if not self.available() and not self.executing():
             self.on_server(self._client.wait_for_server(rospy.Duration(0.001)))
 

@@ -69,4 +69,5 @@ def test_a_replay_of_held_back_joint_states_spends_no_retry():
     finally:
         cmd.stop()
     assert goal.outcome == "reached", (goal.outcome, goal.reason, goal.attempts)
+    assert goal.attempts == 1, f"{goal.attempts} attempts: planned from the past before the present came"
     assert all(np.abs(t.positions[0] - SYNC_LEFT).max() < 1e-3 for t in left.sent), "planned from a replayed state"
