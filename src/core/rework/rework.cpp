@@ -42,9 +42,13 @@ constexpr double kFirstSlice = 0.025;
 constexpr double kSliceGrowth = 1.1;
 // Of the budget, what the path around the others' final rest may take (among parked arms it takes milliseconds,
 // or fails at once when the start or goal is where another arm will rest), and of what is left then, what the
-// search for the wait before that path may take; the rest is the space-time search's. Three quarters: the e2e
-// runs' Reworks that failed with the whole budget were found, when at all, by this path (docs/motion.md).
+// search for the wait before that path may take; the rest is the space-time search's. Three quarters of a budget
+// of at least kLongBudget: the e2e runs' Reworks that failed with the whole second were found, when at all, by
+// this path (docs/motion.md). A quarter of a shorter one (a deadline set by another motion's end): the
+// space-time search, for passing before the other arm arrives, needs tenths of a second of its own.
 constexpr double kRestingPathShare = 0.75;
+constexpr double kShortBudgetPathShare = 0.25;
+constexpr double kLongBudget = 0.5;
 constexpr double kWaitShare = 0.5;
 // Radians the first planner run samples beyond the box spanned by the start and the goal, doubled with every run
 // after it until the box holds the joint limits: a rework is almost always a local detour, and samples all over
@@ -540,7 +544,7 @@ ReworkResult rework(const StateChecker& checker, const ReworkRequest& req) {
       if (const Trajectory* motion = checker.trajectory(a); motion && a != req.arm)
         resting.setParked(a, motion->position(motion->size() - 1));
     ReworkRequest path_request = req;
-    path_request.budget = kRestingPathShare * req.budget;
+    path_request.budget = (req.budget >= kLongBudget ? kRestingPathShare : kShortBudgetPathShare) * req.budget;
     path_request.horizon = 0.0;
     const ReworkResult path = rework(resting, path_request);
     result.attempts += path.attempts;
