@@ -16,6 +16,7 @@ from multi_arm_planner.arm_tracker import ArmTracker
 from multi_arm_planner.commander import Commander
 from multi_arm_planner.goal_queue import GoalQueue
 from multi_arm_planner.planner import PlanResult
+from multi_arm_planner.test_suite import HOME, SYNC_LEFT
 
 from cell_poses import L_FRONT, R_INTO_L_FRONT, arm_home
 
@@ -364,43 +365,30 @@ def test_a_refused_goal_is_tried_again_when_the_blocking_arm_moves(setup):
     assert len([e for e in cmd.events if e.event == "refused"]) == 1
 
 
-def test_an_any_arm_goal_blocked_by_a_busy_arms_rest_spends_no_retry(setup):
-    """An any-arm goal refused because an arm still at work, which may take it, will rest where it would: it keeps
-    its retries (that arm may take it in the end). Refused so by an idle arm, or assigned to the refused arm, it
-    spends one (two_arms.test 7b: an assigned goal blocked again and again loses priority)."""
+def test_an_any_arm_goal_refused_because_a_busy_arm_was_in_its_way_spends_no_retry(setup):
+    """An any-arm goal refused because another arm was in its way — where it will rest (goal_blocked), its motion
+    (rest_blocked, start_blocked) or a Rework around it (rework_failed) — while an arm still at work may take it
+    itself: it keeps its retries and waits for a change (row30 discarded such fruit, reachable, after five
+    refusals in 3 s). Refused for another reason, while that arm is unavailable or idle, or assigned to the refused
+    arm, it spends one (two_arms.test 7b: an assigned goal blocked again and again loses priority)."""
     cell, cmd, outcomes = setup
     cmd.make_way = False
     refusal = PlanResult(None, 0.0, "the goal configuration collides with where left_arm will rest", 0, 0.1, 0.01,
                          error="goal_blocked", blockers=("left_arm",))
     shared = cmd.submit(front_centre(), "", 1)
     assigned = cmd.submit(front_centre(), "right_arm", 1)
+    before = 5
     for goal in (shared, assigned):
         cmd.queue.remove(goal)
         goal.arm = "right_arm"  # as dispatch sets it
+        goal.retries = before
     cmd.current["left_arm"] = object()  # the left arm is planning its next motion: busy
-    before = shared.retries
     cmd._retry(shared, "goal_blocked", refusal.reason, result=refusal)
     assert shared.retries == before and shared in cmd.queue.snapshot()
     assert "left_arm" in shared.waiting_for["right_arm"]["busy"]  # it waits for the left arm to be idle
+    cmd.queue.remove(shared)
     cmd._retry(assigned, "goal_blocked", refusal.reason, result=refusal)
     assert assigned.retries == before - 1
-    cmd.queue.remove(shared)
-    cmd.current["left_arm"] = None  # idle now
-    cmd._retry(shared, "goal_blocked", refusal.reason, result=refusal)
-    assert shared.retries == before - 1 and shared in cmd.queue.snapshot()
-
-
-def test_an_any_arm_goal_refused_for_a_busy_arms_motion_spends_no_retry(setup):
-    """In the way of the motion (or of a Rework around it) of an arm still at work, which may take the goal itself:
-    an any-arm goal keeps its retries and waits for a change (row30 discarded such fruit, reachable, after five
-    refusals in 3 s); once that arm is idle, or unavailable, a refusal spends one."""
-    cell, cmd, outcomes = setup
-    cmd.make_way = False
-    shared = cmd.submit(front_centre(), "", 1)
-    cmd.queue.remove(shared)
-    shared.arm = "right_arm"
-    cmd.current["left_arm"] = object()  # busy
-    before = shared.retries = 4
     for code in ("rest_blocked", "rework_failed", "start_blocked"):
         cmd._retry(shared, code, f"refused: {code}")
         assert shared.retries == before and shared in cmd.queue.snapshot(), code
@@ -415,8 +403,11 @@ def test_an_any_arm_goal_refused_for_a_busy_arms_motion_spends_no_retry(setup):
     cmd.queue.remove(shared)
     cmd.groups["left_arm"].on_server(True)
     cmd.current["left_arm"] = None  # idle now
-    cmd._retry(shared, "rest_blocked", "refused: rest_blocked")
+    cmd._retry(shared, "goal_blocked", refusal.reason, result=refusal)
     assert shared.retries == before - 3 and shared in cmd.queue.snapshot()
+    cmd.queue.remove(shared)
+    cmd._retry(shared, "rest_blocked", "refused: rest_blocked")
+    assert shared.retries == before - 4 and shared in cmd.queue.snapshot()
 
 
 def test_selection_follows_priority_not_chance(setup):
@@ -589,6 +580,64 @@ def test_a_motion_whose_predecessor_ended_late_starts_later_and_says_so():
     assert executed.start_time == late.start_time
     started, = of["started"]
     assert started.stamp == started.start_time == late.start_time
+
+
+class StartCheckingGroup(RealTimeGroup):
+    """Really at `true_q`, heard only through the joint states the test feeds it (fresh for 1 s); its controller,
+    like the simulated one, rejects a trajectory that does not start there."""
+
+    def __init__(self, cell, name, clock):
+        super().__init__(cell, name, clock)
+        self.state_timeout = 1.0
+        self.true_q = self.q.copy()
+
+    def execute(self, trajectory, on_sent=None):
+        if np.abs(trajectory.positions[0] - self.true_q).max() > 1e-3:
+            if on_sent is not None:
+                on_sent()
+            self.executed.append(trajectory)
+            return False, "error -2: the trajectory does not start where the arm is"
+        ok, reason = super().execute(trajectory, on_sent)
+        self.true_q = trajectory.positions[-1].copy()
+        return ok, reason
+
+
+def test_a_replay_of_held_back_joint_states_spends_no_retry():
+    """A link that returns delivers the joint states it held back first (TCP replays them; rospy keeps the newest
+    queue_size of each read): an arm is not available again, and nothing is planned from where it was, until its
+    joint states are current (else each plan from that past is refused, and its retries run out: a reachable goal
+    discarded, as seen once in test_multi_host)."""
+    cell = Cell.load()
+    clock = time.monotonic
+    left, right = (StartCheckingGroup(cell, a, clock) for a in ("left_arm", "right_arm"))
+    cmd = Commander(cell, [left, right], "birrt", GoalQueue(retries=5), clock)
+    # The link dropped as the left arm left home for SYNC_LEFT: the commander heard nothing since, the arm went on.
+    dropped = clock()
+    left.true_q = SYNC_LEFT.copy()
+    while clock() - dropped < 1.2:  # the right arm's controller is heard all along
+        right.on_joint_state(right.true_q, clock())
+        time.sleep(0.01)
+    goal = cmd.submit(cell.fk("left_arm", SYNC_LEFT), "left_arm")
+    goal.retries -= 1  # its motion failed once already (controller lost)
+    cmd.start()
+    try:
+        time.sleep(0.1)
+        # The link is back: first what it held back (the arm moving, 3 s ago), fast, then the present.
+        for k in range(120):
+            s = min(k / 100, 1.0)
+            left.on_joint_state(HOME + s * (SYNC_LEFT - HOME), clock() - 3.0 + 0.008 * k)
+            right.on_joint_state(right.true_q, clock())
+            time.sleep(0.0005)
+        deadline = clock() + 10.0
+        while not goal.outcome and clock() < deadline:
+            left.on_joint_state(left.true_q, clock())
+            right.on_joint_state(right.true_q, clock())
+            time.sleep(0.008)
+    finally:
+        cmd.stop()
+    assert goal.outcome == "reached", (goal.outcome, goal.reason, goal.attempts)
+    assert goal.attempts == 1, f"{goal.attempts} attempts: planned from the past before the present came"
+    assert all(np.abs(t.positions[0] - SYNC_LEFT).max() < 1e-3 for t in left.executed), "planned from a replayed state"
 
 
 class RejectingGroup(RealTimeGroup):
